@@ -1,0 +1,136 @@
+"""Scene IR → POV-Ray text: one `mesh2` include per object and a `.pov` scene from templates/.
+
+Scene coordinates are POV-Ray's already, so geometry is written as it is; the camera block
+comes from `pov_camera`, the one place that knows POV-Ray's camera conventions.
+"""
+
+from __future__ import annotations
+
+import re
+import string
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..geometry.mesh import Mesh
+from ..ir import Appearance, Light, Scene
+from .pov_camera import pov_camera
+
+
+@dataclass(frozen=True)
+class EmitObject:
+    """One object to write: `name` is the scene's name; `origin` says where it came from."""
+
+    name: str
+    mesh: Mesh
+    appearance: Appearance
+    origin: str  # e.g. "solid `stairs` from scenes/stairs.place:8"
+
+
+def _num(x: float) -> str:
+    return "%.9g" % x
+
+
+def vec(v) -> str:
+    return "<" + ", ".join(_num(float(c)) for c in v) + ">"
+
+
+def identifier(name: str) -> str:
+    """The POV-Ray identifier declared for an object (prefixed: never a POV-Ray keyword)."""
+    return "scenec_" + re.sub(r"[^A-Za-z0-9_]", "_", name)
+
+
+def _rows(array: np.ndarray, fmt: str) -> str:
+    """Rows of a 2D array as `,\\n  <...>` text with one `%` over the flattened array (fast)."""
+    if len(array) == 0:
+        return ""
+    line = "  <" + ",".join([fmt] * array.shape[1]) + ">"
+    return (",\n".join([line] * len(array))) % tuple(array.ravel().tolist())
+
+
+def drop_degenerate_faces(mesh: Mesh) -> np.ndarray:
+    """(k, 3) int faces of `mesh` that are not degenerate as POV-Ray will see them.
+
+    POV-Ray stores vertices in single precision, so areas are measured on float32-rounded
+    positions; a face with a repeated index or (near) zero area is dropped.
+    """
+    f = mesh.faces
+    v = mesh.vertices.astype(np.float32).astype(np.float64)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    extent = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    keep &= area2 > (1e-12 * extent * extent)
+    return f[keep]
+
+
+def mesh2_include(obj: EmitObject, scene_file: str) -> str:
+    """The text of `NAME.inc`: a header, an include guard and one `#declare NAME = mesh2`."""
+    mesh = obj.mesh
+    if not (np.isfinite(mesh.vertices).all() and np.isfinite(mesh.normals).all()):
+        raise ValueError(f"mesh of {obj.name} has non-finite vertices or normals")
+    faces = drop_degenerate_faces(mesh)
+    ident = identifier(obj.name)
+    guard = f"scenec_inc_{ident[len('scenec_'):]}"
+    normals = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)
+    n, m = len(mesh.vertices), len(faces)
+    return (
+        f"// scenec {__version__}: {obj.origin}\n"
+        f"// {m} triangles, {n} vertices. Generated from {scene_file}; do not edit.\n"
+        f"#ifndef ({guard})\n"
+        f"#declare {guard} = 1;\n"
+        "#local scenec_saved_version = version;\n"
+        "#version 3.7;\n"
+        f"#declare {ident} = mesh2 {{\n"
+        f"  vertex_vectors {{\n  {n},\n{_rows(mesh.vertices, '%.9g')}\n  }}\n"
+        f"  normal_vectors {{\n  {n},\n{_rows(normals, '%.9g')}\n  }}\n"
+        f"  face_indices {{\n  {m},\n{_rows(faces, '%d')}\n  }}\n"
+        "}\n"
+        "#version scenec_saved_version;\n"
+        "#end\n"
+    )
+
+
+def texture_text(appearance: Appearance) -> str:
+    if appearance.texture is not None:
+        return f"texture {{ {appearance.texture} }}"
+    finish = ""
+    if appearance.finish:
+        finish = " finish { " + " ".join(f"{k} {_num(v)}" for k, v in appearance.finish) + " }"
+    return f"texture {{ pigment {{ color rgb {vec(appearance.pigment)} }}{finish} }}"
+
+
+def light_text(light: Light) -> str:
+    shadowless = " shadowless" if light.shadowless else ""
+    return f"light_source {{ {vec(light.location)} color rgb {vec(light.color)}{shadowless} }}"
+
+
+def _template(name: str) -> string.Template:
+    return string.Template(resources.files("scenec").joinpath("templates", name).read_text())
+
+
+def scene_pov(scene: Scene, objects: list[EmitObject], scene_file: str) -> str:
+    """The text of `NAME.pov`: camera, lights, background, includes and objects."""
+    includes = "\n".join(f'#include "{o.name}.inc"' for o in objects)
+    objs = "\n".join(f"object {{ {identifier(o.name)} {texture_text(o.appearance)} }}"
+                     for o in objects)
+    return _template("scene.pov").substitute(
+        header=f"scenec {__version__}: scene `{scene.name}` from {scene_file}, "
+               f"{scene.width}x{scene.height}",
+        camera=pov_camera(scene.camera),
+        lights="\n".join(light_text(light) for light in scene.lights),
+        background=vec(scene.background),
+        includes=includes,
+        objects=objs,
+    )
+
+
+def scene_files(scene: Scene, objects: list[EmitObject], outdir: Path,
+                scene_file: str) -> dict[Path, str]:
+    """Every file of a compiled scene, by path, as text (written by the caller, atomically)."""
+    files = {outdir / f"{o.name}.inc": mesh2_include(o, scene_file) for o in objects}
+    files[outdir / f"{scene.name}.pov"] = scene_pov(scene, objects, scene_file)
+    return files

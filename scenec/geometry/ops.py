@@ -1,0 +1,178 @@
+"""Array kernels that build and repair triangle meshes: normals, welding, facets, ring strips.
+
+Every function takes and returns plain arrays or `Mesh` values; nothing here does I/O. Winding is
+counter-clockwise seen from outside in a right-handed frame: the outward normal of face (a, b, c)
+is (b - a) x (c - a).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from scenec.geometry.mesh import Mesh
+
+__all__ = [
+    "compact",
+    "concat",
+    "drop_degenerate",
+    "face_cross",
+    "face_normals",
+    "facet_mesh",
+    "normalize",
+    "ring_strip",
+    "smooth_normals",
+    "weld",
+]
+
+
+def normalize(vectors: np.ndarray, fallback: Sequence[float] = (0.0, 1.0, 0.0)) -> np.ndarray:
+    """Unit vectors along (..., 3) float `vectors`; zero-length rows become `fallback`."""
+    vectors = np.asarray(vectors, dtype=np.float64)
+    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    ok = length > 1e-300
+    unit = np.divide(vectors, length, out=np.zeros_like(vectors), where=ok)
+    return np.where(ok, unit, np.asarray(fallback, dtype=np.float64))
+
+
+def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m, 3) float: (b - a) x (c - a) per face; its length is twice the face's area."""
+    tri = vertices[faces]
+    return np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+
+
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m, 3) float unit outward face normals (zero-area faces get +y)."""
+    return normalize(face_cross(vertices, faces))
+
+
+def smooth_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(n, 3) float area-weighted vertex normals over the faces that index each vertex.
+
+    Only shared indices are averaged: weld first for smoothing across duplicated positions.
+    Unreferenced vertices get +y.
+    """
+    cross = face_cross(vertices, faces)
+    corner_vertex = faces.reshape(-1)
+    corner_cross = np.repeat(cross, 3, axis=0)
+    summed = np.stack(
+        [np.bincount(corner_vertex, corner_cross[:, k], minlength=len(vertices)) for k in range(3)],
+        axis=1,
+    )
+    return normalize(summed)
+
+
+def concat(meshes: Sequence[Mesh]) -> Mesh:
+    """One mesh holding all of `meshes` (indices offset; nothing merged)."""
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    return Mesh(
+        vertices=np.concatenate([m.vertices for m in meshes]),
+        faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]),
+        normals=np.concatenate([m.normals for m in meshes]),
+    )
+
+
+def compact(mesh: Mesh) -> Mesh:
+    """`mesh` without the vertices no face references (order of the rest kept)."""
+    used = np.zeros(len(mesh.vertices), dtype=bool)
+    used[mesh.faces.reshape(-1)] = True
+    if used.all():
+        return mesh
+    new_index = np.cumsum(used) - 1
+    return Mesh(mesh.vertices[used], new_index[mesh.faces], mesh.normals[used])
+
+
+def drop_degenerate(mesh: Mesh, eps: float = 1e-12) -> Mesh:
+    """`mesh` without zero-area faces, then without unreferenced vertices.
+
+    A face is degenerate when it repeats a vertex index or its area is at most
+    `eps` times the squared diagonal of the mesh's bounding box.
+    """
+    faces = mesh.faces
+    if len(faces) == 0:
+        return mesh
+    repeated = (
+        (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+    )
+    used = mesh.vertices[np.unique(faces)]
+    diagonal2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2))
+    area = 0.5 * np.linalg.norm(face_cross(mesh.vertices, faces), axis=1)
+    keep = ~repeated & (area > eps * diagonal2)
+    return compact(Mesh(mesh.vertices, faces[keep], mesh.normals))
+
+
+def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Merge (n, 3) float `vertices` closer than `tol` (transitively).
+
+    Returns (index, first): (n,) int64 new index of every old vertex, and (k,) int64 the old
+    index of each group's first member (its representative), in order of first appearance.
+    """
+    pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
+    n = len(vertices)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    # Relabel so groups are numbered by their first member: stable and deterministic.
+    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[inverse].astype(np.int64), first[order].astype(np.int64)
+
+
+def facet_mesh(vertices: np.ndarray, faces: np.ndarray, facet: np.ndarray) -> Mesh:
+    """A flat-shaded mesh: every facet gets its own copy of its vertices and one normal.
+
+    vertices: (n, 3) float; faces: (m, 3) int; facet: (m,) int, the planar facet each face
+    belongs to (e.g. the two triangles of a box side share one id). The facet normal is the
+    area-weighted mean of its faces' normals.
+    """
+    facet = np.asarray(facet, dtype=np.int64)
+    pairs = np.stack([np.repeat(facet, 3), faces.reshape(-1)], axis=1)
+    unique_pairs, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    cross = face_cross(vertices, faces)
+    n_facets = int(facet.max()) + 1
+    facet_cross = np.stack(
+        [np.bincount(facet, cross[:, k], minlength=n_facets) for k in range(3)], axis=1
+    )
+    return Mesh(
+        vertices=vertices[unique_pairs[:, 1]],
+        faces=inverse.reshape(-1, 3),
+        normals=normalize(facet_cross)[unique_pairs[:, 0]],
+    )
+
+
+def ring_strip(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    collapsed: np.ndarray,
+    wrap_rings: bool = False,
+) -> Mesh:
+    """Triangulate a stack of closed rings into a tube, without degenerate triangles.
+
+    positions, normals: (k, s, 3) float, ring i point j. Seen from outside, the ring index must
+    run along the surface tangent t_i and the point index along t_j with t_i x t_j outward.
+    collapsed: (k,) bool, rings shrunk to one point (a pole or apex); such a ring's point j
+    stands for the wedge between points j and j + 1 of its neighbour ring, so give it the
+    normal at that mid-angle. Each band between two open rings becomes quads split in two;
+    a band touching a collapsed ring becomes a fan. wrap_rings also joins ring k-1 to ring 0.
+    """
+    k, s, _ = positions.shape
+    index = np.arange(k * s, dtype=np.int64).reshape(k, s)
+    ring = np.arange(k if wrap_rings else k - 1)
+    nxt = (ring + 1) % k
+    j0 = np.arange(s)
+    j1 = (j0 + 1) % s
+    col = np.asarray(collapsed, dtype=bool)
+    a = index[ring][:, j0]
+    b = index[nxt][:, j0]
+    c = index[ring][:, j1]
+    d = index[nxt][:, j1]
+    lower = np.where(col[ring][:, None], a, c)  # the wedge vertex when ring i is an apex
+    first = np.stack([a, b, c], axis=-1)[~col[ring]]
+    second = np.stack([b, d, lower], axis=-1)[~col[nxt]]
+    faces = np.concatenate([first.reshape(-1, 3), second.reshape(-1, 3)])
+    return compact(Mesh(positions.reshape(-1, 3), faces, normalize(normals.reshape(-1, 3))))

@@ -1,0 +1,98 @@
+"""The Scene IR: what a resolved scene is, as small dataclasses that remember their source.
+
+Every geometric value is in scene coordinates, which are POV-Ray's (left-handed, y up).
+Meshes are already transformed into the scene frame (`world_from_object` applied).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .camera import Camera
+from .geometry.mesh import Mesh
+from .lang.errors import Diagnostic, Loc
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Appearance:
+    """How an object looks. `texture` (raw POV-Ray text) replaces pigment and finish."""
+
+    pigment: Vec3 = (0.8, 0.8, 0.8)
+    finish: tuple[tuple[str, float], ...] = ()
+    texture: str | None = None
+
+
+@dataclass(frozen=True)
+class Light:
+    location: Vec3
+    color: Vec3
+    shadowless: bool
+    loc: Loc
+
+
+@dataclass(frozen=True)
+class Solid:
+    """A rigid object of the terrain: rendered, and hit by placement rays."""
+
+    name: str
+    shape: str
+    mesh: Mesh
+    appearance: Appearance
+    loc: Loc
+
+
+@dataclass(frozen=True)
+class Model:
+    """A deformable model in its own frame: length along +x, across z, up y (min y = 0)."""
+
+    name: str
+    shape: str
+    mesh: Mesh
+    appearance: Appearance
+    loc: Loc
+
+
+@dataclass(frozen=True)
+class Path2D:
+    """A sketched path: (n, 2) float image points in pixels (x right, y down, top-left origin)."""
+
+    name: str
+    pixels: np.ndarray
+    loc: Loc
+    point_locs: tuple[Loc, ...] = ()
+
+
+@dataclass(frozen=True)
+class Placement:
+    """`place MODEL along PATH { ... }`: settings already checked and defaulted."""
+
+    name: str
+    model: Model
+    path: Path2D
+    settings: dict[str, Any]
+    appearance: Appearance
+    loc: Loc
+    setting_locs: dict[str, Loc] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Scene:
+    source: Path
+    name: str
+    width: int
+    height: int
+    camera: Camera
+    camera_loc: Loc | None
+    lights: tuple[Light, ...]
+    background: Vec3
+    solids: tuple[Solid, ...]
+    models: tuple[Model, ...]
+    paths: tuple[Path2D, ...]
+    placements: tuple[Placement, ...]
+    warnings: tuple[Diagnostic, ...] = ()

@@ -1,0 +1,278 @@
+"""AST → Scene IR: names bound, keys checked, shapes built, files loaded, errors collected."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Camera
+from ..geometry import shapes
+from ..geometry.load import load_mesh
+from ..geometry.mesh import Mesh
+from ..geometry.transform import compose, rotate_matrix, scale_matrix, transform_mesh, translate_matrix
+from .. import ir
+from . import schema
+from .errors import Collector, Loc, SceneError, did_you_mean
+from .parse import Item, SceneFile, Statement, parse_file
+
+
+@dataclass(frozen=True)
+class Overrides:
+    """Command-line settings that win over the scene file."""
+
+    width: int | None = None
+    height: int | None = None
+
+
+def load_scene(path: str | Path, overrides: Overrides = Overrides()) -> ir.Scene:
+    """Parse and resolve a scene file; raises SceneError with every problem found."""
+    return resolve(parse_file(path), overrides)
+
+
+def resolve(sf: SceneFile, overrides: Overrides = Overrides()) -> ir.Scene:
+    r = _Resolver(sf)
+    for st in sf.statements:
+        r.statement(st)
+    return r.finish(overrides)
+
+
+_SINGLE = ("image", "camera", "background")
+
+
+class _Resolver:
+    def __init__(self, sf: SceneFile):
+        self.sf = sf
+        self.out = Collector()
+        self.first: dict[str, Statement] = {}
+        self.image = {"width": 640, "height": 480}
+        self.camera_values: dict | None = None
+        self.camera_loc: Loc | None = None
+        self.background = (0.0, 0.0, 0.0)
+        self.lights: list[ir.Light] = []
+        self.solids: dict[str, ir.Solid] = {}
+        self.models: dict[str, ir.Model] = {}
+        self.paths: dict[str, ir.Path2D] = {}
+        self.places: list[Statement] = []
+        self.names: dict[str, Loc] = {}
+        self.path_kinds: dict[str, str] = {}
+
+    # ---- statements ---------------------------------------------------------------------
+
+    def statement(self, st: Statement) -> None:
+        if st.kind in _SINGLE:
+            if st.kind in self.first:
+                self.out.error(st.loc, f"a second `{st.kind}` statement",
+                               f"the first is at {self.first[st.kind].loc}; keep one")
+                return
+            self.first[st.kind] = st
+        getattr(self, f"st_{st.kind}")(st)
+
+    def st_image(self, st: Statement) -> None:
+        self.image = schema.read_block("image", st.items, schema.IMAGE, self.out, st.loc)
+
+    def st_camera(self, st: Statement) -> None:
+        self.camera_values = schema.read_block("camera", st.items, schema.CAMERA, self.out, st.loc)
+        self.camera_loc = st.loc
+        if self.camera_values.get("orthographic") and self.camera_values.get("perspective"):
+            self.out.error(st.loc, "camera is both `orthographic` and `perspective`", "keep one")
+
+    def st_light(self, st: Statement) -> None:
+        v = schema.read_block("light", st.items, schema.LIGHT, self.out, st.loc)
+        if v["location"] is not None:
+            self.lights.append(ir.Light(v["location"], v["color"], bool(v["shadowless"]), st.loc))
+
+    def st_background(self, st: Statement) -> None:
+        val = st.value
+        if len(val.value) != 3 or min(val.value) < 0 or max(val.value) > 1:
+            self.out.error(val.loc, "background takes a colour <r, g, b> with components in [0, 1]")
+            return
+        self.background = tuple(float(c) for c in val.value)
+
+    def _claim(self, name: str, loc: Loc) -> bool:
+        if name in self.names:
+            self.out.error(loc, f"the name `{name}` is already used",
+                           f"it was defined at {self.names[name]}; pick another name")
+            return False
+        self.names[name] = loc
+        return True
+
+    def st_solid(self, st: Statement) -> None:
+        self._object(st, "solid")
+
+    def st_model(self, st: Statement) -> None:
+        self._object(st, "model")
+
+    def _object(self, st: Statement, kind: str) -> None:
+        name, name_loc = st.names[0]
+        claimed = self._claim(name, name_loc)
+        mesh = self._shape(st)
+        values = schema.read_block(f"{kind} `{name}`", st.items, schema.APPEARANCE, self.out,
+                                   st.loc, extra=schema.OBJECT_EXTRA)
+        appearance = self._appearance(values, st.items)
+        matrix = self._transforms(st.items)
+        if mesh is None or matrix is None or not claimed:
+            return
+        mesh = transform_mesh(mesh, matrix)
+        if kind == "solid":
+            self.solids[name] = ir.Solid(name, st.shape.kind, mesh, appearance, st.loc)
+        else:
+            self.models[name] = ir.Model(name, st.shape.kind, mesh, appearance, st.loc)
+
+    def _shape(self, st: Statement) -> Mesh | None:
+        shape = st.shape
+        if shape.kind == "mesh":
+            file = (self.sf.path.parent / shape.path)
+            try:
+                return load_mesh(file)
+            except ValueError as exc:
+                self.out.error(shape.loc, f"cannot load mesh `{shape.path}`: {exc}",
+                               "mesh paths are relative to the scene file")
+                return None
+        spec = shapes.SHAPES.get(shape.kind)
+        if spec is None:
+            self.out.error(shape.loc, f"unknown shape `{shape.kind}`",
+                           did_you_mean(shape.kind, list(shapes.SHAPES) + ["mesh"]))
+            return None
+        n_errors = len(self.out.errors)
+        params = schema.read_block(f"`{shape.kind}`", shape.items, schema.shape_keys(spec),
+                                   self.out, shape.loc)
+        if len(self.out.errors) > n_errors:
+            return None
+        try:
+            return spec.build(params)
+        except ValueError as exc:
+            self.out.error(shape.loc, f"cannot build `{shape.kind}`: {exc}")
+            return None
+
+    def _appearance(self, values: dict, items: tuple[Item, ...]) -> ir.Appearance:
+        finish: dict[str, float] = {}
+        for item in items:
+            if item.key != "finish":
+                continue
+            if item.block is None:
+                self.out.error(item.loc, "`finish` takes a block",
+                               "write `finish { diffuse 0.7 specular 0.3 }`")
+            elif finish:
+                self.out.error(item.loc, "`finish` is given twice")
+            else:
+                finish = schema.read_block("finish", item.block, schema.FINISH, self.out, item.loc)
+        pigment = values.get("pigment") or (0.8, 0.8, 0.8)
+        return ir.Appearance(pigment, tuple(sorted((k, v) for k, v in finish.items() if v is not None)),
+                             values.get("texture"))
+
+    def _transforms(self, items: tuple[Item, ...]):
+        mats = []
+        ok = True
+        for item in items:
+            key = schema.TRANSFORMS.get(item.key)
+            if key is None:
+                continue
+            v = schema.convert(item.key, key, item, self.out)
+            if v is None:
+                ok = False
+                continue
+            if item.key == "scale":
+                if min(abs(c) for c in v) == 0:
+                    self.out.error(item.loc, "`scale` by zero flattens the object",
+                                   "use a small positive factor instead")
+                    ok = False
+                    continue
+                mats.append(scale_matrix(np.array(v)))
+            elif item.key == "rotate":
+                mats.append(rotate_matrix(np.array(v)))
+            else:
+                mats.append(translate_matrix(np.array(v)))
+        return compose(mats) if ok else None
+
+    def st_path(self, st: Statement) -> None:
+        name, name_loc = st.names[0]
+        claimed = self._claim(name, name_loc)
+        v = schema.read_block(f"path `{name}`", st.items, schema.PATH, self.out, st.loc)
+        given = [k for k in ("pixels", "fractions") if k in {i.key for i in st.items}]
+        if len(given) != 1:
+            self.out.error(st.loc, f"path `{name}` needs exactly one of `pixels` or `fractions`",
+                           "write `pixels <80, 400> <250, 330> ...`")
+            return
+        points = v[given[0]]
+        item = next(i for i in st.items if i.key == given[0])
+        if points is None or not claimed:
+            return
+        if len(points) < 2:
+            self.out.error(item.loc, f"path `{name}` needs at least two points")
+            return
+        self.paths[name] = ir.Path2D(name, np.array(points, dtype=float), st.loc,
+                                     tuple(val.loc for val in item.values))
+        self.path_kinds[name] = given[0]
+
+    def st_place(self, st: Statement) -> None:
+        self.places.append(st)
+
+    # ---- the whole scene ----------------------------------------------------------------
+
+    def finish(self, overrides: Overrides) -> ir.Scene:
+        width = overrides.width or self.image["width"]
+        height = overrides.height or self.image["height"]
+        camera = None
+        if self.camera_values is None:
+            first = self.sf.statements[0].loc if self.sf.statements else None
+            self.out.error(first, "the scene has no camera",
+                           "add `camera { location <0, 2, -5> look_at <0, 0, 0> angle 60 }`")
+        elif self.camera_values["location"] is not None and width and height:
+            v = self.camera_values
+            try:
+                camera = Camera(location=v["location"], look_at=v["look_at"], angle=v["angle"],
+                                width=int(width), height=int(height), sky=v["sky"],
+                                orthographic=bool(v["orthographic"]))
+            except ValueError as exc:
+                self.out.error(self.camera_loc, f"impossible camera: {exc}")
+        paths = self._paths_in_pixels(width, height)
+        placements = self._placements(paths)
+        self.out.raise_if_any()
+        if not self.lights:
+            self.out.warn(self.camera_loc, "the scene has no light; objects show only their ambient colour",
+                          "add `light { location <-20, 30, -20> }`")
+        return ir.Scene(
+            source=self.sf.path, name=self.sf.path.stem, width=int(width), height=int(height),
+            camera=camera, camera_loc=self.camera_loc, lights=tuple(self.lights),
+            background=self.background, solids=tuple(self.solids.values()),
+            models=tuple(self.models.values()), paths=tuple(paths.values()),
+            placements=tuple(placements), warnings=tuple(self.out.warnings))
+
+    def _paths_in_pixels(self, width: int, height: int) -> dict[str, ir.Path2D]:
+        out = {}
+        for name, p in self.paths.items():
+            px = p.pixels * np.array([width, height]) if self.path_kinds[name] == "fractions" else p.pixels
+            outside = (px[:, 0] < 0) | (px[:, 0] > width) | (px[:, 1] < 0) | (px[:, 1] > height)
+            for i in np.flatnonzero(outside):
+                self.out.error(p.point_locs[i], f"point {i + 1} of path `{name}` is outside the "
+                               f"{width}x{height} image",
+                               "pixels run from <0, 0> (top left) to <width, height>")
+            out[name] = replace(p, pixels=px)
+        return out
+
+    def _placements(self, paths: dict[str, ir.Path2D]) -> list[ir.Placement]:
+        from ..place.settings import read_placement  # the placement stage owns its keys
+
+        placements = []
+        used: dict[str, int] = {}
+        for st in self.places:
+            (mname, mloc), (pname, ploc) = st.names
+            model = self.models.get(mname)
+            path = paths.get(pname)
+            if model is None and mname not in self.names:
+                self.out.error(mloc, f"no model named `{mname}`", did_you_mean(mname, self.models))
+            elif model is None and mname in self.solids:
+                self.out.error(mloc, f"`{mname}` is a solid, not a model",
+                               "declare it with `model` to place it")
+            if path is None and pname not in self.names:
+                self.out.error(ploc, f"no path named `{pname}`", did_you_mean(pname, self.paths))
+            base = f"{mname}_along_{pname}"
+            used[base] = used.get(base, 0) + 1
+            name = base if used[base] == 1 else f"{base}_{used[base]}"
+            placement = read_placement(st, name, model, path, self.out)
+            if placement is not None and model is not None and path is not None:
+                placements.append(placement)
+        return placements
+

@@ -1,0 +1,17 @@
+// $header
+// Generated: edit the scene file and recompile instead of editing this file.
+#version 3.7;
+
+global_settings {
+  assumed_gamma 1.0
+  max_trace_level 8
+}
+
+$camera
+
+$lights
+background { color rgb $background }
+
+$includes
+
+$objects

@@ -77,7 +77,8 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
         output = proc.stdout + proc.stderr
         messages = povray_messages(output)
         if proc.returncode != 0 or os.path.getsize(tmp) == 0:
-            detail = "\n".join(messages) or output.strip().splitlines()[-1:] and output.strip().splitlines()[-1]
+            tail = output.strip().splitlines()[-1:]
+            detail = "\n".join(messages or tail)
             raise PovrayError(f"povray failed on {pov} (exit {proc.returncode}):\n{detail}")
         os.replace(tmp, png)
         tmp = None

@@ -11,7 +11,7 @@ from pathlib import Path
 import lark
 from lark import Lark, Token, Tree
 
-from .errors import Loc, SceneError, did_you_mean
+from .errors import Diagnostic, Loc, SceneError, did_you_mean
 
 MAX_INCLUDE_DEPTH = 16
 
@@ -206,6 +206,13 @@ def _syntax_error(b: _Builder, text: str, exc: lark.exceptions.LarkError) -> Sce
                                  "expected " + ", ".join(_describe(expected)))
         loc = b.tok_loc(tok)
         got = f"`{tok}`" if tok.type != "$END" else "end of file"
+        where = _unclosed_brace(text)
+        if where and where < (loc.line, loc.col) and tok.type != "RBRACE":
+            return SceneError([
+                Diagnostic(b.loc(*where), "this `{` is never closed",
+                           f"add the missing `}}` before line {loc.line}"),
+                Diagnostic(loc, f"unexpected {got}: this is still inside the block opened at "
+                           f"line {where[0]}")])
         hint = ""
         if tok.type == "NAME" and {"BLOCK_KW", "SOLID"} & expected:
             hint = did_you_mean(str(tok), _STATEMENT_WORDS)

@@ -41,6 +41,27 @@ def resolve(sf: SceneFile, overrides: Overrides = Overrides()) -> ir.Scene:
 _SINGLE = ("image", "camera", "background")
 
 
+def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
+                  base: ir.Appearance = ir.Appearance()) -> ir.Appearance:
+    """pigment, finish { } and texture of a block, over `base` (what is not given is kept)."""
+    finish: dict[str, float] = {}
+    given = False
+    for item in items:
+        if item.key != "finish":
+            continue
+        if item.block is None:
+            out.error(item.loc, "`finish` takes a block", "write `finish { diffuse 0.7 specular 0.3 }`")
+        elif given:
+            out.error(item.loc, "`finish` is given twice")
+        else:
+            given = True
+            finish = schema.read_block("finish", item.block, schema.FINISH, out, item.loc)
+    return ir.Appearance(
+        values.get("pigment") or base.pigment,
+        tuple(sorted((k, v) for k, v in finish.items() if v is not None)) if given else base.finish,
+        values.get("texture") or base.texture)
+
+
 class _Resolver:
     def __init__(self, sf: SceneFile):
         self.sf = sf
@@ -110,7 +131,7 @@ class _Resolver:
         mesh = self._shape(st)
         values = schema.read_block(f"{kind} `{name}`", st.items, schema.APPEARANCE, self.out,
                                    st.loc, extra=schema.OBJECT_EXTRA)
-        appearance = self._appearance(values, st.items)
+        appearance = appearance_of(values, st.items, self.out)
         matrix = self._transforms(st.items)
         if mesh is None or matrix is None or not claimed:
             return
@@ -145,22 +166,6 @@ class _Resolver:
         except ValueError as exc:
             self.out.error(shape.loc, f"cannot build `{shape.kind}`: {exc}")
             return None
-
-    def _appearance(self, values: dict, items: tuple[Item, ...]) -> ir.Appearance:
-        finish: dict[str, float] = {}
-        for item in items:
-            if item.key != "finish":
-                continue
-            if item.block is None:
-                self.out.error(item.loc, "`finish` takes a block",
-                               "write `finish { diffuse 0.7 specular 0.3 }`")
-            elif finish:
-                self.out.error(item.loc, "`finish` is given twice")
-            else:
-                finish = schema.read_block("finish", item.block, schema.FINISH, self.out, item.loc)
-        pigment = values.get("pigment") or (0.8, 0.8, 0.8)
-        return ir.Appearance(pigment, tuple(sorted((k, v) for k, v in finish.items() if v is not None)),
-                             values.get("texture"))
 
     def _transforms(self, items: tuple[Item, ...]):
         mats = []

@@ -179,6 +179,7 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
     """
     values: dict[str, Any] = {}
     seen: dict[str, Item] = {}
+    misspelled: set[str] = set()  # keys an unknown key was taken for: no "needs" error too
     extra = extra or {}
     for item in items:
         if item.key in extra:
@@ -186,6 +187,7 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
         key = keys.get(item.key)
         if key is None:
             hint = did_you_mean(item.key, list(keys) + list(extra))
+            misspelled.update(k for k in keys if hint == f"did you mean `{k}`?")
             out.error(item.loc, f"unknown key `{item.key}` in {what}", hint)
             continue
         if item.key in seen:
@@ -197,7 +199,8 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
     for name, key in keys.items():
         if name not in seen:
             if key.default is REQUIRED:
-                out.error(where, f"{what} needs `{name}`", f"add `{_example(key, name)}`")
+                if name not in misspelled:
+                    out.error(where, f"{what} needs `{name}`", f"add `{_example(key, name)}`")
                 values[name] = None
             else:
                 values[name] = key.default

@@ -1,0 +1,182 @@
+"""The `scenec` command: compile, render and check `.place` scenes.
+
+Exit codes: 0 ok, 1 scene error (located diagnostics), 2 usage error, 3 POV-Ray failed or is
+missing, 70 internal error (one line; `--traceback` shows the stack).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import traceback
+from pathlib import Path
+
+from . import __version__
+
+EXIT_OK, EXIT_SCENE, EXIT_USAGE, EXIT_POVRAY, EXIT_INTERNAL = 0, 1, 2, 3, 70
+
+EPILOG = """\
+exit codes:
+  0   success
+  1   the scene has errors (printed as file:line:col with the line and a hint)
+  2   wrong command-line usage
+  3   povray is missing or failed (its own messages are relayed)
+  70  internal error in scenec (rerun with --traceback and report it)
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse exits 2 on usage errors already; keep its text
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_USAGE, f"scenec: error: {message}\n")
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 1 <= value <= 16384:
+        raise argparse.ArgumentTypeError(f"must be between 1 and 16384, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="scenec", description="Compile .place scenes to POV-Ray and render them.",
+                     epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"scenec {__version__}")
+    parser.add_argument("--traceback", action="store_true", help="show the stack of an internal error")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    def scene_command(name: str, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text, epilog=EPILOG,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p.add_argument("scene", type=Path, help="the .place file")
+        p.add_argument("--width", type=_positive, help="image width in pixels (overrides `image`)")
+        p.add_argument("--height", type=_positive, help="image height in pixels (overrides `image`)")
+        p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+        return p
+
+    p = scene_command("compile", "parse, build and write build/NAME/NAME.pov and its .inc files")
+    p.add_argument("-o", "--outdir", type=Path, help="output folder (default build/NAME)")
+    p = scene_command("render", "compile, then render the scene with povray to a PNG")
+    p.add_argument("-o", "--output", type=Path, help="the PNG (default build/NAME/NAME.png)")
+    p.add_argument("--outdir", type=Path, help="folder for the compiled files (default build/NAME)")
+    p.add_argument("--no-antialias", action="store_true", help="faster, jagged render")
+    scene_command("check", "parse and resolve only: report every error, write nothing")
+    sub.add_parser("keys", help="list every block's keys with their types and defaults")
+    return parser
+
+
+def _say(args, text: str) -> None:
+    if not args.quiet:
+        print(text, file=sys.stderr)
+
+
+def _load(args):
+    from .lang.resolve import Overrides, load_scene
+
+    if args.scene.suffix != ".place":
+        _say(args, f"scenec: warning: {args.scene} does not end in .place")
+    scene = load_scene(args.scene, Overrides(args.width, args.height))
+    for warning in scene.warnings:
+        print(warning.format(), file=sys.stderr)
+    return scene
+
+
+def _compile(args, scene, outdir: Path):
+    from .compile import compile_scene
+
+    start = time.perf_counter()
+    result = compile_scene(scene, outdir, _display(args.scene), progress=lambda m: _say(args, m))
+    _say(args, f"scenec: wrote {result.pov} and {len(result.files) - 1} include file(s) "
+               f"in {time.perf_counter() - start:.2f} s")
+    return result
+
+
+def _display(path: Path) -> str:
+    """The scene path as the user wrote it: generated headers name it this way."""
+    return str(path)
+
+
+def list_keys() -> str:
+    """Every block and shape with its keys, types, defaults and docs (the language's tables)."""
+    from .geometry import shapes
+    from .lang import schema
+
+    blocks = {"image": schema.IMAGE, "camera": schema.CAMERA, "light": schema.LIGHT,
+              "path": schema.PATH, "finish": schema.FINISH,
+              "solid/model": {**schema.APPEARANCE, **schema.OBJECT_EXTRA}}
+    blocks.update({f"shape {n}" + (" (model)" if s.model else ""): schema.shape_keys(s)
+                   for n, s in shapes.SHAPES.items()})
+    lines = []
+    for block, keys in blocks.items():
+        lines.append(f"{block}:")
+        for name, key in keys.items():
+            default = "required" if key.default is schema.REQUIRED else (
+                "" if key.default in (None, False) else f"default {_fmt(key.default)}")
+            lines.append(f"  {name:<14} {schema.describe(key):<30} {default:<22} {key.doc}".rstrip())
+    return "\n".join(lines)
+
+
+def _fmt(value) -> str:
+    if isinstance(value, tuple):
+        return "<" + ", ".join(_fmt(v) for v in value) + ">"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def run(args) -> int:
+    if args.command == "keys":
+        print(list_keys())
+        return EXIT_OK
+    scene = _load(args)
+    if args.command == "check":
+        _say(args, f"scenec: {args.scene}: ok ({len(scene.solids)} solids, {len(scene.models)} "
+                   f"models, {len(scene.placements)} placements)")
+        return EXIT_OK
+    outdir = args.outdir or Path("build") / scene.name
+    result = _compile(args, scene, outdir)
+    if args.command == "compile":
+        return EXIT_OK
+    from .render import render
+
+    png = args.output or outdir / f"{scene.name}.png"
+    start = time.perf_counter()
+    _say(args, f"scenec: rendering {scene.width}x{scene.height} with povray ...")
+    rendered = render(result.pov, png, scene.width, scene.height, antialias=not args.no_antialias)
+    for message in rendered.warnings:
+        print(message, file=sys.stderr)
+    print(f"scenec: rendered {png} in {time.perf_counter() - start:.1f} s")
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from .lang.errors import SceneError
+    from .render import PovrayError
+
+    try:
+        return run(args)
+    except SceneError as exc:
+        print(exc.format(), file=sys.stderr)
+        return EXIT_SCENE
+    except PovrayError as exc:
+        print(f"scenec: {exc}", file=sys.stderr)
+        return EXIT_POVRAY
+    except KeyboardInterrupt:
+        print("scenec: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # the one place that turns a bug into exit 70
+        if getattr(args, "traceback", False):
+            traceback.print_exc()
+        else:
+            print(f"scenec: internal error: {type(exc).__name__}: {exc} (rerun with --traceback)",
+                  file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""mesh2 includes and .pov scenes: structure, number format, degenerate faces, and POV-Ray's
+own parser as the judge (exit 0, no warnings)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+import scenec
+from scenec.emit.pov import EmitObject, drop_degenerate_faces, mesh2_include, texture_text
+from scenec.geometry.mesh import Mesh
+from scenec.ir import Appearance
+
+TRI = Mesh(
+    vertices=np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 2, 0]], float) + 0.1,
+    faces=np.array([[0, 1, 2], [1, 3, 2], [0, 0, 1], [0, 3, 4]]),  # repeated index; collinear
+    normals=np.tile([0.0, 0.0, 2.0], (5, 1)),
+)
+OBJ = EmitObject("tri-angle", TRI, Appearance(), "solid `tri-angle` from a.place:3")
+
+
+def test_degenerate_faces_are_dropped():
+    assert drop_degenerate_faces(TRI).tolist() == [[0, 1, 2], [1, 3, 2]]
+
+
+def test_degenerate_in_single_precision_is_dropped():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1e-9, 0], [0, 1, 0]], float) + 1000.0
+    mesh = Mesh(v, np.array([[0, 1, 2], [0, 1, 3]]), np.tile([0.0, 0, 1], (4, 1)))
+    assert drop_degenerate_faces(mesh).tolist() == [[0, 1, 3]]
+
+
+def test_mesh2_layout():
+    text = mesh2_include(OBJ, "a.place")
+    lines = text.splitlines()
+    assert lines[0] == f"// scenec {scenec.__version__}: solid `tri-angle` from a.place:3"
+    assert "#ifndef (scenec_inc_tri_angle)" in text and "#declare scenec_tri_angle = mesh2 {" in text
+    assert "#version 3.7;" in text and text.rstrip().endswith("#end")
+    assert "normal_indices" not in text
+    faces = re.search(r"face_indices \{\n  (\d+),\n(.*?)\n  \}", text, re.S)
+    assert faces[1] == "2" and faces[2].split("\n") == ["  <0,1,2>,", "  <1,3,2>"]
+    normals = re.search(r"normal_vectors \{\n  5,\n  <([^>]*)>", text)[1]
+    assert normals == "0,0,1"  # unit length on output
+    assert "  <0.100000001,0.100000001,0.100000001>" not in text  # %.9g of 0.1 is 0.1
+    assert "  <0.1,0.1,0.1>" in text
+
+
+def test_non_finite_vertices_are_refused():
+    bad = Mesh(TRI.vertices * np.array([np.nan, 1, 1]), TRI.faces, TRI.normals)
+    with pytest.raises(ValueError, match="non-finite"):
+        mesh2_include(EmitObject("bad", bad, Appearance(), "x"), "a.place")
+
+
+def test_texture_text():
+    assert texture_text(Appearance((1, 0.5, 0), (("diffuse", 0.7),))) == (
+        "texture { pigment { color rgb <1, 0.5, 0> } finish { diffuse 0.7 } }")
+    assert texture_text(Appearance(texture="pigment { checker }")) == "texture { pigment { checker } }"
+
+
+@pytest.mark.povray
+def test_povray_parses_include_twice_without_warnings(tmp_path):
+    """The guard makes a second #include harmless; the #version is restored afterwards."""
+    (tmp_path / "tri.inc").write_text(mesh2_include(OBJ, "a.place"))
+    (tmp_path / "t.pov").write_text(
+        "#version 3.6;\nglobal_settings { assumed_gamma 1.0 }\n"
+        '#include "tri.inc"\n#include "tri.inc"\n'
+        '#if (version != 3.6) #error "version not restored" #end\n'
+        "camera { location <0.5, 0.5, -3> look_at <0.5, 0.5, 0> }\n"
+        "object { scenec_tri_angle pigment { rgb 1 } }\n")
+    proc = subprocess.run(["povray", "+It.pov", "-Ot.png", "+W16", "+H12", "-D", "-V", "+WT1"],
+                          cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "Parse Warning" not in proc.stderr and "Possible Parse Error" not in proc.stderr

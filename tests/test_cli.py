@@ -1,0 +1,129 @@
+"""The command line: exit codes, outputs, and that failure leaves nothing behind."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import scenec
+from scenec import cli
+from tests.helpers import files_under, run_cli
+
+SCENE = """
+image  { width 160 height 120 }
+camera { location <0, 2, -5>  look_at <0, 0.5, 0>  angle 50 }
+light  { location <-5, 8, -5> }
+solid floor { plane { size 10 } pigment <0.8, 0.8, 0.8> }
+solid cube  { box { corner1 <-0.5, 0, -0.5>  corner2 <0.5, 1, 0.5> } rotate <0, 30, 0> }
+"""
+
+
+@pytest.fixture
+def scene(tmp_path) -> Path:
+    path = tmp_path / "cube.place"
+    path.write_text(SCENE)
+    return path
+
+
+def test_version(capsys):
+    code, out, _ = run_cli(capsys, "--version")
+    assert code == 0 and out.strip() == f"scenec {scenec.__version__}"
+
+
+def test_usage_error_exits_2(capsys):
+    code, _, err = run_cli(capsys, "compile")
+    assert code == 2 and "scene" in err
+    code, _, err = run_cli(capsys, "render", "x.place", "--width", "0")
+    assert code == 2 and "--width" in err
+
+
+def test_help_documents_exit_codes(capsys):
+    code, out, _ = run_cli(capsys, "--help")
+    assert code == 0
+    for line in ("0   success", "1   the scene has errors", "2   wrong command-line usage",
+                 "3   povray is missing or failed", "70  internal error"):
+        assert line in out
+
+
+def test_check_writes_nothing(scene, capsys, tmp_path):
+    before = files_under(tmp_path)
+    code, _, err = run_cli(capsys, "check", scene)
+    assert code == 0, err
+    assert "2 solids" in err
+    assert files_under(tmp_path) == before
+
+
+def test_compile_writes_pov_and_includes(scene, capsys, tmp_path):
+    out = tmp_path / "out"
+    code, _, err = run_cli(capsys, "compile", scene, "-o", out)
+    assert code == 0, err
+    assert [p.name for p in files_under(out)] == ["cube.inc", "cube.pov", "floor.inc"]
+
+
+def test_compile_is_byte_identical(scene, capsys, tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    assert run_cli(capsys, "compile", scene, "-o", first)[0] == 0
+    assert run_cli(capsys, "compile", scene, "-o", second)[0] == 0
+    for a in files_under(first):
+        assert a.read_bytes() == (second / a.name).read_bytes(), a.name
+
+
+def test_missing_scene_file_exits_1(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "compile", tmp_path / "nope.place")
+    assert code == 1 and "no such file" in err and "Traceback" not in err
+
+
+def test_scene_error_keeps_previous_output(scene, capsys, tmp_path):
+    """A failed compile neither deletes nor half-overwrites the last good output."""
+    out = tmp_path / "out"
+    assert run_cli(capsys, "compile", scene, "-o", out)[0] == 0
+    before = {p: p.read_bytes() for p in files_under(out)}
+    scene.write_text(SCENE.replace("size 10", "size ten"))
+    code, _, err = run_cli(capsys, "compile", scene, "-o", out)
+    assert code == 1 and "cube.place:5:" in err
+    assert {p: p.read_bytes() for p in files_under(out)} == before
+
+
+def test_internal_error_is_one_line_and_exit_70(scene, capsys, monkeypatch):
+    def boom(*args, **kwargs):
+        raise RuntimeError("kaboom")
+
+    monkeypatch.setattr("scenec.compile.compile_scene", boom)
+    code, _, err = run_cli(capsys, "compile", scene)
+    assert code == cli.EXIT_INTERNAL == 70
+    assert err.strip().splitlines()[-1] == (
+        "scenec: internal error: RuntimeError: kaboom (rerun with --traceback)")
+    assert "Traceback" not in err
+    code, _, err = run_cli(capsys, "--traceback", "compile", scene)
+    assert code == 70 and "Traceback" in err and "kaboom" in err
+
+
+def test_missing_povray_exits_3(scene, capsys, monkeypatch, tmp_path):
+    monkeypatch.setattr("shutil.which", lambda name: None)
+    code, _, err = run_cli(capsys, "render", scene, "-o", tmp_path / "x.png")
+    assert code == 3 and "povray" in err and "apt-get install -y povray" in err
+    assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.povray
+def test_render_writes_png_of_requested_size(scene, capsys, tmp_path):
+    from scenec.imagecmp import read_pixels
+
+    png = tmp_path / "cube.png"
+    code, out, err = run_cli(capsys, "render", scene, "-o", png, "--outdir", tmp_path / "b",
+                             "--width", "80", "--height", "60")
+    assert code == 0, err
+    assert str(png) in out
+    pixels = read_pixels(png)
+    assert pixels.shape == (60, 80, 3)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+@pytest.mark.povray
+def test_povray_error_is_relayed_with_file_and_line(scene, capsys, tmp_path):
+    scene.write_text(SCENE.replace("<0.8, 0.8, 0.8>", "<0.8, 0.8, 0.8>\n  texture \"pigment { colr }\""))
+    code, _, err = run_cli(capsys, "render", scene, "-o", tmp_path / "x.png", "--outdir", tmp_path / "b")
+    assert code == 3, err
+    assert "cube.pov:" in err and "povray:" in err
+    assert not (tmp_path / "x.png").exists()

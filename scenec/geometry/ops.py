@@ -23,6 +23,7 @@ __all__ = [
     "face_cross",
     "face_normals",
     "facet_mesh",
+    "grid_faces",
     "normalize",
     "ring_strip",
     "smooth_normals",
@@ -143,6 +144,20 @@ def facet_mesh(vertices: np.ndarray, faces: np.ndarray, facet: np.ndarray) -> Me
         faces=inverse.reshape(-1, 3),
         normals=normalize(facet_cross)[unique_pairs[:, 0]],
     )
+
+
+def grid_faces(rows: int, cols: int) -> np.ndarray:
+    """(2 (rows - 1)(cols - 1), 3) int64 triangles of a rows x cols vertex grid, row-major.
+
+    Vertex [i, j] has index i * cols + j. Each cell becomes (p00, p10, p11) and (p00, p11, p01),
+    so a face's normal is t_i x t_j (t_i along the row index i, t_j along the column index j).
+    """
+    index = np.arange(rows * cols, dtype=np.int64).reshape(rows, cols)
+    p00, p10 = index[:-1, :-1], index[1:, :-1]
+    p01, p11 = index[:-1, 1:], index[1:, 1:]
+    first = np.stack([p00, p10, p11], axis=-1).reshape(-1, 3)
+    second = np.stack([p00, p11, p01], axis=-1).reshape(-1, 3)
+    return np.concatenate([first, second])
 
 
 def ring_strip(

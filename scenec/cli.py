@@ -59,12 +59,21 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
         return p
 
-    p = scene_command("compile", "parse, build and write build/NAME/NAME.pov and its .inc files")
+    p = scene_command("compile", "parse, build and write build/NAME/NAME.pov, its .inc files "
+                      "and report.json")
     p.add_argument("-o", "--outdir", type=Path, help="output folder (default build/NAME)")
+    p.add_argument("--export-ffd", action="store_true",
+                   help="also write PLACEMENT.ffd.npz: the lattice, knots and placed mesh")
     p = scene_command("render", "compile, then render the scene with povray to a PNG")
     p.add_argument("-o", "--output", type=Path, help="the PNG (default build/NAME/NAME.png)")
     p.add_argument("--outdir", type=Path, help="folder for the compiled files (default build/NAME)")
     p.add_argument("--no-antialias", action="store_true", help="faster, jagged render")
+    p = scene_command("preview", "draw the camera view without POV-Ray, with each placement's "
+                      "path, offsets, ray hits (misses in red) and contact net overlaid")
+    p.add_argument("-o", "--output", type=Path, help="the PNG (default build/NAME/NAME.preview.png)")
+    p = scene_command("export", "write the placed meshes as OBJ, PLY or GLB files")
+    p.add_argument("--format", choices=("obj", "ply", "glb"), default="obj")
+    p.add_argument("-o", "--outdir", type=Path, help="output folder (default build/NAME)")
     scene_command("check", "parse and resolve only: report every error, write nothing")
     sub.add_parser("keys", help="list every block's keys with their types and defaults")
     return parser
@@ -90,10 +99,53 @@ def _compile(args, scene, outdir: Path):
     from .compile import compile_scene
 
     start = time.perf_counter()
-    result = compile_scene(scene, outdir, _display(args.scene), progress=lambda m: _say(args, m))
-    _say(args, f"scenec: wrote {result.pov} and {len(result.files) - 1} include file(s) "
+    result = compile_scene(scene, outdir, _display(args.scene), progress=lambda m: _say(args, m),
+                           export_ffd=getattr(args, "export_ffd", False))
+    for warning in result.warnings:
+        print(warning.format(), file=sys.stderr)
+    n_inc = sum(1 for f in result.files if f.suffix == ".inc")
+    _say(args, f"scenec: wrote {result.pov}, {n_inc} include file(s) and report.json "
                f"in {time.perf_counter() - start:.2f} s")
     return result
+
+
+def _placed(args, scene):
+    from .place.stage import run_placements
+
+    placed, warnings = run_placements(scene, progress=lambda m: _say(args, m))
+    for warning in warnings:
+        print(warning.format(), file=sys.stderr)
+    return placed
+
+
+def preview(args, scene, outdir: Path) -> int:
+    from .preview import preview_image, write_png
+
+    png = args.output or outdir / f"{scene.name}.preview.png"
+    png.parent.mkdir(parents=True, exist_ok=True)
+    write_png(png, preview_image(scene, _placed(args, scene) if scene.placements else []))
+    print(f"scenec: preview {png}")
+    return EXIT_OK
+
+
+def export(args, scene, outdir: Path) -> int:
+    import trimesh
+
+    from .emit.files import write_all
+
+    placed = _placed(args, scene) if scene.placements else []
+    if not placed:
+        print("scenec: the scene has no placements to export", file=sys.stderr)
+        return EXIT_SCENE
+    files = {}
+    for p in placed:
+        mesh = trimesh.Trimesh(p.mesh.vertices, p.mesh.faces, vertex_normals=p.mesh.normals,
+                               process=False)
+        files[outdir / f"{p.placement.name}.{args.format}"] = mesh.export(file_type=args.format)
+    write_all(files)
+    for path in sorted(files):
+        print(f"scenec: wrote {path}")
+    return EXIT_OK
 
 
 def _display(path: Path) -> str:
@@ -136,7 +188,11 @@ def run(args) -> int:
         _say(args, f"scenec: {args.scene}: ok ({len(scene.solids)} solids, {len(scene.models)} "
                    f"models, {len(scene.placements)} placements)")
         return EXIT_OK
-    outdir = args.outdir or Path("build") / scene.name
+    outdir = getattr(args, "outdir", None) or Path("build") / scene.name
+    if args.command == "preview":
+        return preview(args, scene, outdir)
+    if args.command == "export":
+        return export(args, scene, outdir)
     result = _compile(args, scene, outdir)
     if args.command == "compile":
         return EXIT_OK

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import io
+import json
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from .emit.files import write_all
 from .emit.pov import EmitObject, scene_files
@@ -18,19 +23,49 @@ class CompileResult:
     pov: Path
     files: list[Path]
     report: dict = field(default_factory=dict)
+    placed: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
 
-def emit_objects(scene: Scene, scene_file: str) -> list[EmitObject]:
-    """The solids of the scene as objects to write."""
-    return [EmitObject(s.name, s.mesh, s.appearance, f"solid `{s.name}` from {scene_file}:{s.loc.line}")
-            for s in scene.solids]
+def emit_objects(scene: Scene, scene_file: str, placed: list) -> list[EmitObject]:
+    """The solids, then the placed models, as objects to write."""
+    objects = [EmitObject(s.name, s.mesh, s.appearance, f"solid `{s.name}` from {scene_file}:{s.loc.line}")
+               for s in scene.solids]
+    objects += [EmitObject(p.placement.name, p.mesh, p.placement.appearance,
+                           f"place `{p.placement.model.name}` along `{p.placement.path.name}` "
+                           f"from {scene_file}:{p.placement.loc.line}") for p in placed]
+    return objects
+
+
+def ffd_npz(placed) -> bytes:
+    """The placement's FFD and placed mesh as an .npz (see README: `--export-ffd`)."""
+    buffer = io.BytesIO()
+    v = placed.volume
+    np.savez(buffer, lattice=v.lattice, knots_u=v.knots[0], knots_v=v.knots[1], knots_w=v.knots[2],
+             degrees=np.array(v.degrees), uvw=placed.uvw, vertices=placed.mesh.vertices,
+             faces=placed.mesh.faces, normals=placed.mesh.normals)
+    return buffer.getvalue()
 
 
 def compile_scene(scene: Scene, outdir: Path, scene_file: str,
-                  progress: Progress | None = None) -> CompileResult:
+                  progress: Progress | None = None, export_ffd: bool = False) -> CompileResult:
     """Build every object and write the scene's files atomically (all or none)."""
-    objects = emit_objects(scene, scene_file)
-    files = scene_files(scene, objects, outdir, scene_file)
+    start = time.perf_counter()
+    placed, warnings = [], []
+    if scene.placements:
+        from .place.stage import run_placements
+
+        placed, warnings = run_placements(scene, progress)
+    objects = emit_objects(scene, scene_file, placed)
+    files: dict[Path, str | bytes] = dict(scene_files(scene, objects, outdir, scene_file))
+    report = {
+        "scene": scene_file, "seconds": round(time.perf_counter() - start, 4),
+        "placements": {p.placement.name: p.report for p in placed},
+    }
+    files[outdir / "report.json"] = json.dumps(report, indent=2, sort_keys=True) + "\n"
+    if export_ffd:
+        for p in placed:
+            files[outdir / f"{p.placement.name}.ffd.npz"] = ffd_npz(p)
     write_all(files)
     pov = outdir / f"{scene.name}.pov"
-    return CompileResult(pov, sorted(files))
+    return CompileResult(pov, sorted(files), report, placed, warnings)

@@ -58,7 +58,7 @@ def test_compile_writes_pov_and_includes(scene, capsys, tmp_path):
     out = tmp_path / "out"
     code, _, err = run_cli(capsys, "compile", scene, "-o", out)
     assert code == 0, err
-    assert [p.name for p in files_under(out)] == ["cube.inc", "cube.pov", "floor.inc"]
+    assert [p.name for p in files_under(out)] == ["cube.inc", "cube.pov", "floor.inc", "report.json"]
 
 
 def test_compile_is_byte_identical(scene, capsys, tmp_path):
@@ -66,6 +66,8 @@ def test_compile_is_byte_identical(scene, capsys, tmp_path):
     assert run_cli(capsys, "compile", scene, "-o", first)[0] == 0
     assert run_cli(capsys, "compile", scene, "-o", second)[0] == 0
     for a in files_under(first):
+        if a.name == "report.json":  # holds timings
+            continue
         assert a.read_bytes() == (second / a.name).read_bytes(), a.name
 
 

@@ -177,6 +177,7 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
     reported at `where` (the block's location). Keys in `extra` are skipped (the caller
     handles them, e.g. transforms that may repeat).
     """
+    items = _join_enum_words(items, keys)
     values: dict[str, Any] = {}
     seen: dict[str, Item] = {}
     misspelled: set[str] = set()  # keys an unknown key was taken for: no "needs" error too
@@ -205,6 +206,26 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
             else:
                 values[name] = key.default
     return values
+
+
+def _join_enum_words(items: tuple[Item, ...], keys: Mapping[str, Key]) -> tuple[Item, ...]:
+    """`volume extrued`: a misspelt choice is not a reserved word, so it parses as a second,
+    bare key. Give it back to the enum key before it, so the error names the real mistake."""
+    out: list[Item] = []
+    skip = False
+    for i, item in enumerate(items):
+        if skip:
+            skip = False
+            continue
+        key = keys.get(item.key)
+        nxt = items[i + 1] if i + 1 < len(items) else None
+        if (key is not None and key.kind == "enum" and not item.values and item.block is None
+                and nxt is not None and not nxt.values and nxt.block is None and nxt.key not in keys):
+            out.append(Item(item.key, item.loc, (Value("word", nxt.key, nxt.loc),)))
+            skip = True
+        else:
+            out.append(item)
+    return tuple(out)
 
 
 def shape_keys(spec: shapes.ShapeSpec) -> dict[str, Key]:

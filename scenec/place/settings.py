@@ -13,7 +13,7 @@ PLACE = {
                  "depth, or `N px` (default: half the model's width)"),
     "height": Key("float", None, 1e-9, doc="height h of the volume above the terrain, world "
                   "units (default: the model's height)"),
-    "volume": Key("enum", "extrude", choices=("extrude", "offset"),
+    "volume": Key("enum", "offset", choices=("offset", "extrude"),
                   doc="F1: extrude along the view direction (Eq. 5); F2: offset along normals (Eq. 6)"),
     "samples": Key("ints", (96, 9), 2, 4096, "rays along and across the path", count=2),
     "degree": Key("int", 3, 1, 5, "degree of the contact surface and lattice (order = degree + 1)"),
@@ -26,7 +26,7 @@ PLACE = {
 }
 
 
-SUPPORTED = False  # the placement stage is switched on when scenec/place/stage.py lands
+SUPPORTED = True
 
 
 def read_placement(st: Statement, name: str, model: ir.Model | None, path: ir.Path2D | None,

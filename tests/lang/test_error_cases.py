@@ -1,6 +1,7 @@
 """Malformed scenes as data files: each `tests/lang/cases/*.place` starts with the diagnostics
 it must produce (`// expect: FILE:LINE:COL: error: MESSAGE` and `// hint: TEXT` lines, matched as
-prefixes in order). Every case must exit 1, print no traceback and write no file."""
+prefixes in order); `// only: compile` marks errors found by the placement stage, which
+`scenec check` does not run. Every case must exit 1, print no traceback and write no file."""
 
 from __future__ import annotations
 
@@ -21,8 +22,15 @@ def _expectations(case: Path) -> tuple[list[str], list[str]]:
     return expects, [h for h in hints if h]
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.stem for c in CASES])
-@pytest.mark.parametrize("command", ["check", "compile"])
+def _runs(case: Path) -> list[str]:
+    only = re.search(r"^// only: (\w+)", case.read_text(), re.M)
+    return [only[1]] if only else ["check", "compile"]
+
+
+RUNS = [(case, command) for case in CASES for command in _runs(case)]
+
+
+@pytest.mark.parametrize(("case", "command"), RUNS, ids=[f"{c}-{k.stem}" for k, c in RUNS])
 def test_error_case(case, command, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(case.parent)
     out = tmp_path / "out"

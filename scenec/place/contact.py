@@ -1,0 +1,121 @@
+"""Contact (§3.1): the strip R(u, v) sampled on a grid, one camera ray per sample, first hits.
+
+The half-width is a world distance d at the terrain: it becomes d(u) pixels from the depth of
+the hit under C(u) (perspective: d * f / depth with f the focal length in pixels; orthographic:
+d * W / image width in world units). Rays that miss follow `on_miss`:
+  error   the placement fails, naming the u-ranges that missed;
+  floor   a missed ray stops at the level (y) of the lowest hit of the placement;
+  extend  a missed ray stops at the depth interpolated from its hit neighbours along u.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..camera import Camera
+from ..raycast import Raycaster
+from .sketch import Sketch
+
+
+class MissError(ValueError):
+    """Rays of the strip hit nothing; `ranges` are (u0, u1) intervals of the path."""
+
+    def __init__(self, ranges: list[tuple[float, float]], n_missed: int, n_rays: int):
+        self.ranges = ranges
+        text = ", ".join(f"u {a:.2f}..{b:.2f}" for a, b in ranges[:6])
+        super().__init__(f"{n_missed} of {n_rays} rays hit nothing ({text}"
+                         f"{', ...' if len(ranges) > 6 else ''})")
+
+
+@dataclass(frozen=True)
+class ContactGrid:
+    """Hits on an (nu, nv) grid of the strip: u (nu,), v (nv,), pixels (nu, nv, 2), origins and
+    unit directions (nu, nv, 3) of the rays, points (nu, nv, 3), missed (nu, nv) bool (before
+    `on_miss` filled them), half_width_px (nu,)."""
+
+    u: np.ndarray
+    v: np.ndarray
+    pixels: np.ndarray
+    origins: np.ndarray
+    directions: np.ndarray
+    points: np.ndarray
+    missed: np.ndarray
+    half_width_px: np.ndarray
+
+
+def _pixels_per_world_unit(camera: Camera, points: np.ndarray) -> np.ndarray:
+    """(n,) pixels spanned by one world unit across the view at each point's depth."""
+    if camera.orthographic:
+        return np.full(len(points), camera.width / camera.ortho_size[0])
+    _, depth = camera.project(points)
+    focal = 0.5 * camera.width / math.tan(math.radians(camera.angle) / 2.0)
+    return focal / depth
+
+
+def _fill_along_u(t: np.ndarray, missed: np.ndarray) -> np.ndarray:
+    """Ray parameters of missed samples interpolated from hit neighbours along u, per v."""
+    out = t.copy()
+    index = np.arange(t.shape[0])
+    for j in range(t.shape[1]):  # a loop over the few columns across the strip
+        hit = ~missed[:, j]
+        if hit.any():
+            out[~hit, j] = np.interp(index[~hit], index[hit], t[hit, j])
+    return out
+
+
+def _missed_ranges(u: np.ndarray, missed_u: np.ndarray) -> list[tuple[float, float]]:
+    ranges = []
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], missed_u.astype(np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        ranges.append((float(u[a]), float(u[b - 1])))
+    return ranges
+
+
+def shoot(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tuple[str, float],
+          samples: tuple[int, int], on_miss: str) -> ContactGrid:
+    """Cast the strip's rays; raises MissError (on_miss error) and OffsetError (sketch)."""
+    nu, nv = samples
+    u = np.linspace(0.0, 1.0, nu)
+    v = np.linspace(0.0, 1.0, nv)
+    centre, _, _ = sketch.evaluate(u)
+    kind, amount = half_width
+    if kind == "px":
+        half_px = np.full(nu, amount)
+    else:
+        origins, directions = camera.rays(centre)
+        hits = raycaster.first_hits(origins, directions)
+        if not hits.hit.any():
+            raise MissError([(0.0, 1.0)], nu, nu)
+        t = _fill_along_u(hits.t[:, None], ~hits.hit[:, None])[:, 0]
+        half_px = amount * _pixels_per_world_unit(camera, origins + t[:, None] * directions)
+    sketch.check_offset(u, half_px)
+    pixels = sketch.strip(u, v, half_px)
+    flat = pixels.reshape(-1, 2)
+    origins, directions = camera.rays(flat)
+    hits = raycaster.first_hits(origins, directions)
+    missed = ~hits.hit.reshape(nu, nv)
+    t = hits.t.reshape(nu, nv)
+    if missed.any():
+        if on_miss == "error" or missed.all():
+            raise MissError(_missed_ranges(u, missed.any(axis=1)), int(missed.sum()), missed.size)
+        if on_miss == "extend":
+            t = _fill_along_u(t, missed)
+            still = ~np.isfinite(t)  # columns with no hit at all: from across the strip
+            t = _fill_along_u(t.T, still.T).T
+        else:  # floor: the level of the lowest hit
+            floor_y = float(np.nanmin(hits.points[:, 1]))
+            dy = directions[:, 1].reshape(nu, nv)
+            oy = origins[:, 1].reshape(nu, nv)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_floor = (floor_y - oy) / dy
+            if np.any(missed & ~(t_floor > 0)):
+                raise MissError(_missed_ranges(u, (missed & ~(t_floor > 0)).any(axis=1)),
+                                int(missed.sum()), missed.size)
+            t = np.where(missed, t_floor, t)
+    points = origins + t.reshape(-1)[:, None] * directions
+    shape3 = (nu, nv, 3)
+    return ContactGrid(u, v, pixels, origins.reshape(shape3), directions.reshape(shape3),
+                       points.reshape(shape3), missed, half_px)

@@ -1,0 +1,44 @@
+"""Map a model through the FFD (§3.1): its box to [u0, u1] x [0, 1] x [0, 1], then through F.
+
+Model frame: length along +x, across z, up y. x -> u in [u0, u1], z -> v, y -> w (bottom at
+w = 0, on the contact surface). `flip_v` maps z to 1 - v when the strip's v runs the other way,
+so the model is never mirrored. Normals go through the inverse transpose of the whole map's
+Jacobian, d(world)/d(model) = J_F(uvw) A, n' ∝ (J_F A)^-T n, so smooth shading stays right.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.mesh import Mesh
+from ..geometry.ops import normalize
+from ..spline.trivariate import Trivariate
+
+
+def model_to_uvw(mesh: Mesh, span: tuple[float, float], flip_v: bool) -> tuple[np.ndarray, np.ndarray]:
+    """uvw (n, 3) of every vertex and A (3, 3) = d(uvw)/d(x, y, z)."""
+    low, high = mesh.bounds
+    extent = np.where(high - low > 1e-12, high - low, 1.0)
+    u0, u1 = span
+    scale = np.array([(u1 - u0) / extent[0], 1.0 / extent[1], 1.0 / extent[2]])
+    rel = (mesh.vertices - low) * scale
+    v = 1.0 - rel[:, 2] if flip_v else rel[:, 2]
+    uvw = np.stack([u0 + rel[:, 0], v, rel[:, 1]], axis=1)
+    A = np.zeros((3, 3))
+    A[0, 0] = scale[0]
+    A[1, 2] = -scale[2] if flip_v else scale[2]
+    A[2, 1] = scale[1]
+    return np.clip(uvw, 0.0, 1.0), A
+
+
+def deform(volume: Trivariate, mesh: Mesh, uvw: np.ndarray, A: np.ndarray) -> Mesh:
+    """The model's vertices through F, with normals through (J A)^-T."""
+    points, jac = volume.evaluate_with_jacobian(uvw)
+    total = jac @ A  # (n, 3, 3): d(world)/d(model)
+    det = np.linalg.det(total)
+    safe = np.abs(det) > 1e-300
+    inv_t = np.zeros_like(total)
+    inv_t[safe] = np.linalg.inv(total[safe]).transpose(0, 2, 1)
+    normals = normalize(np.einsum("nij,nj->ni", inv_t, mesh.normals))
+    faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
+    return Mesh(points, faces, normals)

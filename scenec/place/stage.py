@@ -1,0 +1,166 @@
+"""The placement stage: every `place` of a scene, in file order (DESIGN.md's pipeline).
+
+sketch -> contact -> contact surface -> volume -> map and deform; a `solid yes` result joins
+the ray-cast scene so later placements rest on it (stacking, the paper's snakes on text).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import ir
+from ..camera import Camera
+from ..geometry.mesh import Mesh
+from ..lang.errors import Collector, Diagnostic, SceneError
+from ..raycast import Raycaster
+from ..spline.fit import fit_surface_grid
+from ..spline.surface import surface_eval
+from ..spline.trivariate import Trivariate
+from .contact import ContactGrid, MissError, shoot
+from .deform import deform, model_to_uvw
+from .sketch import OffsetError, Sketch
+from .volume import build_volume
+
+Progress = Callable[[str], None]
+
+
+@dataclass
+class Placed:
+    """One placement's result: the deformed mesh and everything a report or export needs."""
+
+    placement: ir.Placement
+    mesh: Mesh
+    volume: Trivariate
+    uvw: np.ndarray
+    sketch: Sketch
+    contact: ContactGrid
+    span: tuple[float, float]
+    report: dict = field(default_factory=dict)
+
+
+def _lattice_shape(settings: dict) -> tuple[int, int, int]:
+    if settings["lattice"] is not None:
+        return tuple(settings["lattice"])
+    nu_s, nv_s = settings["samples"]
+    p = settings["degree"]
+    return max(p + 1, min(nu_s // 2, 64)), max(p + 1, min(nv_s // 2, 8)), 2
+
+
+def _arc_length_u(ctrl, knots_u, knots_v, pu, pv, n: int = 1025) -> tuple[np.ndarray, np.ndarray]:
+    u = np.linspace(0.0, 1.0, n)
+    pts = surface_eval(ctrl, knots_u, knots_v, pu, pv, u, np.full(n, 0.5))
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    return u, s
+
+
+def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, float],
+                  n: tuple[int, int] = (64, 9)) -> tuple[float, float]:
+    """(largest gap, largest penetration) of the volume's bottom F(u, v, 0) over the span,
+    probing the terrain along the lift direction F_w (rays from above, back down F_w)."""
+    u = np.linspace(span[0], span[1], n[0])
+    v = np.linspace(0.0, 1.0, n[1])
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    uvw = np.stack([uu.ravel(), vv.ravel(), np.zeros(uu.size)], axis=1)
+    points, jac = volume.evaluate_with_jacobian(uvw)
+    up = jac[:, :, 2]
+    height = np.linalg.norm(up, axis=1)
+    up = up / np.where(height > 0, height, 1.0)[:, None]
+    lift = 2.0 * height.max() + 1e-6
+    hits = raycaster.first_hits(points + lift * up, -up)
+    signed = np.where(hits.hit, lift - hits.t, np.nan)  # > 0: above the terrain
+    if not np.isfinite(signed).any():
+        return 0.0, 0.0
+    return float(max(0.0, np.nanmax(signed))), float(max(0.0, -np.nanmin(signed)))
+
+
+def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
+              out: Collector) -> Placed:
+    s = placement.settings
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = round(now - clock, 4)
+        clock = now
+
+    model = placement.model.mesh
+    low, high = model.bounds
+    extent = high - low
+    half_width = s["width"] or ("world", float(max(extent[2], 1e-6)) / 2.0)
+    height = s["height"] or float(max(extent[1], 1e-6))
+    at = placement.setting_locs
+    sketch = Sketch.through(placement.path.pixels)
+    lap("sketch")
+    try:
+        grid = shoot(camera, raycaster, sketch, half_width, s["samples"], s["on_miss"])
+    except OffsetError as exc:
+        raise SceneError([Diagnostic(at.get("width", placement.loc), str(exc),
+                                     "use a smaller `width`, or sketch a gentler bend there")])
+    except MissError as exc:
+        raise SceneError([Diagnostic(placement.loc, f"path `{placement.path.name}`: {exc}",
+                                     "move the path onto the terrain, or set `on_miss floor` "
+                                     "or `on_miss extend`")])
+    lap("contact")
+    nu, nv, nw = _lattice_shape(s)
+    degree = s["degree"]
+    pu, pv = min(degree, nu - 1), min(degree, nv - 1)
+    # §3.1: chord length along u on the middle row, arc length along v (surface_grid_params)
+    ctrl, knots_u, knots_v = fit_surface_grid(grid.points, nu, nv, pu, pv)
+    lap("surface")
+    volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s["volume"], nw)
+    lap("volume")
+    # x -> u, z -> v, y -> w keeps the model unmirrored when (F_u x F_v) . F_w < 0
+    _, jac = volume.evaluate_with_jacobian(np.array([[0.5, 0.5, 0.0]]))
+    flip_v = bool(np.dot(np.cross(jac[0, :, 0], jac[0, :, 1]), jac[0, :, 2]) > 0)
+    if s["span"] is not None:
+        span = tuple(s["span"])
+    else:
+        u, arc = _arc_length_u(ctrl, knots_u, knots_v, pu, pv)
+        length = float(extent[0])
+        if length > arc[-1]:
+            out.warn(placement.loc, f"model `{placement.model.name}` ({length:.3g} long) is "
+                     f"longer than the path on the terrain ({arc[-1]:.3g}); it is squeezed to fit",
+                     "sketch a longer path, or set `span 0 1` to say so")
+            span = (0.0, 1.0)
+        else:
+            span = (0.0, float(np.interp(length, arc, u)))
+    uvw, A = model_to_uvw(model, span, flip_v)
+    mesh = deform(volume, model, uvw, A)
+    lap("deform")
+    gap, penetration = probe_contact(volume, raycaster, span)
+    lap("probe")
+    report = {
+        "model": placement.model.name, "path": placement.path.name,
+        "line": placement.loc.line if placement.loc else None,
+        "rays": int(grid.missed.size), "missed": int(grid.missed.sum()),
+        "lattice": list(volume.shape), "degrees": list(volume.degrees),
+        "span": [round(span[0], 6), round(span[1], 6)],
+        "half_width_px": [round(float(grid.half_width_px.min()), 3),
+                          round(float(grid.half_width_px.max()), 3)],
+        "height": height, "volume": s["volume"],
+        "triangles_in": int(len(model.faces)), "triangles_out": int(len(mesh.faces)),
+        "contact": {"largest_gap": gap, "largest_penetration": penetration},
+        "seconds": timings,
+    }
+    return Placed(placement, mesh, volume, uvw, sketch, grid, span, report)
+
+
+def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[list[Placed], list]:
+    """Every placement in file order; returns the results and the warnings they raised."""
+    raycaster = Raycaster([solid.mesh for solid in scene.solids])
+    out = Collector()
+    results: list[Placed] = []
+    for i, placement in enumerate(scene.placements):
+        if progress:
+            progress(f"scenec: placing {placement.name} ({i + 1}/{len(scene.placements)})")
+        placed = place_one(scene.camera, raycaster, placement, out)
+        results.append(placed)
+        if placement.settings["solid"]:
+            raycaster = raycaster.with_mesh(placed.mesh)
+    return results, out.warnings

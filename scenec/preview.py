@@ -1,0 +1,107 @@
+"""`scenec preview`: the camera's view drawn with Embree (no POV-Ray), pixel-aligned with the
+render, with each placement's construction drawn over it: the sketched path C(u) (yellow), the
+offset curves C±(u) (cyan), the ray hits (green dots; misses red) and the contact layer of the
+lattice, P_ij0, as a net (white). The quick way to see where a path falls before a long render.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .ir import Scene
+from .raycast import Raycaster
+
+YELLOW, CYAN, GREEN, RED, WHITE = (1, 0.9, 0.1), (0.2, 0.9, 1), (0.1, 0.9, 0.2), (1, 0.15, 0.1), (1, 1, 1)
+
+
+def shade(scene: Scene, meshes: list, colours: list) -> np.ndarray:
+    """(H, W, 3) float image: Lambert shading from the scene's lights, no shadows."""
+    cam = scene.camera
+    origins, directions = cam.rays(cam.pixel_grid())
+    hits = Raycaster(meshes).first_hits(origins, directions)
+    image = np.tile(np.asarray(scene.background, float), (len(origins), 1))
+    hit = hits.hit
+    if hit.any():
+        base = np.asarray(colours, float)[hits.mesh[hit]]
+        light = np.full(hit.sum(), 0.2)
+        for lamp in scene.lights:  # a loop over the few lights
+            to_light = np.asarray(lamp.location) - hits.points[hit]
+            to_light /= np.linalg.norm(to_light, axis=1, keepdims=True)
+            lambert = np.clip(np.einsum("ij,ij->i", hits.normals[hit], to_light), 0, None)
+            light = light + 0.8 * lambert * np.mean(lamp.color)
+        image[hit] = np.clip(base * light[:, None], 0, 1)
+    # POV-Ray's PNGs are sRGB-encoded (assumed_gamma 1.0); encode likewise so colours match
+    return (image ** (1 / 2.2)).reshape(cam.height, cam.width, 3)
+
+
+def draw_polyline(image: np.ndarray, pixels: np.ndarray, colour) -> None:
+    """Draw connected (n, 2) continuous pixel points, half-pixel steps, clipped to the image."""
+    pixels = pixels[np.isfinite(pixels).all(axis=1)]  # points behind the camera
+    if len(pixels) < 2:
+        return
+    seg = np.diff(pixels, axis=0)
+    steps = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) * 2).astype(int))
+    t = np.concatenate([np.arange(k) / k for k in steps])  # a loop over segments' step counts
+    start = np.repeat(pixels[:-1], steps, axis=0)
+    points = np.concatenate([start + t[:, None] * np.repeat(seg, steps, axis=0), pixels[-1:]])
+    draw_dots(image, points, colour, radius=0)
+
+
+def draw_dots(image: np.ndarray, pixels: np.ndarray, colour, radius: int = 1) -> None:
+    h, w, _ = image.shape
+    pixels = pixels[np.isfinite(pixels).all(axis=1)]
+    base = np.floor(pixels).astype(int)
+    offsets = np.array([(dx, dy) for dx in range(-radius, radius + 1)
+                        for dy in range(-radius, radius + 1)])
+    cells = (base[:, None, :] + offsets[None]).reshape(-1, 2)
+    ok = (cells[:, 0] >= 0) & (cells[:, 0] < w) & (cells[:, 1] >= 0) & (cells[:, 1] < h)
+    image[cells[ok, 1], cells[ok, 0]] = colour
+
+
+def preview_image(scene: Scene, placed: list) -> np.ndarray:
+    """(H, W, 3) float image of the scene with every placement's construction overlaid."""
+    meshes = [s.mesh for s in scene.solids] + [p.mesh for p in placed]
+    colours = [s.appearance.pigment for s in scene.solids] + [p.placement.appearance.pigment
+                                                              for p in placed]
+    image = shade(scene, meshes, colours)
+    cam = scene.camera
+    for path in scene.paths:
+        draw_dots(image, path.pixels, YELLOW, radius=2)
+    for p in placed:
+        g = p.contact
+        draw_dots(image, g.pixels[~g.missed], GREEN, radius=0)
+        draw_dots(image, g.pixels[g.missed], RED, radius=1)
+        net = p.volume.lattice[:, :, 0]
+        projected = cam.project(net.reshape(-1, 3))[0].reshape(net.shape[0], net.shape[1], 2)
+        for row in projected:  # loops over the lattice's lines, not its points
+            draw_polyline(image, row, WHITE)
+        for col in projected.transpose(1, 0, 2):
+            draw_polyline(image, col, WHITE)
+        u = np.linspace(0, 1, 400)
+        centre, normal, _ = p.sketch.evaluate(u)
+        half = np.interp(u, g.u, g.half_width_px)[:, None]
+        draw_polyline(image, centre - half * normal, CYAN)
+        draw_polyline(image, centre + half * normal, CYAN)
+        draw_polyline(image, centre, YELLOW)
+    return image
+
+
+def write_png(path, image: np.ndarray) -> None:
+    """Write (H, W, 3) float [0, 1] pixels as an 8-bit PNG, atomically."""
+    import os
+    import tempfile
+
+    import OpenImageIO as oiio
+
+    h, w, c = image.shape
+    buf = oiio.ImageBuf(oiio.ImageSpec(w, h, c, oiio.UINT8))
+    buf.set_pixels(oiio.ROI(), np.ascontiguousarray(image, dtype=np.float32))
+    fd, tmp = tempfile.mkstemp(prefix=".preview.", suffix=".png", dir=os.path.dirname(os.path.abspath(path)))
+    os.close(fd)
+    try:
+        if not buf.write(tmp):
+            raise OSError(f"cannot write {path}: {buf.geterror()}")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

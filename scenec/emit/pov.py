@@ -31,7 +31,7 @@ class EmitObject:
 
 
 def _num(x: float) -> str:
-    return "%.9g" % x
+    return format(x, ".9g")
 
 
 def vec(v) -> str:

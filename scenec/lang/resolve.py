@@ -7,14 +7,20 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import ir
 from ..camera import Camera
 from ..geometry import shapes
 from ..geometry.load import load_mesh
 from ..geometry.mesh import Mesh
-from ..geometry.transform import compose, rotate_matrix, scale_matrix, transform_mesh, translate_matrix
-from .. import ir
+from ..geometry.transform import (
+    compose,
+    rotate_matrix,
+    scale_matrix,
+    transform_mesh,
+    translate_matrix,
+)
 from . import schema
-from .errors import Collector, Loc, SceneError, did_you_mean
+from .errors import Collector, Loc, did_you_mean
 from .parse import Item, SceneFile, Statement, parse_file
 
 
@@ -42,8 +48,9 @@ _SINGLE = ("image", "camera", "background")
 
 
 def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
-                  base: ir.Appearance = ir.Appearance()) -> ir.Appearance:
+                  base: ir.Appearance | None = None) -> ir.Appearance:
     """pigment, finish { } and texture of a block, over `base` (what is not given is kept)."""
+    base = base or ir.Appearance()
     finish: dict[str, float] = {}
     given = False
     for item in items:

@@ -90,7 +90,8 @@ def convert(name: str, key: Key, item: Item, out: Collector) -> Any:
         return _number(name, key, vals[0], out)
     if k in ("ints", "floats"):
         if kinds != ["number"] * key.count:
-            wrong = next((v for v in vals if v.kind != "number"), vals[key.count] if len(vals) > key.count else None)
+            extra = vals[key.count] if len(vals) > key.count else None
+            wrong = next((v for v in vals if v.kind != "number"), extra)
             return bad(wrong)
         nums = [_number(name, key, v, out, integer=(k == "ints")) for v in vals]
         return None if any(n is None for n in nums) else tuple(nums)

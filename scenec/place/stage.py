@@ -101,11 +101,11 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         grid = shoot(camera, raycaster, sketch, half_width, s["samples"], s["on_miss"])
     except OffsetError as exc:
         raise SceneError([Diagnostic(at.get("width", placement.loc), str(exc),
-                                     "use a smaller `width`, or sketch a gentler bend there")])
+                                     "use a smaller `width`, or sketch a gentler bend there")]) from None
     except MissError as exc:
         raise SceneError([Diagnostic(placement.loc, f"path `{placement.path.name}`: {exc}",
                                      "move the path onto the terrain, or set `on_miss floor` "
-                                     "or `on_miss extend`")])
+                                     "or `on_miss extend`")]) from None
     lap("contact")
     nu, nv, nw = _lattice_shape(s)
     degree = s["degree"]

@@ -12,10 +12,8 @@ from scipy.interpolate import NdBSpline
 
 from scenec.compile import compile_scene
 from scenec.lang.errors import SceneError
-from scenec.lang.parse import parse_text
+from scenec.lang.parse import SceneFile, parse_text
 from scenec.lang.resolve import resolve
-from scenec.lang.parse import SceneFile
-from pathlib import Path
 
 TOP_DOWN = """
 image  { width 200 height 100 }
@@ -149,7 +147,7 @@ def test_stacking_on_a_solid_placement(tmp_path):
 def test_compile_with_placements_is_byte_identical(tmp_path):
     text = OBLIQUE + "place worm along curve { }\n"
     a = _compile(text, tmp_path / "a")
-    b = _compile(text, tmp_path / "b")
+    _compile(text, tmp_path / "b")
     for path in a.files:
         if path.suffix in (".pov", ".inc"):
             assert path.read_bytes() == (tmp_path / "b" / "out" / path.name).read_bytes()

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["basis_ders", "basis_funs", "find_span"]
+__all__ = ["DOMAIN_TOL", "basis_ders", "basis_funs", "basis_matrix", "find_span"]
 
 #: Parameters this far outside the knot domain (relative to its length) are clamped, not refused.
 DOMAIN_TOL = 1e-12
@@ -118,3 +118,19 @@ def basis_ders(knots, degree: int, u, span, n_ders: int) -> np.ndarray:
         ders[:, k, :] *= factor
         factor *= p - k
     return ders
+
+
+def basis_matrix(knots, degree: int, u, der: int = 0) -> np.ndarray:
+    """Dense collocation matrix A[q, i] = d^der/du^der N_{i,p}(u[q]), (m, n_ctrl) float64.
+
+    Used for fitting (P&T Sec. 9.2, 9.4), where the rows of A are the equations.
+    """
+    knots = np.asarray(knots, dtype=np.float64)
+    u = np.atleast_1d(np.asarray(u, dtype=np.float64))
+    n_ctrl = knots.size - degree - 1
+    span = find_span(knots, degree, u)
+    vals = basis_ders(knots, degree, u, span, der)[:, der, :]
+    A = np.zeros((u.size, n_ctrl))
+    cols = span[:, None] - degree + np.arange(degree + 1)
+    np.put_along_axis(A, cols, vals, axis=1)
+    return A

@@ -14,12 +14,13 @@ __all__ = [
     "MAX_DEGREE",
     "averaged_knots",
     "breakpoints",
+    "clamped_knots",
     "clamped_uniform_knots",
     "greville",
     "validate_knots",
 ]
 
-#: Highest degree the kernels are tested for; higher degrees work but lose accuracy.
+#: Highest degree accepted; the test suite covers degrees 1..5 (orders 2..6).
 MAX_DEGREE = 7
 
 
@@ -47,12 +48,27 @@ def clamped_uniform_knots(n_ctrl: int, degree: int) -> np.ndarray:
     return np.concatenate([np.zeros(degree + 1), interior, np.ones(degree + 1)])
 
 
+def clamped_knots(interior, degree: int, domain=(0.0, 1.0)) -> np.ndarray:
+    """General clamped knots: p + 1 copies of each domain end around the given interior knots.
+
+    interior: (k,) non-decreasing values strictly inside domain, each repeated at most p + 1
+    times. Returns (k + 2 p + 2,) float64 for k + p + 1 control points, checked by validate_knots.
+    """
+    degree = _check_degree(degree)
+    interior = np.asarray(interior, dtype=np.float64).ravel()
+    lo, hi = (float(x) for x in domain)
+    knots = np.concatenate([np.full(degree + 1, lo), interior, np.full(degree + 1, hi)])
+    return validate_knots(knots, degree, interior.size + degree + 1)
+
+
 def validate_knots(knots, degree: int, n_ctrl: int) -> np.ndarray:
     """Check a clamped knot vector for a degree-p spline with n_ctrl control points.
 
     Checks: 1-D, finite, length n_ctrl + p + 1, n_ctrl >= p + 1, non-decreasing, first and last
-    p + 1 knots equal (clamped), non-empty domain, interior multiplicity <= p (so the spline
-    stays continuous). Returns the knots as a (n_ctrl + p + 1,) float64 array; raises ValueError.
+    p + 1 knots equal and no other knot equal to them (end multiplicity exactly p + 1, the open
+    end condition), non-empty domain, interior multiplicity <= p + 1. An interior multiplicity
+    of p + 1 makes the spline discontinuous there; it is then evaluated from the right, except at
+    the domain's right end. Returns the knots as a (n_ctrl + p + 1,) float64 array; raises ValueError.
     """
     degree = _check_degree(degree)
     knots = np.asarray(knots, dtype=np.float64)
@@ -83,10 +99,10 @@ def validate_knots(knots, degree: int, n_ctrl: int) -> np.ndarray:
     interior = knots[degree + 1 : n_ctrl]
     if interior.size:
         values, counts = np.unique(interior, return_counts=True)
-        if np.any(counts > degree):
-            bad = values[np.argmax(counts > degree)]
-            raise ValueError(f"interior knot {bad} has multiplicity {counts.max()} > degree "
-                             f"{degree}")
+        if np.any(counts > degree + 1):
+            bad = values[np.argmax(counts > degree + 1)]
+            raise ValueError(f"interior knot {bad} has multiplicity {counts.max()} > degree + 1 "
+                             f"= {degree + 1}")
         if values[0] == lo or values[-1] == hi:
             raise ValueError(f"end knots must have multiplicity exactly {degree + 1}")
     return knots

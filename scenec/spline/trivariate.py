@@ -29,22 +29,89 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels
-from .basis import DOMAIN_TOL
+from .basis import DOMAIN_TOL, basis_ders, find_span
+from .insert import extraction_operators, refine_knots
 from .knots import clamped_uniform_knots, greville, validate_knots
 
-__all__ = ["Trivariate"]
+__all__ = ["Trivariate", "trivariate_eval"]
+
+#: Points per chunk in the numpy evaluator, bounding its (chunk, pu+1, pv+1, pw+1, d) gather.
+_CHUNK = 1 << 14
 
 
-def _check_uvw(uvw) -> np.ndarray:
-    """(n, 3) float64 C-contiguous parameters, clamped onto [0, 1]^3 within DOMAIN_TOL."""
+def _as_uvw(uvw) -> np.ndarray:
+    """(n, 3) float64 C-contiguous parameters (the kernel checks and clamps the domain)."""
+    uvw = np.ascontiguousarray(uvw, dtype=np.float64)
+    if uvw.ndim != 2 or uvw.shape[1] != 3:
+        raise ValueError(f"uvw must have shape (n, 3), got {uvw.shape}")
+    return uvw
+
+
+def _outside_error(uvw: np.ndarray) -> ValueError:
+    inside = (uvw >= -DOMAIN_TOL) & (uvw <= 1.0 + DOMAIN_TOL)
+    row = int(np.argmin(inside.all(axis=1)))
+    return ValueError(f"parameter uvw[{row}] = {uvw[row].tolist()} outside [0, 1]^3")
+
+
+def _axis_tables(knots, degrees, shape, extraction):
+    """Pack the three axes' knots, Bezier-extracted basis and span look-up for _kernels."""
+    pmax, nmax = max(degrees), max(shape)
+    lmax = max(t.size for t in knots)
+    n_bins = [2 * int(np.count_nonzero(np.diff(t))) for t in knots]
+    tab = {
+        "knots": np.empty((3, lmax)),
+        "bern": np.zeros((3, nmax, pmax + 1, pmax + 1)),
+        "dbern": np.zeros((3, nmax, pmax + 1, pmax + 1)),
+        "inv_h": np.zeros((3, nmax)),
+        "lut": np.zeros((3, max(n_bins)), dtype=np.int64),
+        "ints": np.zeros((3, 3), dtype=np.int64),
+        "reals": np.zeros((3, 4)),
+    }
+    for a, (t, p, n, nb) in enumerate(zip(knots, degrees, shape, n_bins, strict=True)):
+        C, _, spans = extraction[a]
+        h = t[spans + 1] - t[spans]
+        bern = C.transpose(0, 2, 1)  # [span, r, k]: basis function r, Bernstein index k
+        tab["knots"][a, : t.size] = t
+        tab["knots"][a, t.size :] = t[-1]
+        tab["bern"][a, spans, : p + 1, : p + 1] = bern
+        tab["dbern"][a, spans, : p + 1, :p] = p * np.diff(bern, axis=2) / h[:, None, None]
+        tab["inv_h"][a, spans] = 1.0 / h
+        lo, hi = t[p], t[n]
+        tab["lut"][a, :nb] = find_span(t, p, lo + (hi - lo) * np.arange(nb) / nb)
+        tab["ints"][a] = (p, n, nb)
+        tab["reals"][a] = (lo, nb / (hi - lo), hi, DOMAIN_TOL * (hi - lo))
+    return tuple(tab.values())
+
+
+def trivariate_eval(lattice, knots, degrees, uvw, der=(0, 0, 0)) -> np.ndarray:
+    """Any-dimension trivariate B-spline or partial derivative, in numpy (P&T A2.3 per axis).
+
+    lattice: (nu, nv, nw, d) float, layout as in the module docstring; knots: three clamped knot
+    vectors; degrees: (pu, pv, pw); uvw: (n, 3) inside the knots' domains; der: (du, dv, dw)
+    derivative orders. Returns (n, d) float64 d^(du+dv+dw) F / du^du dv^dv dw^dw.
+    """
+    lattice = np.asarray(lattice, dtype=np.float64)
+    if lattice.ndim != 4:
+        raise ValueError(f"lattice must have shape (nu, nv, nw, d), got {lattice.shape}")
     uvw = np.asarray(uvw, dtype=np.float64)
     if uvw.ndim != 2 or uvw.shape[1] != 3:
         raise ValueError(f"uvw must have shape (n, 3), got {uvw.shape}")
-    inside = (uvw >= -DOMAIN_TOL) & (uvw <= 1.0 + DOMAIN_TOL)
-    if not np.all(inside):
-        row = int(np.argmin(inside.all(axis=1)))
-        raise ValueError(f"parameter uvw[{row}] = {uvw[row].tolist()} outside [0, 1]^3")
-    return np.ascontiguousarray(np.clip(uvw, 0.0, 1.0))
+    knots = [validate_knots(t, p, n) for t, p, n in zip(knots, degrees, lattice.shape[:3],
+                                                          strict=True)]
+    out = np.empty((uvw.shape[0], lattice.shape[3]))
+    for start in range(0, uvw.shape[0], _CHUNK):
+        part = uvw[start : start + _CHUNK]
+        basis, index = [], []
+        for a in range(3):
+            p, t = degrees[a], knots[a]
+            span = find_span(t, p, part[:, a])
+            basis.append(basis_ders(t, p, part[:, a], span, der[a])[:, der[a], :])
+            index.append(span[:, None] - p + np.arange(p + 1))
+        i, j, k = index
+        local = lattice[i[:, :, None, None], j[:, None, :, None], k[:, None, None, :]]
+        out[start : start + _CHUNK] = np.einsum("ma,mb,mc,mabcd->md", *basis, local,
+                                                optimize=True)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +148,10 @@ class Trivariate:
         object.__setattr__(self, "lattice", lattice)
         object.__setattr__(self, "knots", tuple(knots))
         object.__setattr__(self, "degrees", degrees)
+        extraction = tuple(extraction_operators(t, p) for t, p in zip(knots, degrees, strict=True))
+        object.__setattr__(self, "_extraction", extraction)
+        object.__setattr__(self, "_tables", _axis_tables(self.knots, degrees, lattice.shape[:3],
+                                                         extraction))
 
     @classmethod
     def identity(cls, shape, degrees, box=None) -> Trivariate:
@@ -105,15 +176,27 @@ class Trivariate:
         return self.lattice.shape[:3]
 
     def _run(self, uvw, with_jac: bool):
-        uvw = _check_uvw(uvw)
+        uvw = _as_uvw(uvw)
         n = uvw.shape[0]
         out = np.empty((n, 3))
         jac = np.empty((n if with_jac else 0, 3, 3))
-        tu, tv, tw = self.knots
-        pu, pv, pw = self.degrees
-        _kernels.trivariate_eval(self.lattice, tu, tv, tw, pu, pv, pw, uvw, out, jac,
-                                 with_jac)
+        rows = self.lattice.reshape(self.lattice.shape[0], self.lattice.shape[1], -1)
+        bad = _kernels.trivariate_eval(rows, self._tables, uvw, out, jac, with_jac,
+                                       *self.degrees)
+        if bad:
+            raise _outside_error(uvw)
         return out, jac
+
+    def extraction(self, axis: int):
+        """insert.extraction_operators of one axis (0, 1, 2 = u, v, w), computed once."""
+        return self._extraction[axis]
+
+    def refine(self, axis: int, new_knots) -> Trivariate:
+        """The same map with new_knots inserted along axis 0, 1 or 2 (u, v, w; P&T A5.4)."""
+        lattice, t = refine_knots(self.lattice, self.knots[axis], self.degrees[axis], new_knots,
+                                  axis)
+        knots = tuple(t if a == axis else self.knots[a] for a in range(3))
+        return Trivariate(lattice, knots, self.degrees)
 
     def evaluate(self, uvw) -> np.ndarray:
         """F(u, v, w) for uvw (n, 3) float in [0,1]^3. Returns (n, 3) float64."""

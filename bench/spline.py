@@ -1,0 +1,68 @@
+"""Throughput of scenec.spline: trivariate evaluation against scipy's NdBSpline, composition.
+
+Run: .venv/bin/python bench/spline.py [n_points]. Prints a table; ratios are against NdBSpline
+measured in the same run (the machine is noisy, so compare ratios, not absolute rates).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from scipy.interpolate import NdBSpline
+
+from scenec.spline.compose import chord_deviation, compose_line
+from scenec.spline.knots import clamped_uniform_knots
+from scenec.spline.trivariate import Trivariate
+
+
+def best_rate(fn, count: int, repeats: int = 5) -> float:
+    """count / (best wall time of repeats calls)."""
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return count / best
+
+
+def main(n_points: int = 1_000_000, n_segments: int = 20_000) -> None:
+    rng = np.random.default_rng(0)
+    uvw = rng.random((n_points, 3))
+    rows = []
+    for shape in [(32, 8, 4), (128, 16, 4)]:
+        knots = tuple(clamped_uniform_knots(n, 3) for n in shape)
+        tri = Trivariate(rng.normal(size=shape + (3,)), knots, (3, 3, 3))
+        nd = NdBSpline(tri.knots, tri.lattice, 3)
+        for _ in range(3):  # numba JIT / cache load, thread pool start, CPU clocks up
+            tri.evaluate(uvw)
+            tri.evaluate_with_jacobian(uvw)
+        err = np.abs(tri.evaluate(uvw[:100_000]) - nd(uvw[:100_000])).max()
+        ours = best_rate(lambda t=tri: t.evaluate(uvw), n_points)
+        jac = best_rate(lambda t=tri: t.evaluate_with_jacobian(uvw), n_points)
+        ref = best_rate(lambda f=nd: f(uvw), n_points, repeats=3)
+        name = "x".join(map(str, shape))
+        rows.append((f"F(uvw) cubic {name}", ours, ref, err))
+        rows.append((f"F and J cubic {name}", jac, ref, np.nan))
+        a, b = rng.random((2, n_segments, 3))
+        short = a + 0.02 * rng.normal(size=a.shape)
+        for label, end in [("random", b), ("short", np.clip(short, 0, 1))]:
+            compose_line(tri, a[:10], end[:10])
+
+            def compose(t=tri, a=a, end=end):
+                pieces = compose_line(t, a, end)
+                chord_deviation(pieces, t.evaluate(a), t.evaluate(end))
+
+            pieces = compose_line(tri, a, end).segment.size / n_segments
+            rows.append((f"compose {label} segs {name} ({pieces:.1f} pieces/seg)",
+                         best_rate(compose, n_segments, repeats=3), np.nan, np.nan))
+    print(f"{'benchmark':<46} {'per s':>12} {'NdBSpline/s':>12} {'ratio':>7} {'max err':>9}")
+    for label, rate, ref, err in rows:
+        ratio = rate / ref if np.isfinite(ref) else np.nan
+        print(f"{label:<46} {rate:>12,.0f} {ref:>12,.0f} {ratio:>7.1f} {err:>9.1e}"
+              .replace("nan", "  -"))
+
+
+if __name__ == "__main__":
+    main(*(int(x) for x in sys.argv[1:2]))

@@ -1,0 +1,144 @@
+"""scenec.spline.trivariate (numba kernel and numpy evaluator) against scipy's NdBSpline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.interpolate import NdBSpline
+
+from scenec.spline.knots import clamped_uniform_knots
+from scenec.spline.surface import surface_eval
+from scenec.spline.trivariate import Trivariate, trivariate_eval
+
+from .conftest import assert_close, random_knots
+
+# Each degree triple compiles (and caches) one kernel specialisation: keep the list short.
+DEGREES = [(3, 3, 3), (1, 2, 1), (2, 4, 5)]
+
+
+def random_trivariate(rng, degrees, uniform=False):
+    shape = tuple(p + 1 + int(rng.integers(1, 6)) for p in degrees)
+    make = (clamped_uniform_knots if uniform
+            else lambda n, p: random_knots(rng, n, p))
+    knots = tuple(make(n, p) for n, p in zip(shape, degrees, strict=True))
+    return Trivariate(rng.normal(size=shape + (3,)), knots, degrees)
+
+
+def sample_uvw(rng, tri, n=2000):
+    """Random points plus every knot combination on the diagonal and the cube's corners."""
+    corners = np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
+    m = max(t.size for t in tri.knots)
+    on_knots = np.stack([np.resize(t, m) for t in tri.knots], axis=1)
+    return np.concatenate([rng.random((n, 3)), corners, on_knots])
+
+
+@pytest.mark.parametrize("degrees", DEGREES)
+@pytest.mark.parametrize("uniform", [True, False])
+def test_evaluate_against_ndbspline(rng, degrees, uniform):
+    tri = random_trivariate(rng, degrees, uniform)
+    uvw = sample_uvw(rng, tri)
+    expected = NdBSpline(tri.knots, tri.lattice, degrees)(uvw)
+    assert_close(tri.evaluate(uvw), expected)
+    assert_close(trivariate_eval(tri.lattice, tri.knots, degrees, uvw), expected)
+
+
+@pytest.mark.parametrize("degrees", DEGREES)
+def test_jacobian_against_ndbspline_and_differences(rng, degrees):
+    tri = random_trivariate(rng, degrees)
+    uvw = sample_uvw(rng, tri)
+    F, J = tri.evaluate_with_jacobian(uvw)
+    nd = NdBSpline(tri.knots, tri.lattice, degrees)
+    assert_close(F, nd(uvw))
+    for axis in range(3):
+        nu = tuple(int(a == axis) for a in range(3))
+        expected = nd(uvw, nu=nu)
+        scale = np.max(np.abs(expected))
+        assert_close(J[:, :, axis] / scale, expected / scale)
+        assert_close(trivariate_eval(tri.lattice, tri.knots, degrees, uvw, der=nu) / scale,
+                     expected / scale)
+    inner = np.clip(uvw, 1e-3, 1 - 1e-3)
+    h = 1e-6
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = h
+        fd = (tri.evaluate(inner + step) - tri.evaluate(inner - step)) / (2 * h)
+        near = np.isclose(fd, tri.jacobian(inner)[:, :, axis], rtol=1e-5,
+                          atol=1e-5 * np.abs(fd).max())
+        assert near.all(axis=1).mean() > 0.95  # all but points within h of a degree-1 kink
+
+
+@pytest.mark.parametrize("degrees", DEGREES)
+def test_det_jacobian_matches_numpy(rng, degrees):
+    tri = random_trivariate(rng, degrees)
+    uvw = rng.random((500, 3))
+    np.testing.assert_allclose(tri.det_jacobian(uvw), np.linalg.det(tri.jacobian(uvw)),
+                               rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("degrees", DEGREES)
+def test_identity_lattice_maps_points_to_themselves(rng, degrees):
+    tri = Trivariate.identity((7, 5, 6), degrees)
+    uvw = sample_uvw(rng, tri)
+    F, J = tri.evaluate_with_jacobian(uvw)
+    np.testing.assert_allclose(F, uvw, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(J, np.broadcast_to(np.eye(3), J.shape), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tri.det_jacobian(uvw), 1.0, atol=1e-12)
+    box = np.array([[-1.0, 2.0, 0.5], [3.0, 2.5, 4.0]])
+    boxed = Trivariate.identity((7, 5, 6), degrees, box=box)
+    np.testing.assert_allclose(boxed.evaluate(uvw), box[0] + uvw * (box[1] - box[0]),
+                               rtol=0, atol=1e-13)
+
+
+def test_faces_are_interpolated(rng):
+    tri = random_trivariate(rng, (3, 3, 3))
+    u, v = rng.random((2, 300))
+    bottom = surface_eval(tri.lattice[:, :, 0], tri.knots[0], tri.knots[1], 3, 3, u, v)
+    np.testing.assert_allclose(tri.evaluate(np.stack([u, v, np.zeros_like(u)], 1)), bottom,
+                               rtol=0, atol=1e-13)
+    corner = tri.evaluate([[1.0, 1.0, 1.0], [1.0, 0.0, 1.0]])
+    np.testing.assert_allclose(corner, tri.lattice[[-1, -1], [-1, 0], [-1, -1]], atol=1e-14)
+
+
+def test_any_dimension_numpy_evaluator(rng):
+    knots = tuple(random_knots(rng, n, p) for n, p in [(6, 2), (4, 1), (5, 3)])
+    lattice = rng.normal(size=(6, 4, 5, 5))
+    uvw = rng.random((400, 3))
+    expected = NdBSpline(knots, lattice, (2, 1, 3))(uvw)
+    assert_close(trivariate_eval(lattice, knots, (2, 1, 3), uvw), expected)
+
+
+def test_refine_leaves_the_map_unchanged(rng):
+    tri = random_trivariate(rng, (3, 3, 3))
+    uvw = rng.random((500, 3))
+    for axis in range(3):
+        finer = tri.refine(axis, [0.3, 0.3, 0.71])
+        assert finer.shape[axis] == tri.shape[axis] + 3
+        assert_close(finer.evaluate(uvw), tri.evaluate(uvw))
+
+
+@pytest.mark.parametrize("bad", [[[0.5, 0.5, 1.1]], [[-0.01, 0.5, 0.5]], [[np.nan, 0.5, 0.5]]])
+def test_outside_the_cube_raises(bad):
+    tri = Trivariate.identity((4, 4, 4), (3, 3, 3))
+    with pytest.raises(ValueError, match=r"uvw\[0\]"):
+        tri.evaluate(np.concatenate([[[0.5, 0.5, 0.5]], bad])[::-1])
+
+
+def test_rounding_outside_the_cube_is_clamped():
+    tri = Trivariate.identity((4, 4, 4), (3, 3, 3))
+    np.testing.assert_allclose(tri.evaluate([[-1e-14, 1 + 1e-14, 0.5]]), [[0, 1, 0.5]], atol=0)
+
+
+@pytest.mark.parametrize(
+    ("lattice_shape", "message"),
+    [((4, 4, 4), "shape"), ((4, 4, 4, 2), "shape"), ((3, 4, 4, 3), "at least 4")],
+)
+def test_constructor_rejects(lattice_shape, message):
+    knots = (clamped_uniform_knots(4, 3),) * 3
+    with pytest.raises(ValueError, match=message):
+        Trivariate(np.zeros(lattice_shape), knots, (3, 3, 3))
+
+
+def test_lattice_is_read_only():
+    tri = Trivariate.identity((4, 4, 4), (3, 3, 3))
+    with pytest.raises(ValueError):
+        tri.lattice[0, 0, 0, 0] = 1.0

@@ -21,13 +21,16 @@ _FAR = 1e30
 class Hits:
     """Per ray: `t` (n,) float distance along the unit direction (inf on a miss), `points` (n, 3),
     `normals` (n, 3) unit geometric normals facing the ray's origin, `mesh` (n,) int index of the
-    mesh hit (-1 on a miss), `face` (n,) int triangle index within that mesh."""
+    mesh hit (-1 on a miss), `face` (n,) int triangle index within that mesh, `front` (n,) bool:
+    the ray met the outside of the face (its winding normal points back at the ray), so a ray
+    whose first hit is not `front` started inside a closed solid."""
 
     t: np.ndarray
     points: np.ndarray
     normals: np.ndarray
     mesh: np.ndarray
     face: np.ndarray
+    front: np.ndarray
 
     @property
     def hit(self) -> np.ndarray:
@@ -45,8 +48,10 @@ class Raycaster:
         if self.meshes:
             allv = np.concatenate([m.vertices for m in self.meshes])
             self.centre = 0.5 * (allv.min(axis=0) + allv.max(axis=0))
+            self.size = float(np.ptp(allv, axis=0).max())
         else:
             self.centre = np.zeros(3)
+            self.size = 0.0
         self._scene = EmbreeScene(robust=True)
         for m in self.meshes:
             if len(m.faces):
@@ -89,9 +94,13 @@ class Raycaster:
             coarse = out["tfar"][hit].astype(np.float64) + t_min[hit]
             t[hit] = np.where(np.abs(exact - coarse) <= 1e-3 * (1 + np.abs(coarse)), exact, coarse)
             normals[hit] = ng * np.where(denom > 0, -1.0, 1.0)[:, None]
+            front = np.zeros(n, dtype=bool)
+            front[hit] = denom < 0
+        else:
+            front = np.zeros(n, dtype=bool)
         points = origins + np.where(hit, t, 0.0)[:, None] * directions
         points[~hit] = np.nan
-        return Hits(t, points, normals, mesh, face)
+        return Hits(t, points, normals, mesh, face, front)
 
     def _triangles(self, mesh: np.ndarray, face: np.ndarray) -> np.ndarray:
         out = np.empty((len(mesh), 3, 3))
@@ -103,4 +112,19 @@ class Raycaster:
 
     def _misses(self, n: int) -> Hits:
         return Hits(np.full(n, np.inf), np.full((n, 3), np.nan), np.zeros((n, 3)),
-                    np.full(n, -1, np.int64), np.full(n, -1, np.int64))
+                    np.full(n, -1, np.int64), np.full(n, -1, np.int64), np.zeros(n, dtype=bool))
+
+    def offset_bounds(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """(n,) the signed offset s at which points + s * directions meets the terrain from above.
+
+        Outside the terrain it is minus the distance down to it (-inf with nothing below);
+        inside a solid it is the distance up to its surface, so s >= bound keeps a point out of
+        the terrain along its line. directions: (n, 3) unit. Both probes start a hair above the
+        point (1e-7 of the scene's size), so a point lying exactly on a face is not missed."""
+        eps = 1e-7 * max(1.0, self.size)
+        start = points + eps * directions
+        up = self.first_hits(start, directions)
+        down = self.first_hits(start, -directions)
+        inside = up.hit & ~up.front  # the way up leaves a solid
+        bound = np.where(down.hit & down.front, eps - down.t, -np.inf)
+        return np.where(inside, eps + up.t, bound)

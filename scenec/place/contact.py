@@ -2,7 +2,10 @@
 
 The half-width is a world distance d at the terrain: it becomes d(u) pixels from the depth of
 the hit under C(u) (perspective: d * f / depth with f the focal length in pixels; orthographic:
-d * W / image width in world units). Rays that miss follow `on_miss`:
+d * W / image width in world units). A ray whose hit lies much deeper or shallower than the rest of its row across the strip has
+passed the terrain's silhouette (the top edge of a stair, a table's rim): its depth is refilled
+from the row's other hits, so the contact surface does not dive to the far floor. Rays that miss
+follow `on_miss`:
   error   the placement fails, naming the u-ranges that missed;
   floor   a missed ray stops at the level (y) of the lowest hit of the placement;
   extend  a missed ray stops at the depth interpolated from its hit neighbours along u.
@@ -11,6 +14,7 @@ d * W / image width in world units). Rays that miss follow `on_miss`:
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +38,8 @@ class MissError(ValueError):
 class ContactGrid:
     """Hits on an (nu, nv) grid of the strip: u (nu,), v (nv,), pixels (nu, nv, 2), origins and
     unit directions (nu, nv, 3) of the rays, points (nu, nv, 3), missed (nu, nv) bool (before
-    `on_miss` filled them), half_width_px (nu,)."""
+    `on_miss` filled them), half_width_px (nu,), edge (nu, nv) bool: hits refilled because the
+    ray passed the terrain's silhouette."""
 
     u: np.ndarray
     v: np.ndarray
@@ -44,6 +49,7 @@ class ContactGrid:
     points: np.ndarray
     missed: np.ndarray
     half_width_px: np.ndarray
+    edge: np.ndarray
 
 
 def _pixels_per_world_unit(camera: Camera, points: np.ndarray) -> np.ndarray:
@@ -98,6 +104,13 @@ def shoot(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     hits = raycaster.first_hits(origins, directions)
     missed = ~hits.hit.reshape(nu, nv)
     t = hits.t.reshape(nu, nv)
+    edge = _seen_past_an_edge(t, missed, half_px / _pixels_per_world_unit(
+        camera, origins.reshape(nu, nv, 3)[:, nv // 2] + directions.reshape(nu, nv, 3)[:, nv // 2]
+        * np.where(np.isfinite(t[:, nv // 2]), t[:, nv // 2],
+                   np.median(t[~missed]) if (~missed).any() else 1.0)[:, None]))
+    if edge.any():
+        t = _fill_along_u(t.T, edge.T | missed.T).T  # from the kept hits across the strip
+        t = np.where(missed, hits.t.reshape(nu, nv), t)
     if missed.any():
         if on_miss == "error" or missed.all():
             raise MissError(_missed_ranges(u, missed.any(axis=1)), int(missed.sum()), missed.size)
@@ -118,4 +131,18 @@ def shoot(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     points = origins + t.reshape(-1)[:, None] * directions
     shape3 = (nu, nv, 3)
     return ContactGrid(u, v, pixels, origins.reshape(shape3), directions.reshape(shape3),
-                       points.reshape(shape3), missed, half_px)
+                       points.reshape(shape3), missed, half_px, edge)
+
+
+def _seen_past_an_edge(t: np.ndarray, missed: np.ndarray, half_width: np.ndarray) -> np.ndarray:
+    """(nu, nv) hits whose depth jumps from their row's median by more than twice the strip's
+    world width: the ray passed the terrain's silhouette (the top of a stair, a table's edge)
+    and found something far behind or in front. They are refilled from the row's other hits."""
+    rows = np.where(missed, np.nan, t)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # rows with no hit at all
+        reference = np.nanmedian(rows, axis=1)
+    limit = 4.0 * half_width
+    jump = ~missed & (np.abs(t - reference[:, None]) > limit[:, None])
+    keep_some = (~missed & ~jump).any(axis=1)
+    return jump & keep_some[:, None]

@@ -6,7 +6,7 @@ from .. import ir
 from ..lang import schema
 from ..lang.errors import Collector
 from ..lang.parse import Statement
-from ..lang.schema import Key
+from ..lang.schema import REQUIRED, Key
 
 PLACE = {
     "width": Key("length", None, 0.0, doc="half-width d across the path: world units at the hit "
@@ -23,22 +23,50 @@ PLACE = {
     "on_miss": Key("enum", "error", choices=("error", "floor", "extend"),
                    doc="rays that hit nothing: an error, the lowest hit's level, or the neighbours' depth"),
     "solid": Key("bool", False, doc="the placed model joins the terrain for later placements"),
+    "clearance": Key("float", 0.01, 0.0, doc="largest penetration of the contact surface into the "
+                     "terrain allowed, as a fraction of `height`"),
+}
+SPRINGS = {
+    "stiffness": Key("float", 4.0, 1e-9, doc="spring coefficient k: a gap of width L sags "
+                     "mass * gravity * L^2 / (8 k)"),
+    "mass": Key("float", 1.0, 1e-9, doc="mass M of each control point"),
+    "damping": Key("float", None, max=0.0, doc="velocity damping rho (< 0; default near-critical)"),
+    "neighborhood": Key("int", 4, 0, 1000, "masses around each candidate that are simulated"),
+    "threshold": Key("float", 10.0, 0.0, 180.0, "angle test of §3.2 in degrees"),
+    "gravity": Key("float", 1.0, 0.0, doc="pull toward the terrain along -V"),
+    "bending": Key("float", 0.0, 0.0, doc="plate stiffness over second neighbours"),
+    "steps": Key("int", 20000, 1, 10_000_000, "cap on time steps"),
+    "timestep": Key("float", None, 1e-12, doc="time step (default: half the stability limit)"),
+}
+REFINE = {
+    "tolerance": Key("float", REQUIRED, 1e-9, doc="largest certified distance of a deformed edge "
+                     "from its straight chord, world units"),
+    "method": Key("enum", "maxerror", choices=("maxerror", "midpoint"),
+                  doc="split at the farthest Bezier control point (§4.2) or at the midpoint [10]"),
+    "faces": Key("bool", False, doc="also bound and refine the interior of faces"),
 }
 
-
-SUPPORTED = True
 
 
 def read_placement(st: Statement, name: str, model: ir.Model | None, path: ir.Path2D | None,
                    out: Collector) -> ir.Placement | None:
-    if not SUPPORTED:
-        out.error(st.loc, "`place` is not supported yet",
-                  "placements arrive with the placement stage; remove the statement to render the rest")
-        return None
     n_errors = len(out.errors)
+    blocks = {"finish": schema.OBJECT_EXTRA["finish"], "springs": Key("flag"), "refine": Key("flag")}
     values = schema.read_block(f"place `{name}`", st.items, {**PLACE, **schema.APPEARANCE},
-                               out, st.loc, extra={"finish": schema.OBJECT_EXTRA["finish"]})
+                               out, st.loc, extra=blocks)
     locs = {item.key: item.loc for item in st.items}
+    for block, keys, example in (("springs", SPRINGS, "springs { stiffness 10 }"),
+                                 ("refine", REFINE, "refine { tolerance 0.01 }")):
+        values[block] = None
+        for item in st.items:
+            if item.key != block:
+                continue
+            if item.block is None:
+                out.error(item.loc, f"`{block}` takes a block", f"write `{example}`")
+            elif values[block] is not None:
+                out.error(item.loc, f"`{block}` is given twice")
+            else:
+                values[block] = schema.read_block(block, item.block, keys, out, item.loc)
     if values.get("span") is not None and values["span"][0] >= values["span"][1]:
         out.error(locs["span"], "`span` needs U0 < U1", "write `span 0.1 0.9`")
     if values.get("lattice") is not None and values.get("degree") is not None:

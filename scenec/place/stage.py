@@ -23,7 +23,8 @@ from ..spline.trivariate import Trivariate
 from .contact import ContactGrid, MissError, shoot
 from .deform import deform, model_to_uvw
 from .sketch import OffsetError, Sketch
-from .volume import build_volume
+from .springs import SpringSettings, lift_out_of_terrain, relax
+from .volume import build_volume, lift_directions
 
 Progress = Callable[[str], None]
 
@@ -60,7 +61,7 @@ def _arc_length_u(ctrl, knots_u, knots_v, pu, pv, n: int = 1025) -> tuple[np.nda
 def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, float],
                   n: tuple[int, int] = (64, 9)) -> tuple[float, float]:
     """(largest gap, largest penetration) of the volume's bottom F(u, v, 0) over the span,
-    probing the terrain along the lift direction F_w (rays from above, back down F_w)."""
+    probing the terrain along the lift direction F_w (Raycaster.offset_bounds)."""
     u = np.linspace(span[0], span[1], n[0])
     v = np.linspace(0.0, 1.0, n[1])
     uu, vv = np.meshgrid(u, v, indexing="ij")
@@ -69,12 +70,11 @@ def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, f
     up = jac[:, :, 2]
     height = np.linalg.norm(up, axis=1)
     up = up / np.where(height > 0, height, 1.0)[:, None]
-    lift = 2.0 * height.max() + 1e-6
-    hits = raycaster.first_hits(points + lift * up, -up)
-    signed = np.where(hits.hit, lift - hits.t, np.nan)  # > 0: above the terrain
-    if not np.isfinite(signed).any():
+    bound = raycaster.offset_bounds(points, up)  # > 0 inside the terrain, < 0 a gap below
+    bound = bound[np.isfinite(bound)]
+    if not bound.size:
         return 0.0, 0.0
-    return float(max(0.0, np.nanmax(signed))), float(max(0.0, -np.nanmin(signed)))
+    return float(max(0.0, -bound.min())), float(max(0.0, bound.max()))
 
 
 def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
@@ -113,6 +113,24 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     # §3.1: chord length along u on the middle row, arc length along v (surface_grid_params)
     ctrl, knots_u, knots_v = fit_surface_grid(grid.points, nu, nv, pu, pv)
     lap("surface")
+    dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, s["volume"])
+    springs_report = None
+    if s["springs"] is not None:
+        settings = SpringSettings(**s["springs"])
+        ctrl, springs_report = relax(ctrl, dirs, raycaster, settings)
+        if springs_report["corrected_timestep"]:
+            out.warn(at.get("springs", placement.loc), f"springs `timestep` "
+                     f"{settings.timestep:g} would be unstable; using {springs_report['timestep']:.3g}")
+        if not springs_report["converged"]:
+            out.warn(at.get("springs", placement.loc), f"springs stopped after "
+                     f"{springs_report['steps']} steps without converging",
+                     "raise `steps`, or lower `neighborhood`")
+        lap("springs")
+    ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
+                                                    s["clearance"] * height)
+    if springs_report is not None:
+        springs_report.update(lifted=lifted, penetration=penetration)
+    lap("clearance")
     volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s["volume"], nw)
     lap("volume")
     # x -> u, z -> v, y -> w keeps the model unmirrored when (F_u x F_v) . F_w < 0
@@ -131,21 +149,32 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         else:
             span = (0.0, float(np.interp(length, arc, u)))
     uvw, A = model_to_uvw(model, span, flip_v)
+    refine_report = None
+    if s["refine"] is not None:
+        from .refine import refine
+
+        lap("map")
+        model, uvw, refine_report = refine(volume, model, uvw, s["refine"])
+        lap("refine")
     mesh = deform(volume, model, uvw, A)
     lap("deform")
-    gap, penetration = probe_contact(volume, raycaster, span)
+    gap, probe_penetration = probe_contact(volume, raycaster, span)
     lap("probe")
     report = {
         "model": placement.model.name, "path": placement.path.name,
         "line": placement.loc.line if placement.loc else None,
         "rays": int(grid.missed.size), "missed": int(grid.missed.sum()),
+        "past_an_edge": int(grid.edge.sum()),
         "lattice": list(volume.shape), "degrees": list(volume.degrees),
         "span": [round(span[0], 6), round(span[1], 6)],
         "half_width_px": [round(float(grid.half_width_px.min()), 3),
                           round(float(grid.half_width_px.max()), 3)],
         "height": height, "volume": s["volume"],
         "triangles_in": int(len(model.faces)), "triangles_out": int(len(mesh.faces)),
-        "contact": {"largest_gap": gap, "largest_penetration": penetration},
+        "contact": {"largest_gap": gap, "largest_penetration": probe_penetration,
+                    "surface_penetration": penetration, "control_points_lifted": lifted},
+        "springs": springs_report,
+        "refine": refine_report,
         "seconds": timings,
     }
     return Placed(placement, mesh, volume, uvw, sketch, grid, span, report)

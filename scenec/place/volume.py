@@ -23,6 +23,27 @@ from ..spline.surface import surface_normals
 from ..spline.trivariate import Trivariate
 
 
+def lift_directions(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
+                    camera: Camera, kind: str) -> np.ndarray:
+    """(nu, nv, 3) unit V_ij per control point: toward the eye (F1) or the normal (F2)."""
+    if camera.orthographic:
+        _, _, direction = camera.basis()
+        toward_eye = np.broadcast_to(-direction / np.linalg.norm(direction), ctrl.shape).copy()
+    else:
+        toward_eye = np.asarray(camera.location) - ctrl
+        toward_eye = toward_eye / np.linalg.norm(toward_eye, axis=-1, keepdims=True)
+    if kind == "extrude":
+        return toward_eye
+    gu, gv = np.meshgrid(greville(knots_u, pu), greville(knots_v, pv), indexing="ij")
+    normals = surface_normals(ctrl, knots_u, knots_v, pu, pv, gu.ravel(), gv.ravel())
+    normals = normals.reshape(ctrl.shape)
+    flip = np.einsum("ijk,ijk->ij", normals, toward_eye) < 0
+    normals[flip] *= -1
+    degenerate = np.linalg.norm(normals, axis=-1) == 0
+    normals[degenerate] = toward_eye[degenerate]
+    return normals
+
+
 def build_volume(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, degree: int,
                  camera: Camera, height: float, kind: str, nw: int = 2) -> Trivariate:
     """ctrl (nu, nv, 3) float: the contact surface's control net. Returns F as a Trivariate."""
@@ -31,22 +52,6 @@ def build_volume(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, deg
     pw = min(degree, nw - 1)
     knots_w = clamped_uniform_knots(nw, pw)
     w = greville(knots_w, pw)
-    if camera.orthographic:
-        _, _, direction = camera.basis()
-        toward_eye = np.broadcast_to(-direction / np.linalg.norm(direction), ctrl.shape)
-    else:
-        toward_eye = np.asarray(camera.location) - ctrl
-        toward_eye = toward_eye / np.linalg.norm(toward_eye, axis=-1, keepdims=True)
-    if kind == "extrude":
-        lift = toward_eye
-    else:
-        gu, gv = np.meshgrid(greville(knots_u, pu), greville(knots_v, pv), indexing="ij")
-        normals = surface_normals(ctrl, knots_u, knots_v, pu, pv, gu.ravel(), gv.ravel())
-        normals = normals.reshape(ctrl.shape)
-        flip = np.einsum("ijk,ijk->ij", normals, toward_eye) < 0
-        normals[flip] *= -1
-        degenerate = np.linalg.norm(normals, axis=-1) == 0
-        normals[degenerate] = toward_eye[degenerate]
-        lift = normals
+    lift = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
     lattice = ctrl[:, :, None, :] + (w[None, None, :, None] * height) * lift[:, :, None, :]
     return Trivariate(lattice, (knots_u, knots_v, knots_w), (pu, pv, pw))

@@ -138,8 +138,10 @@ def test_stacking_on_a_solid_placement(tmp_path):
                        "place brick along line { width 0.5  height 0.25 }\n")
     result = _compile(text, tmp_path)
     first, second = result.placed
-    assert second.mesh.vertices[:, 1].min() == pytest.approx(0.5, abs=1e-6)
-    assert second.mesh.vertices[:, 1].max() == pytest.approx(0.75, abs=1e-6)
+    # the rays at the ends of the path graze the first brick's end faces; the contact surface
+    # may be lifted there by up to the clearance (1% of the height, 0.0025)
+    assert second.mesh.vertices[:, 1].min() == pytest.approx(0.5, abs=0.0025)
+    assert second.mesh.vertices[:, 1].max() == pytest.approx(0.75, abs=0.0025)
     assert [p.name for p in result.files if p.suffix == ".inc"] == [
         "brick_along_line.inc", "brick_along_line_2.inc", "floor.inc"]
 

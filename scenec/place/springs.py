@@ -1,0 +1,270 @@
+"""The mass-spring relaxation of the contact surface (paper §3.2), and a surface that never cuts
+into the terrain.
+
+One mass M at every control point P_ij of the contact surface S, each with a single degree of
+freedom s_ij along its unit direction V_ij (the lift direction of the volume: toward the eye for
+F1, the surface normal for F2): p_ij = P_ij + s_ij V_ij. The forces, projected on V_ij as the
+paper prescribes (a_ij = <a*_ij, V_ij> V_ij):
+
+  springs   k * sum over the 4 neighbours of D_ij^kl / a^2, the paper's zero-rest-length Hooke
+            springs (D = p_kl - p_ij), divided by the squared rest spacing a (a_u along u, a_v
+            along v, in world units) so the springs discretise a membrane of tension k: the
+            result then does not depend on the lattice resolution. The net's edges are free
+            (natural boundary: no pull off the edge). Zero rest length is kept
+            because it is what makes the sheet want to be flat and taut, which is what bridges a
+            gap; rest lengths would only keep its original, terrain-following length.
+  bending   -kb * (the 1-2-1 second difference applied twice along u and along v) / a^4, a plate
+            term over second neighbours, so that a stiff rug rounds stair corners.
+  gravity   -G along V_ij (toward the terrain), so that stiffness means something: over a gap of
+            width L a membrane sags M G L^2 / (8 k), less as k grows.
+  damping   rho v (rho < 0), the paper's velocity damping.
+
+Integration is semi-implicit (symplectic) Euler: v += a dt, then s += v dt with the new v. The
+step is chosen from the spring, bending and mass constants: the largest eigenvalue of the
+stiffness operator is bounded by Gershgorin, omega_max^2 <= (k (4/a_u^2 + 4/a_v^2) +
+kb (16/a_u^4 + 16/a_v^4)) / M, and dt = 1 / omega_max (half the stability limit 2 / omega_max),
+with |rho| dt <= 1. A `timestep` above the limit is corrected with a warning.
+
+Collision: each mass stays out of the terrain along its line, s_ij >= floor_ij, with floor_ij
+from Embree probes up and down the line (`Raycaster.offset_bounds`: a ray that first meets the
+inside of a face started inside a solid), and its velocity into the terrain is removed.
+
+Locality and convergence (the paper's test): at each mass, the four cross products of the vectors
+to consecutive neighbours (clockwise); when the angle between consecutive cross products exceeds
+`threshold` degrees, the mass is a candidate. So is a mass that does not rest on the terrain (a
+net that floats must still settle). Masses within `neighborhood` index steps of a
+candidate are simulated, the rest stay put; a round ends when the active masses are at rest and
+rounds repeat with the candidates of the new shape until a round moves nothing (converged) or the
+step cap is reached.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import maximum_filter
+
+from ..camera import Camera
+from ..raycast import Raycaster
+from ..spline.surface import surface_eval
+
+
+@dataclass(frozen=True)
+class SpringSettings:
+    stiffness: float = 4.0
+    mass: float = 1.0
+    damping: float | None = None  # rho < 0; None: near-critical for the lattice
+    neighborhood: int = 4
+    threshold: float = 10.0  # degrees
+    gravity: float = 1.0
+    bending: float = 0.0
+    steps: int = 20000
+    timestep: float | None = None
+
+
+@dataclass(frozen=True)
+class SpringResult:
+    ctrl: np.ndarray  # (nu, nv, 3) the relaxed control net
+    steps: int
+    rounds: int
+    converged: bool
+    candidates: int  # masses marked by the angle test in the first round
+    timestep: float
+    damping: float
+    lifted: int  # control points raised so the surface clears the terrain
+    penetration: float  # largest remaining penetration of the surface, world units
+    corrected_timestep: bool
+
+
+def _second_difference(s: np.ndarray, axis: int) -> np.ndarray:
+    """1-2-1 second difference with free (mirrored) ends, as an array the shape of s."""
+    pad = [(1, 1) if a == axis else (0, 0) for a in range(s.ndim)]
+    p = np.pad(s, pad, mode="edge")
+    sl = [slice(None)] * s.ndim
+    lo, mid, hi = (list(sl) for _ in range(3))
+    lo[axis], mid[axis], hi[axis] = slice(0, -2), slice(1, -1), slice(2, None)
+    return p[tuple(lo)] - 2 * p[tuple(mid)] + p[tuple(hi)]
+
+
+def _spring_acceleration(p: np.ndarray, dirs: np.ndarray, k: float, kb: float, mass: float,
+                         gravity: float, a_u: float, a_v: float) -> np.ndarray:
+    """(nu, nv) acceleration along V of every mass.
+
+    The edges of the net are free with natural boundary conditions: an edge mass feels no pull
+    along the direction that leaves the net (its missing neighbour is taken on the straight
+    continuation), so zero-rest-length springs do not drag the ends of the net inward and up."""
+    force = np.zeros_like(p)
+    for axis, a in ((0, a_u), (1, a_v)):  # the two lattice directions
+        if p.shape[axis] < 3:
+            continue
+        second = _second_difference(p, axis)
+        ends = [slice(None)] * 3
+        for end in (0, -1):
+            ends[axis] = end
+            second[tuple(ends)] = 0.0
+        force += (k / a**2) * second
+        if kb:
+            force -= (kb / a**4) * _second_difference(second, axis)
+    along = np.einsum("ijk,ijk->ij", force, dirs) / mass
+    return along - gravity
+
+
+def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:
+    """The paper's test: angles between consecutive cross products of neighbour vectors."""
+    nu, nv, _ = p.shape
+    pad = np.pad(p, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    centre = pad[1:-1, 1:-1]
+    around = [pad[2:, 1:-1], pad[1:-1, 2:], pad[:-2, 1:-1], pad[1:-1, :-2]]  # +u +v -u -v
+    vecs = [q - centre for q in around]
+    crosses = [np.cross(vecs[i], vecs[(i + 1) % 4]) for i in range(4)]
+    worst = np.zeros((nu, nv))
+    for i in range(4):
+        a, b = crosses[i], crosses[(i + 1) % 4]
+        na, nb = np.linalg.norm(a, axis=-1), np.linalg.norm(b, axis=-1)
+        ok = (na > 1e-15) & (nb > 1e-15)
+        cos = np.einsum("ijk,ijk->ij", a, b) / np.where(ok, na * nb, 1.0)
+        angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+        worst = np.maximum(worst, np.where(ok, angle, 0.0))
+    return worst > threshold_deg
+
+
+def stable_timestep(settings: SpringSettings, a_u: float, a_v: float) -> float:
+    """dt = 1 / omega_max, half of symplectic Euler's limit 2 / omega_max (Gershgorin bound)."""
+    k, kb = settings.stiffness, settings.bending
+    omega2 = (k * (4 / a_u**2 + 4 / a_v**2) + kb * (16 / a_u**4 + 16 / a_v**4)) / settings.mass
+    return 1.0 / math.sqrt(max(omega2, 1e-300))
+
+
+def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster,
+          settings: SpringSettings) -> tuple[np.ndarray, dict]:
+    """Run the mass-spring system on the control net; returns the new net and statistics.
+
+    ctrl: (nu, nv, 3) control points P_ij; dirs: (nu, nv, 3) unit directions V_ij."""
+    nu, nv, _ = ctrl.shape
+    a_u = float(np.linalg.norm(np.diff(ctrl, axis=0), axis=-1).mean()) if nu > 1 else 1.0
+    a_v = float(np.linalg.norm(np.diff(ctrl, axis=1), axis=-1).mean()) if nv > 1 else 1.0
+    a_u, a_v = max(a_u, 1e-9), max(a_v, 1e-9)
+    limit = stable_timestep(settings, a_u, a_v)
+    corrected = settings.timestep is not None and settings.timestep > 2.0 * limit
+    dt = limit if settings.timestep is None or corrected else settings.timestep
+    omega_max = 1.0 / limit
+    # near-critical damping of the long modes, bounded so that |rho| dt <= 1
+    # the slowest mode of a free net pinned by its contacts: about half a wave over its length
+    span = max(a_u * (nu - 1), a_v * (nv - 1), 1e-9)
+    omega_min = min(math.sqrt(settings.stiffness / settings.mass) * math.pi / span, omega_max)
+    if settings.damping is None:
+        rho = -2.0 * omega_min  # critical damping of that mode
+    else:
+        rho = settings.damping
+    rho = -min(abs(rho), 1.0 / dt, omega_max)
+    floor = raycaster.offset_bounds(ctrl.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(nu, nv)
+    # nothing below along the line (off the terrain's edge, or under coplanar faces): such a
+    # mass may not fall past where it starts
+    floor = np.where(np.isfinite(floor), floor, 0.0)
+    s = np.maximum(np.zeros((nu, nv)), floor)
+    v = np.zeros((nu, nv))
+    steps = rounds = 0
+    first_candidates = None
+    converged = False
+    rest = 1e-4 * max(a_u, a_v)
+    while steps < settings.steps:
+        p = ctrl + s[..., None] * dirs
+        # the paper's angle test, and masses that do not rest on the terrain (they must settle)
+        cand = _candidates(p, settings.threshold) | (s > floor + rest)
+        if first_candidates is None:
+            first_candidates = int(cand.sum())
+        if not cand.any():
+            converged = True
+            break
+        size = 2 * settings.neighborhood + 1
+        active = maximum_filter(cand, size=size, mode="constant")
+        before = s.copy()
+        v[:] = 0.0
+        rounds += 1
+        while steps < settings.steps:
+            p = ctrl + s[..., None] * dirs
+            acc = _spring_acceleration(p, dirs, settings.stiffness, settings.bending, settings.mass,
+                                       settings.gravity, a_u, a_v) + rho * v
+            v = np.where(active, v + acc * dt, 0.0)
+            s = s + v * dt
+            below = s < floor
+            s = np.where(below, floor, s)
+            v = np.where(below & (v < 0), 0.0, v)
+            steps += 1
+            # at rest: what is still moving would go less than `rest` in the slowest time scale
+            if steps % 50 == 0 and np.abs(v).max() / omega_min < rest:
+                break
+        if np.abs(s - before).max() < 1e-4 * max(a_u, a_v):
+            converged = True
+            break
+    stats = {"steps": steps, "rounds": rounds, "converged": converged,
+             "candidates": first_candidates or 0, "timestep": dt, "damping": rho,
+             "corrected_timestep": corrected}
+    return ctrl + s[..., None] * dirs, stats
+
+
+def toward_eye(camera: Camera, points: np.ndarray) -> np.ndarray:
+    """(..., 3) unit vectors from points back along their camera rays."""
+    if camera.orthographic:
+        _, _, direction = camera.basis()
+        return np.broadcast_to(-direction / np.linalg.norm(direction), points.shape).copy()
+    out = np.asarray(camera.location) - points
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, camera: Camera,
+                        raycaster: Raycaster, tolerance: float, density: int = 4,
+                        max_rounds: int = 30) -> tuple[np.ndarray, int, float]:
+    """Raise control points until the surface S itself clears the terrain within `tolerance`.
+
+    Points move back along their camera rays, toward the eye: the camera's ray reached the
+    terrain before anything else, so that way out of the terrain always exists and is short,
+    and the surface keeps its place in the image. S is sampled `density` times per control
+    point in each direction (finer, up to 16 times, when the tolerance needs it) and each sample
+    is probed along its ray (Raycaster.offset_bounds).
+    For the samples inside the terrain by delta, the lifts x_ij solve the least-squares problem
+    sum_ij N_ij(u, v) x_ij = delta + tolerance / 2 (scipy's sparse lsqr, the minimum-norm
+    solution), clipped at 0 so nothing is lowered; repeated while samples still dip, keeping the
+    best net if a round makes things worse.
+    Returns the new net, the number of control points raised and the largest remaining
+    penetration."""
+    from scipy.sparse import csr_matrix, kron
+    from scipy.sparse.linalg import lsqr
+
+    from ..spline.basis import basis_matrix
+
+    nu, nv, _ = ctrl.shape
+    # a convex terrain corner can poke into the surface between two samples by about half their
+    # spacing times the bend; sample finely enough that this stays within the tolerance
+    length_u = float(np.linalg.norm(np.diff(ctrl, axis=0), axis=-1).sum(axis=0).max())
+    length_v = float(np.linalg.norm(np.diff(ctrl, axis=1), axis=-1).sum(axis=1).max())
+    count_u = int(np.clip(np.ceil(length_u / (4.0 * tolerance + 1e-300)), density * nu, 16 * nu))
+    count_v = int(np.clip(np.ceil(length_v / (4.0 * tolerance + 1e-300)), density * nv, 16 * nv))
+    u = np.linspace(0.0, 1.0, count_u)
+    v = np.linspace(0.0, 1.0, count_v)
+    Bu, Bv = basis_matrix(knots_u, pu, u), basis_matrix(knots_v, pv, v)
+    B = kron(csr_matrix(Bu), csr_matrix(Bv), format="csr")  # row a * len(v) + b, column i * nv + j
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    raised = np.zeros(nu * nv, dtype=bool)
+    best = (np.inf, ctrl, raised)
+    stalled = 0
+    for _ in range(max_rounds):  # rounds of lifting, not a loop over points
+        points = surface_eval(ctrl, knots_u, knots_v, pu, pv, uu.ravel(), vv.ravel())
+        depth = raycaster.offset_bounds(points, toward_eye(camera, points))  # > 0: inside
+        penetration = float(max(0.0, np.nanmax(np.where(np.isfinite(depth), depth, 0.0))))
+        if penetration < best[0]:
+            best = (penetration, ctrl, raised.copy())
+            stalled = 0
+        else:
+            stalled += 1  # a round that made it worse (a surface ringing over a cliff)
+        if penetration <= tolerance or stalled >= 3:
+            break
+        rows = np.flatnonzero(depth > 0)
+        target = depth[rows] + 0.5 * tolerance
+        lift = np.clip(lsqr(B[rows], target, atol=1e-10, btol=1e-10)[0], 0.0, 2.0 * penetration)
+        raised |= lift > 1e-12
+        ctrl = ctrl + lift.reshape(nu, nv)[..., None] * toward_eye(camera, ctrl)
+    penetration, ctrl, raised = best
+    return ctrl, int(raised.sum()), penetration

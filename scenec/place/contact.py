@@ -135,13 +135,17 @@ def shoot(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
 
 
 def _seen_past_an_edge(t: np.ndarray, missed: np.ndarray, half_width: np.ndarray) -> np.ndarray:
-    """(nu, nv) hits whose depth jumps from their row's median by more than twice the strip's
-    world width: the ray passed the terrain's silhouette (the top of a stair, a table's edge)
-    and found something far behind or in front. They are refilled from the row's other hits."""
+    """(nu, nv) hits whose depth differs from the hit under the sketched curve itself (the middle
+    of the row across the strip; the row's median where that missed) by more than twice the
+    strip's world width: the ray passed the terrain's silhouette (the top of a stair, a jar's
+    rim) and found something far behind or in front. They are refilled from the row's others."""
+    nv = t.shape[1]
     rows = np.where(missed, np.nan, t)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # rows with no hit at all
         reference = np.nanmedian(rows, axis=1)
+    centre = rows[:, nv // 2] if nv % 2 else np.nanmean(rows[:, nv // 2 - 1: nv // 2 + 1], axis=1)
+    reference = np.where(np.isfinite(centre), centre, reference)
     limit = 4.0 * half_width
     jump = ~missed & (np.abs(t - reference[:, None]) > limit[:, None])
     keep_some = (~missed & ~jump).any(axis=1)

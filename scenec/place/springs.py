@@ -2,15 +2,22 @@
 into the terrain.
 
 One mass M at every control point P_ij of the contact surface S, each with a single degree of
-freedom s_ij along its unit direction V_ij (the lift direction of the volume: toward the eye for
-F1, the surface normal for F2): p_ij = P_ij + s_ij V_ij. The forces, projected on V_ij as the
+freedom s_ij along its unit direction V_ij: p_ij = P_ij + s_ij V_ij. V_ij is F1's direction,
+toward the eye along the camera ray through P_ij, for both volumes. The paper moves F2's masses
+along the surface normal instead; we tried that, and at a cliff (the wall of a gap, the side of
+a dodecahedron) the normals of the contact surface turn sideways, so the masses slide along the
+terrain instead of rising, and the net never bridges (or runs away). The camera ray is the one
+direction that always leads out of the terrain (the camera saw the terrain from there), so it is
+used for the relaxation, and an F2 volume is then offset along the normals of the relaxed
+surface. The forces, projected on V_ij as the
 paper prescribes (a_ij = <a*_ij, V_ij> V_ij):
 
-  springs   k * sum over the 4 neighbours of D_ij^kl / a^2, the paper's zero-rest-length Hooke
-            springs (D = p_kl - p_ij), divided by the squared rest spacing a (a_u along u, a_v
-            along v, in world units) so the springs discretise a membrane of tension k: the
-            result then does not depend on the lattice resolution. The net's edges are free
-            (natural boundary: no pull off the edge). Zero rest length is kept
+  springs   k * sum over the 4 neighbours of <D_ij^kl, V_bar> / a^2: the paper's
+            zero-rest-length Hooke springs (D = p_kl - p_ij), divided by the squared spacing a
+            (a_u along u, a_v along v, in world units) so they discretise a membrane of tension
+            k and the result does not depend on the lattice resolution, and measured along the
+            bisector V_bar of the two masses' directions (see _spring_acceleration: with each
+            mass's own V, converging camera rays would read as stretch). Zero rest length is kept
             because it is what makes the sheet want to be flat and taut, which is what bridges a
             gap; rest lengths would only keep its original, terrain-following length.
   bending   -kb * (the 1-2-1 second difference applied twice along u and along v) / a^4, a plate
@@ -92,23 +99,35 @@ def _spring_acceleration(p: np.ndarray, dirs: np.ndarray, k: float, kb: float, m
                          gravity: float, a_u: float, a_v: float) -> np.ndarray:
     """(nu, nv) acceleration along V of every mass.
 
-    The edges of the net are free with natural boundary conditions: an edge mass feels no pull
-    along the direction that leaves the net (its missing neighbour is taken on the straight
-    continuation), so zero-rest-length springs do not drag the ends of the net inward and up."""
-    force = np.zeros_like(p)
+    Each spring pulls its two masses together along the bisector of their directions,
+    V_bar = unit(V_a + V_b): the force on a is k <D_ab, V_bar> / a^2 and on b its opposite. With
+    one V per mass, <D, V_a> on its own would also count the converging of the camera rays (F1)
+    as stretch, and the net would fly toward the eye to shrink; along the bisector a move of
+    both masses along their own V changes nothing, so only height differences pull."""
+    scalar = np.zeros(p.shape[:2])
     for axis, a in ((0, a_u), (1, a_v)):  # the two lattice directions
-        if p.shape[axis] < 3:
+        if p.shape[axis] < 2:
             continue
-        second = _second_difference(p, axis)
-        ends = [slice(None)] * 3
-        for end in (0, -1):
-            ends[axis] = end
-            second[tuple(ends)] = 0.0
-        force += (k / a**2) * second
-        if kb:
-            force -= (kb / a**4) * _second_difference(second, axis)
-    along = np.einsum("ijk,ijk->ij", force, dirs) / mass
-    return along - gravity
+        d = np.diff(p, axis=axis)
+        head = [slice(None)] * 3
+        tail = [slice(None)] * 3
+        head[axis], tail[axis] = slice(None, -1), slice(1, None)
+        bisector = dirs[tuple(head)] + dirs[tuple(tail)]
+        bisector /= np.linalg.norm(bisector, axis=-1, keepdims=True)
+        tension = (k / a**2) * np.einsum("ijk,ijk->ij", d, bisector)
+        pad_lead = [(0, 0)] * 2
+        pad_trail = [(0, 0)] * 2
+        pad_lead[axis], pad_trail[axis] = (1, 0), (0, 1)
+        scalar += np.pad(tension, pad_trail) - np.pad(tension, pad_lead)
+        if kb and p.shape[axis] >= 3:
+            second = _second_difference(p, axis)
+            ends = [slice(None)] * 3
+            for end in (0, -1):
+                ends[axis] = end
+                second[tuple(ends)] = 0.0
+            bend = _second_difference(second, axis)
+            scalar -= (kb / a**4) * np.einsum("ijk,ijk->ij", bend, dirs)
+    return scalar / mass - gravity
 
 
 def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:

@@ -113,9 +113,10 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     # §3.1: chord length along u on the middle row, arc length along v (surface_grid_params)
     ctrl, knots_u, knots_v = fit_surface_grid(grid.points, nu, nv, pu, pv)
     lap("surface")
-    dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, s["volume"])
     springs_report = None
     if s["springs"] is not None:
+        # every mass moves along its camera ray (F1's V), also for F2; see springs.py
+        dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, "extrude")
         settings = SpringSettings(**s["springs"])
         ctrl, springs_report = relax(ctrl, dirs, raycaster, settings)
         if springs_report["corrected_timestep"]:

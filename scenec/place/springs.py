@@ -130,6 +130,71 @@ def _spring_acceleration(p: np.ndarray, dirs: np.ndarray, k: float, kb: float, m
     return scalar / mass - gravity
 
 
+def linear_system(ctrl: np.ndarray, dirs: np.ndarray, k: float, kb: float, mass: float,
+                  gravity: float, a_u: float, a_v: float):
+    """(K, c): the accelerations of _spring_acceleration as K @ s + c over the flattened
+    offsets s (index i * nv + j). Every term is linear in s (p = P + s V with V fixed), so the
+    time loop is one sparse product per step instead of re-deriving the forces."""
+    import scipy.sparse as sp
+
+    nu, nv, _ = ctrl.shape
+    n = nu * nv
+    index = np.arange(n).reshape(nu, nv)
+    flat_dirs = dirs.reshape(n, 3)
+    rows, cols, vals = [], [], []
+    c = np.zeros(n)
+    for axis, a in ((0, a_u), (1, a_v)):  # the two lattice directions
+        if ctrl.shape[axis] < 2:
+            continue
+        head = [slice(None)] * 2
+        tail = [slice(None)] * 2
+        head[axis], tail[axis] = slice(None, -1), slice(1, None)
+        i, j = index[tuple(head)].ravel(), index[tuple(tail)].ravel()
+        bisector = flat_dirs[i] + flat_dirs[j]
+        bisector /= np.linalg.norm(bisector, axis=-1, keepdims=True)
+        w = k / a**2
+        base = w * np.einsum("ek,ek->e", ctrl.reshape(n, 3)[j] - ctrl.reshape(n, 3)[i], bisector)
+        wi = w * np.einsum("ek,ek->e", flat_dirs[i], bisector)
+        wj = w * np.einsum("ek,ek->e", flat_dirs[j], bisector)
+        # tension t = base + wj s_j - wi s_i acts +t on i and -t on j
+        rows += [i, i, j, j]
+        cols += [j, i, j, i]
+        vals += [wj, -wi, -wj, wi]
+        np.add.at(c, i, base)
+        np.add.at(c, j, -base)
+    K = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(n, n)) if rows else sp.csr_matrix((n, n))
+    if kb:
+        K, c = _add_bending(K, c, ctrl, dirs, kb, a_u, a_v)
+    return K / mass, c / mass - gravity
+
+
+def _add_bending(K, c, ctrl, dirs, kb: float, a_u: float, a_v: float):
+    """The plate term -kb/a^4 <D2 Z D2 p, V> of _spring_acceleration, as sparse matrices."""
+    import scipy.sparse as sp
+
+    nu, nv, _ = ctrl.shape
+    n = nu * nv
+    flat_ctrl, flat_dirs = ctrl.reshape(n, 3), dirs.reshape(n, 3)
+    for axis, a, size in ((0, a_u, nu), (1, a_v, nv)):
+        if size < 3:
+            continue
+        # 1-2-1 second difference with edge padding (as np.pad mode="edge"), ends zeroed
+        d2 = sp.diags([np.ones(size - 1), -2 * np.ones(size), np.ones(size - 1)], [-1, 0, 1],
+                      shape=(size, size), format="lil", dtype=float)
+        d2[0, 0], d2[size - 1, size - 1] = -1.0, -1.0
+        zero_ends = sp.diags(np.r_[0.0, np.ones(size - 2), 0.0])
+        one_axis = (d2.tocsr() @ zero_ends @ d2.tocsr())
+        other = sp.identity(nv if axis == 0 else nu, format="csr")
+        M = sp.kron(one_axis, other) if axis == 0 else sp.kron(other, one_axis)
+        M = (-(kb / a**4) * M).tocsr()
+        for comp in range(3):  # the three coordinates
+            dc = sp.diags(flat_dirs[:, comp])
+            K = K + dc @ M @ dc
+            c = c + flat_dirs[:, comp] * (M @ flat_ctrl[:, comp])
+    return K.tocsr(), c
+
+
 def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:
     """The paper's test: angles between consecutive cross products of neighbour vectors."""
     nu, nv, _ = p.shape
@@ -178,12 +243,13 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster,
     else:
         rho = settings.damping
     rho = -min(abs(rho), 1.0 / dt, omega_max)
+    K, c = linear_system(ctrl, dirs, settings.stiffness, settings.bending, settings.mass,
+                         settings.gravity, a_u, a_v)
     floor = raycaster.offset_bounds(ctrl.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(nu, nv)
     # nothing below along the line (off the terrain's edge, or under coplanar faces): such a
     # mass may not fall past where it starts
     floor = np.where(np.isfinite(floor), floor, 0.0)
     s = np.maximum(np.zeros((nu, nv)), floor)
-    v = np.zeros((nu, nv))
     steps = rounds = 0
     first_candidates = None
     converged = False
@@ -200,21 +266,21 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster,
         size = 2 * settings.neighborhood + 1
         active = maximum_filter(cand, size=size, mode="constant")
         before = s.copy()
-        v[:] = 0.0
         rounds += 1
+        flat_s, flat_v = s.ravel().copy(), np.zeros(s.size)
+        flat_floor, flat_active = floor.ravel(), active.ravel()
         while steps < settings.steps:
-            p = ctrl + s[..., None] * dirs
-            acc = _spring_acceleration(p, dirs, settings.stiffness, settings.bending, settings.mass,
-                                       settings.gravity, a_u, a_v) + rho * v
-            v = np.where(active, v + acc * dt, 0.0)
-            s = s + v * dt
-            below = s < floor
-            s = np.where(below, floor, s)
-            v = np.where(below & (v < 0), 0.0, v)
+            acc = K @ flat_s + c + rho * flat_v
+            flat_v = np.where(flat_active, flat_v + acc * dt, 0.0)
+            flat_s += flat_v * dt
+            below = flat_s < flat_floor
+            np.copyto(flat_s, flat_floor, where=below)
+            flat_v[below & (flat_v < 0)] = 0.0
             steps += 1
             # at rest: what is still moving would go less than `rest` in the slowest time scale
-            if steps % 50 == 0 and np.abs(v).max() / omega_min < rest:
+            if steps % 50 == 0 and np.abs(flat_v).max() / omega_min < rest:
                 break
+        s = flat_s.reshape(nu, nv)
         if np.abs(s - before).max() < 1e-4 * max(a_u, a_v):
             converged = True
             break

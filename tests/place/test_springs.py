@@ -134,3 +134,18 @@ def _scene_of(tmp_path, text):
 
 def _solids(tmp_path, text):
     return _scene_of(tmp_path, text).solids
+
+
+def test_linear_system_matches_the_force_formula():
+    """The sparse K s + c of the time loop equals the forces derived from positions."""
+    from scenec.place.springs import _spring_acceleration, linear_system
+
+    rng = np.random.default_rng(3)
+    ctrl = np.stack(np.meshgrid(np.linspace(0, 3, 9), [0.0], np.linspace(0, 1, 5), indexing="ij"),
+                    axis=-1)[:, 0] + rng.normal(0, 0.05, (9, 5, 3))
+    dirs = rng.normal([0, 1, 0.2], 0.2, (9, 5, 3))
+    dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
+    offsets = rng.normal(0, 0.1, (9, 5))
+    K, c = linear_system(ctrl, dirs, 3.0, 0.2, 2.0, 1.5, 0.4, 0.25)
+    direct = _spring_acceleration(ctrl + offsets[..., None] * dirs, dirs, 3.0, 0.2, 2.0, 1.5, 0.4, 0.25)
+    assert np.allclose(K @ offsets.ravel() + c, direct.ravel(), atol=1e-10)

@@ -2,10 +2,12 @@
 
 The half-width is a world distance d at the terrain: it becomes d(u) pixels from the depth of
 the hit under C(u) (perspective: d * f / depth with f the focal length in pixels; orthographic:
-d * W / image width in world units). A ray whose hit lies much deeper or shallower than the rest of its row across the strip has
-passed the terrain's silhouette (the top edge of a stair, a table's rim): its depth is refilled
-from the row's other hits, so the contact surface does not dive to the far floor. Rays that miss
-follow `on_miss`:
+d * W / image width in world units).
+
+A ray whose hit lies much deeper or shallower than the hit under the curve in its row across the
+strip has passed the terrain's silhouette (the top edge of a stair, a jar's rim): its depth is
+refilled from the row's other hits, so the contact surface does not dive to the far floor.
+Rays that miss follow `on_miss`:
   error   the placement fails, naming the u-ranges that missed;
   floor   a missed ray stops at the level (y) of the lowest hit of the placement;
   extend  a missed ray stops at the depth interpolated from its hit neighbours along u.

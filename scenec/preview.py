@@ -96,8 +96,11 @@ def write_png(path, image: np.ndarray) -> None:
     h, w, c = image.shape
     buf = oiio.ImageBuf(oiio.ImageSpec(w, h, c, oiio.UINT8))
     buf.set_pixels(oiio.ROI(), np.ascontiguousarray(image, dtype=np.float32))
+    from .emit.files import usual_mode
+
     fd, tmp = tempfile.mkstemp(prefix=".preview.", suffix=".png", dir=os.path.dirname(os.path.abspath(path)))
     os.close(fd)
+    usual_mode(tmp)
     try:
         if not buf.write(tmp):
             raise OSError(f"cannot write {path}: {buf.geterror()}")

@@ -10,6 +10,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from .emit.files import usual_mode
+
 # One render thread: POV-Ray's output is pixel-deterministic with +WT1 (DESIGN.md). Antialiasing
 # uses the non-jittered adaptive method, so it is deterministic too.
 THREADS = 1
@@ -67,6 +69,7 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
     png.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{png.stem}.", suffix=".png", dir=png.parent)
     os.close(fd)
+    usual_mode(tmp)
     try:
         cmd = povray_command(pov, Path(tmp), width, height, antialias)
         try:

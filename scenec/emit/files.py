@@ -11,6 +11,11 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
+def usual_mode(path: str | Path) -> None:
+    """Give a mkstemp file (0600) the mode a plain `open` would have given it."""
+    os.chmod(path, 0o666 & ~_UMASK)
+
+
 def write_atomic(path: Path, data: str | bytes) -> None:
     """Write one file so that readers see the old file or the whole new one, never a part."""
     write_all({path: data})
@@ -25,7 +30,7 @@ def write_all(files: Mapping[Path, str | bytes]) -> None:
             path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
             temps.append((tmp, path))
-            os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual mode
+            usual_mode(tmp)
             with os.fdopen(fd, "wb") as f:
                 f.write(data.encode("utf-8") if isinstance(data, str) else data)
         for tmp, path in temps:

@@ -29,8 +29,11 @@ or 4 triangles, orientation kept. Why this scheme: marks live on edges, so both 
 edge split it at the same new vertex (no T-junctions, a closed mesh stays closed); and cutting
 through the longest edge keeps angles bounded away from zero however often a corner is split
 (Rivara's theorem, for midpoint splits), where the simpler "1 -> 2 green split" cuts one corner
-again and again into slivers. maxerror's off-centre splits are kept inside [margin, 1 - margin]
-of the edge, which also guarantees progress: every split shortens the edge by that fraction.
+again and again into slivers. Rivara's bound holds for midpoint bisection only; maxerror's
+off-centre splits are kept inside [margin, 1 - margin] of the edge (progress: every split
+shortens the edge by that fraction), and a face whose children would fall below half the
+quality of its input ancestor has its marked edges bisected instead (`_guard`), so every
+triangle is either checked or a midpoint descendant of a checked one.
 
 Edges are identified by sorted pairs of *welded* vertex ids: the shapes make sharp creases by
 duplicating vertices, so the two sides of a crease are different index pairs over the same
@@ -465,6 +468,7 @@ class _State:
     c_uvw: np.ndarray  # (k, 3)
     c_xyz: np.ndarray  # (k, 3) model frame
     c_world: np.ndarray  # (k, 3) F(c_uvw)
+    root_quality: np.ndarray  # (m,) quality of each face's ancestor in the input (the guard)
 
     def mesh(self) -> tuple[Mesh, np.ndarray]:
         return Mesh(self.c_xyz[self.canon], self.faces, self.normals), self.c_uvw[self.canon]
@@ -488,6 +492,61 @@ def _close(face_edge, longest, mark) -> np.ndarray:
         if not need.any():
             return mark
         mark[own[need]] = True
+
+
+def quality(corners) -> np.ndarray:
+    """(m,) 4 sqrt(3) area / sum of squared sides of triangles (m, 3, 3): 1 equilateral, 0 flat."""
+    sides = corners - corners[:, [1, 2, 0]]
+    area2 = np.linalg.norm(np.cross(sides[:, 0], -sides[:, 2]), axis=1)
+    total = np.einsum("mkd,mkd->m", sides, sides)
+    return 2.0 * np.sqrt(3.0) * area2 / np.where(total > 0, total, 1.0)
+
+
+def _cut(faces, longest, mid):
+    """Cut faces (m, 3) by split vertices mid (m, 3) (-1: edge not split), longest edge first.
+
+    Returns (children (c, 3), parent (c,)): indices into the slots of `faces` and `mid`."""
+    m = len(faces)
+    rows = np.arange(m)[:, None]
+    rot = (longest[:, None] + np.arange(3)) % 3
+    slots = np.concatenate([faces[rows, rot], mid[rows, rot]], axis=1)
+    code = (mid[rows, rot] >= 0) @ np.array([1, 2, 4])
+    tmpl = _TEMPLATES[code]  # (m, 4, 3)
+    valid = tmpl[:, :, 0] >= 0
+    children = np.take_along_axis(slots[:, None, :].repeat(4, axis=1), np.maximum(tmpl, 0), axis=2)
+    return children[valid], np.repeat(np.arange(m), valid.sum(axis=1))
+
+
+def _guard(state: _State, face_edge, lo, hi, longest, mark, t, movable) -> np.ndarray:
+    """Split parameters with off-centre ones moved to 1/2 where they would make slivers.
+
+    A face whose children (flat, from the chords) would fall below half its input ancestor's
+    quality has all its marked edges bisected instead. Every triangle is then either checked
+    or a midpoint longest-edge descendant of a checked one, whose angles Rivara bounds below
+    by half of that ancestor's. movable: (E,) bool, the edges split off-centre by maxerror.
+    """
+    t = t.copy()
+    active = np.flatnonzero(mark[face_edge].any(axis=1))
+    if not active.size:
+        return t
+    fe = face_edge[active]
+    corners = state.c_world[state.canon[state.faces[active]]]
+    n = len(active)
+    while True:
+        tt = t[fe][..., None]
+        split_world = (1 - tt) * state.c_world[lo[fe]] + tt * state.c_world[hi[fe]]
+        points = np.concatenate([corners, split_world], axis=1)  # (n, 6, 3): corners, then mids
+        slot = np.arange(n)[:, None] * 6
+        mid = np.where(mark[fe], slot + 3 + np.arange(3), -1)
+        children, parent = _cut(slot + np.arange(3), longest[active], mid)
+        q = quality(points.reshape(-1, 3)[children])
+        worst = np.full(n, np.inf)
+        np.minimum.at(worst, parent, q)
+        bad = worst < 0.5 * state.root_quality[active]
+        move = fe[bad][mark[fe[bad]] & movable[fe[bad]] & (t[fe[bad]] != 0.5)]
+        if not move.size:
+            return t
+        t[move] = 0.5
 
 
 def _split(state: _State, volume, face_edge, lo, hi, longest, mark, t) -> _State:
@@ -519,16 +578,10 @@ def _split(state: _State, volume, face_edge, lo, hi, longest, mark, t) -> _State
     r_new = np.full(ukey.size, -1, dtype=np.int64)
     r_new[r_split] = n + np.arange(int(r_split.sum()))
     mid = r_new[rinv].reshape(m, 3)
-    # Rotate each face so its longest edge comes first, then cut by the template of its marks.
-    rot = (longest[:, None] + np.arange(3)) % 3
-    rows = np.arange(m)[:, None]
-    slots = np.concatenate([faces[rows, rot], mid[rows, rot]], axis=1)
-    code = (mid[rows, rot] >= 0) @ np.array([1, 2, 4])
-    tmpl = _TEMPLATES[code]  # (m, 4, 3)
-    valid = tmpl[:, :, 0] >= 0
-    new_faces = np.take_along_axis(slots[:, None, :].repeat(4, axis=1), np.maximum(tmpl, 0), axis=2)
-    return _State(new_faces[valid], np.concatenate([canon, new_c[r_edge[r_split]]]),
-                  np.concatenate([state.normals, normals]), c_uvw, c_xyz, c_world)
+    new_faces, parent = _cut(faces, longest, mid)
+    return _State(new_faces, np.concatenate([canon, new_c[r_edge[r_split]]]),
+                  np.concatenate([state.normals, normals]), c_uvw, c_xyz, c_world,
+                  state.root_quality[parent])
 
 
 def _start(volume, model: Mesh, uvw: np.ndarray, weld_tol: float) -> _State:
@@ -538,8 +591,9 @@ def _start(volume, model: Mesh, uvw: np.ndarray, weld_tol: float) -> _State:
         raise ValueError(f"uvw {uvw.shape} must match the model's vertices {model.vertices.shape}")
     canon, rep = weld(uvw, weld_tol) if len(uvw) else (np.zeros(0, np.int64), np.zeros(0, np.int64))
     c_uvw = np.clip(uvw[rep], 0.0, 1.0)
+    c_world = volume.evaluate(c_uvw)
     return _State(model.faces.copy(), canon, model.normals.copy(), c_uvw, model.vertices[rep].copy(),
-                  volume.evaluate(c_uvw))
+                  c_world, quality(c_world[canon[model.faces]]))
 
 
 class _Cache:
@@ -607,6 +661,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw, options: RefineOptions):
             break
         mark = _close(face_edge, longest, mark)
         t = np.where(value > tol, t, 0.5)  # closure and face marks bisect
+        t = _guard(state, face_edge, lo, hi, longest, mark, t, value > tol)
         state = _split(state, volume, face_edge, lo, hi, longest, mark, t)
         rounds += 1
         edges_split += int(mark.sum())

@@ -1,8 +1,9 @@
 """First hits of many rays against the scene's solids, through Embree (embreex, robust mode).
 
-Embree works in single precision; the ray parameter it reports is refined in double precision
-against the plane of the triangle it hit, so hits lie on the terrain to ~1e-12 relative instead
-of ~1e-7 (a placed model then rests on the surface rather than a hair above or below it).
+Embree works in single precision; it is asked only which triangle each ray meets first, and the
+distance is solved in double precision against that triangle's plane, so hits lie on the terrain
+to ~1e-12 relative instead of ~1e-7 (a placed model then rests on the surface rather than a hair
+above or below it).
 Geometry is shifted to its bounding-box centre before it goes to Embree, for the same reason.
 """
 
@@ -11,10 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .geometry.mesh import Mesh
-
-_FAR = 1e30
 
 
 @dataclass(frozen=True)
@@ -37,28 +37,92 @@ class Hits:
         return self.mesh >= 0
 
 
+@njit(cache=True)
+def _prepare(origins, directions, t_min, centre):
+    """Unit directions (float64), and the float32 starts and directions Embree takes."""
+    n = origins.shape[0]
+    start32 = np.empty((n, 3), np.float32)
+    dir32 = np.empty((n, 3), np.float32)
+    unit = np.empty((n, 3))
+    for i in range(n):
+        length = np.sqrt(directions[i, 0] ** 2 + directions[i, 1] ** 2 + directions[i, 2] ** 2)
+        for k in range(3):
+            d = directions[i, k] / length
+            unit[i, k] = d
+            dir32[i, k] = d
+            start32[i, k] = origins[i, k] + t_min[i] * d - centre[k]
+    return start32, dir32, unit
+
+
+@njit(cache=True)
+def _finish(origins, unit, face_id, corner, normal, owner, face_start):
+    """Per ray: the distance to the hit face's plane in double precision, the point, the normal
+    facing the origin, whether the face was met from outside, the mesh and its face index."""
+    n = origins.shape[0]
+    t = np.empty(n)
+    points = np.empty((n, 3))
+    normals = np.empty((n, 3))
+    front = np.empty(n, np.bool_)
+    mesh = np.empty(n, np.int64)
+    face = np.empty(n, np.int64)
+    for i in range(n):
+        f = face_id[i]
+        if f < 0:
+            t[i] = np.inf
+            front[i] = False
+            mesh[i] = -1
+            face[i] = -1
+            for k in range(3):
+                points[i, k] = np.nan
+                normals[i, k] = 0.0
+            continue
+        denom = normal[f, 0] * unit[i, 0] + normal[f, 1] * unit[i, 1] + normal[f, 2] * unit[i, 2]
+        num = (normal[f, 0] * (corner[f, 0] - origins[i, 0]) + normal[f, 1] * (corner[f, 1] - origins[i, 1])
+               + normal[f, 2] * (corner[f, 2] - origins[i, 2]))
+        ti = num / denom if denom != 0.0 else 0.0
+        t[i] = ti
+        sign = -1.0 if denom > 0.0 else 1.0
+        for k in range(3):
+            points[i, k] = origins[i, k] + ti * unit[i, k]
+            normals[i, k] = sign * normal[f, k]
+        front[i] = denom < 0.0
+        m = owner[f]
+        mesh[i] = m
+        face[i] = f - face_start[m]
+    return t, points, normals, front, mesh, face
+
+
 class Raycaster:
-    """An Embree scene of fixed meshes. Build a new one to add a mesh (`with_mesh`)."""
+    """An Embree scene of fixed meshes, all in one Embree geometry so a hit's primitive index is a
+    row of one face table. Build a new one to add a mesh (`with_mesh`)."""
 
     def __init__(self, meshes: list[Mesh]):
         from embreex.mesh_construction import TriangleMesh
         from embreex.rtcore_scene import EmbreeScene
 
         self.meshes = list(meshes)
-        if self.meshes:
+        counts = [len(m.faces) for m in self.meshes]
+        self._face_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._owner = np.repeat(np.arange(len(counts), dtype=np.int64), counts)
+        self._scene = EmbreeScene(robust=True)
+        if sum(counts):
             allv = np.concatenate([m.vertices for m in self.meshes])
             self.centre = 0.5 * (allv.min(axis=0) + allv.max(axis=0))
             self.size = float(np.ptp(allv, axis=0).max())
+            vert_start = np.concatenate([[0], np.cumsum([len(m.vertices) for m in self.meshes])])
+            faces = np.concatenate([m.faces + vert_start[i] for i, m in enumerate(self.meshes)])
+            tri = allv[faces]
+            cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            length = np.linalg.norm(cross, axis=1, keepdims=True)
+            # per face, in double precision: a corner and the unit winding normal (the plane)
+            self._corner = tri[:, 0]
+            self._normal = np.divide(cross, length, out=np.zeros_like(cross), where=length > 0)
+            TriangleMesh(scene=self._scene, vertices=(allv - self.centre).astype(np.float32),
+                         indices=faces.astype(np.int32))
         else:
             self.centre = np.zeros(3)
             self.size = 0.0
-        self._scene = EmbreeScene(robust=True)
-        for m in self.meshes:
-            if len(m.faces):
-                TriangleMesh(scene=self._scene, vertices=(m.vertices - self.centre).astype(np.float32),
-                             indices=m.faces.astype(np.int32))
-        # Embree numbers geometries in insertion order, skipping none of the non-empty ones.
-        self._geom_to_mesh = np.array([i for i, m in enumerate(self.meshes) if len(m.faces)], np.int64)
+            self._corner = self._normal = np.zeros((0, 3))
 
     def with_mesh(self, mesh: Mesh) -> Raycaster:
         return Raycaster(self.meshes + [mesh])
@@ -67,48 +131,20 @@ class Raycaster:
                    t_min: float | np.ndarray = 0.0) -> Hits:
         """First hits along rays origins + t directions, t > t_min.
 
-        origins, directions: (n, 3) float; directions need not be unit (they are normalised)."""
-        origins = np.asarray(origins, dtype=np.float64)
-        directions = np.asarray(directions, dtype=np.float64)
-        directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+        origins, directions: (n, 3) float; directions need not be unit (they are normalised).
+        Embree only says which triangle each ray hits first; the distance is then solved
+        against that triangle's plane in double precision."""
+        origins = np.ascontiguousarray(origins, dtype=np.float64)
+        directions = np.ascontiguousarray(directions, dtype=np.float64)
         n = len(origins)
-        t_min = np.broadcast_to(np.asarray(t_min, dtype=np.float64), (n,))
-        start = origins + t_min[:, None] * directions - self.centre
-        if not self._geom_to_mesh.size or n == 0:
+        if not len(self._corner) or n == 0:
             return self._misses(n)
-        out = self._scene.run(start.astype(np.float32), directions.astype(np.float32), output=1)
-        geom = out["geomID"].astype(np.int64)
-        hit = geom >= 0
-        mesh = np.full(n, -1, np.int64)
-        mesh[hit] = self._geom_to_mesh[geom[hit]]
-        face = np.where(hit, out["primID"].astype(np.int64), -1)
-        t = np.full(n, np.inf)
-        normals = np.zeros((n, 3))
-        if hit.any():
-            tri = self._triangles(mesh[hit], face[hit])
-            ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-            ng /= np.linalg.norm(ng, axis=1, keepdims=True)
-            o, d = origins[hit], directions[hit]
-            denom = np.einsum("ij,ij->i", ng, d)
-            exact = np.einsum("ij,ij->i", ng, tri[:, 0] - o) / np.where(denom == 0, 1, denom)
-            coarse = out["tfar"][hit].astype(np.float64) + t_min[hit]
-            t[hit] = np.where(np.abs(exact - coarse) <= 1e-3 * (1 + np.abs(coarse)), exact, coarse)
-            normals[hit] = ng * np.where(denom > 0, -1.0, 1.0)[:, None]
-            front = np.zeros(n, dtype=bool)
-            front[hit] = denom < 0
-        else:
-            front = np.zeros(n, dtype=bool)
-        points = origins + np.where(hit, t, 0.0)[:, None] * directions
-        points[~hit] = np.nan
+        t_min = np.ascontiguousarray(np.broadcast_to(np.asarray(t_min, dtype=np.float64), (n,)))
+        start32, dir32, unit = _prepare(origins, directions, t_min, self.centre)
+        face_id = self._scene.run(start32, dir32)
+        t, points, normals, front, mesh, face = _finish(origins, unit, face_id, self._corner,
+                                                        self._normal, self._owner, self._face_start)
         return Hits(t, points, normals, mesh, face, front)
-
-    def _triangles(self, mesh: np.ndarray, face: np.ndarray) -> np.ndarray:
-        out = np.empty((len(mesh), 3, 3))
-        for i in np.unique(mesh):  # a loop over meshes, not rays
-            sel = mesh == i
-            m = self.meshes[i]
-            out[sel] = m.vertices[m.faces[face[sel]]]
-        return out
 
     def _misses(self, n: int) -> Hits:
         return Hits(np.full(n, np.inf), np.full((n, 3), np.nan), np.zeros((n, 3)),

@@ -153,3 +153,60 @@ def test_compile_with_placements_is_byte_identical(tmp_path):
     for path in a.files:
         if path.suffix in (".pov", ".inc"):
             assert path.read_bytes() == (tmp_path / "b" / "out" / path.name).read_bytes()
+
+
+def test_flat_terrain_only_translates_the_model(tmp_path):
+    """Top-down over a floor, a straight path along +x, the model's own width, height and
+    length: the FFD is a pure translation, to 1e-9."""
+    from scenec.lang.resolve import load_scene  # noqa: F401
+
+    result = _compile(TOP_DOWN + "place brick along line { }\n", tmp_path)
+    placed = result.placed[0]
+    model = _scene(TOP_DOWN + "place brick along line { }\n", tmp_path / "m").models[0].mesh
+    shift = placed.mesh.vertices - model.vertices
+    assert np.abs(shift - shift[0]).max() < 1e-9
+    assert shift[0][1] == pytest.approx(0.0, abs=1e-9)
+    assert np.abs(placed.mesh.normals - model.normals).max() < 1e-9
+
+
+@pytest.mark.parametrize("terrain", [
+    "solid ramp { box { corner1 <-20, -1, -20>  corner2 <20, 0, 20> }  rotate <0, 0, 12> }",
+    "solid ball { sphere { center <0, -40, 0>  radius 40  segments 720 } }",
+])
+def test_bottom_rests_on_analytic_terrain(tmp_path, terrain):
+    """A tilted plane and a large sphere: the bottom vertices (w = 0) lie on the terrain's
+    surface within 1e-3 of the model's height (trimesh's closest-point distance)."""
+    import trimesh
+
+    text = OBLIQUE.replace("solid floor { plane { size 40 } }", terrain) + (
+        "model mat { rug { length 2  width 0.6  thickness 0.3 } }\n")
+    result = _compile(text + "place mat along curve { }\n", tmp_path)
+    placed = result.placed[0]
+    solid = _scene(text, tmp_path / "t").solids[0].mesh
+    bottom = placed.mesh.vertices[placed.uvw[:, 2] < 1e-12]
+    _, distance, _ = trimesh.proximity.closest_point(trimesh.Trimesh(solid.vertices, solid.faces), bottom)
+    height = np.ptp(_scene(text, tmp_path / "m").models[1].mesh.vertices[:, 1])
+    assert len(bottom) > 20 and distance.max() < 1e-3 * height, distance.max()
+
+
+def test_contact_layer_is_the_fitted_surface_through_the_hits(tmp_path):
+    """F(u, v, 0) is S(u, v): the B-spline surface of the lattice's first layer, and on a plane
+    that surface passes through every hit (the least-squares fit reproduces the plane)."""
+    from scenec.spline.fit import surface_grid_params
+    from scenec.spline.surface import surface_eval
+
+    result = _compile(OBLIQUE + "place worm along curve { }\n", tmp_path)
+    placed = result.placed[0]
+    volume = placed.volume
+    rng = np.random.default_rng(0)
+    uv = rng.random((200, 2))
+    on_layer = volume.evaluate(np.column_stack([uv, np.zeros(200)]))
+    surface = surface_eval(volume.lattice[:, :, 0], volume.knots[0], volume.knots[1],
+                           volume.degrees[0], volume.degrees[1], uv[:, 0], uv[:, 1])
+    assert np.allclose(on_layer, surface, atol=1e-12)
+    hits = placed.contact.points
+    pu, pv = surface_grid_params(hits)
+    uu, vv = np.meshgrid(pu, pv, indexing="ij")
+    at_hits = volume.evaluate(np.column_stack([uu.ravel(), vv.ravel(), np.zeros(uu.size)]))
+    assert np.abs(at_hits[:, 1]).max() < 1e-9  # on the plane y = 0
+    assert np.linalg.norm(at_hits - hits.reshape(-1, 3), axis=1).max() < 0.05

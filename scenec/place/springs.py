@@ -245,6 +245,8 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster,
     rho = -min(abs(rho), 1.0 / dt, omega_max)
     K, c = linear_system(ctrl, dirs, settings.stiffness, settings.bending, settings.mass,
                          settings.gravity, a_u, a_v)
+    K_sym = 0.5 * (K + K.T)
+    energy: list[float] = []
     floor = raycaster.offset_bounds(ctrl.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(nu, nv)
     # nothing below along the line (off the terrain's edge, or under coplanar faces): such a
     # mass may not fall past where it starts
@@ -277,17 +279,25 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster,
             np.copyto(flat_s, flat_floor, where=below)
             flat_v[below & (flat_v < 0)] = 0.0
             steps += 1
-            # at rest: what is still moving would go less than `rest` in the slowest time scale
-            if steps % 50 == 0 and np.abs(flat_v).max() / omega_min < rest:
-                break
+            if steps % 50 == 0:
+                energy.append(_energy(K_sym, c, flat_s, flat_v))
+                # at rest: what still moves would go less than `rest` in the slowest time scale
+                if np.abs(flat_v).max() / omega_min < rest:
+                    break
         s = flat_s.reshape(nu, nv)
         if np.abs(s - before).max() < 1e-4 * max(a_u, a_v):
             converged = True
             break
     stats = {"steps": steps, "rounds": rounds, "converged": converged,
              "candidates": first_candidates or 0, "timestep": dt, "damping": rho,
-             "corrected_timestep": corrected}
+             "corrected_timestep": corrected, "energy": energy}
     return ctrl + s[..., None] * dirs, stats
+
+
+def _energy(K_sym, c, s: np.ndarray, v: np.ndarray) -> float:
+    """Kinetic plus potential energy per unit mass, the potential of K_sym s + c (K is
+    symmetric up to the small difference of the bisector weights on either end of a spring)."""
+    return float(0.5 * v @ v - 0.5 * s @ (K_sym @ s) - c @ s)
 
 
 def toward_eye(camera: Camera, points: np.ndarray) -> np.ndarray:

@@ -119,6 +119,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, "extrude")
         settings = SpringSettings(**s["springs"])
         ctrl, springs_report = relax(ctrl, dirs, raycaster, settings)
+        springs_report.pop("energy")
         if springs_report["corrected_timestep"]:
             out.warn(at.get("springs", placement.loc), f"springs `timestep` "
                      f"{settings.timestep:g} would be unstable; using {springs_report['timestep']:.3g}")
@@ -156,6 +157,10 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
 
         lap("map")
         model, uvw, refine_report = refine(volume, model, uvw, s["refine"])
+        if not refine_report.get("converged", True):
+            out.warn(at.get("refine", placement.loc), "refinement stopped at its round or triangle "
+                     f"cap with {refine_report.get('edges_over_tolerance', '?')} edges over the tolerance",
+                     "raise `tolerance`, or give the model more triangles to start with")
         lap("refine")
     mesh = deform(volume, model, uvw, A)
     lap("deform")

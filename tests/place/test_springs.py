@@ -118,12 +118,17 @@ def test_masses_never_end_below_the_terrain(tmp_path):
     x, z = np.meshgrid(np.linspace(-6, 6, 40), np.linspace(-0.5, 0.5, 5), indexing="ij")
     ctrl = np.stack([x, np.full_like(x, 1.5), z], axis=-1)
     dirs = np.tile([0.0, 1.0, 0.0], x.shape + (1,))
-    for k in (1e-3, 1.0, 1e3):
-        out, stats = relax(ctrl, dirs, raycaster, SpringSettings(stiffness=k, neighborhood=40,
-                                                                  threshold=0.0, steps=5000))
+    for k in (1e-3, 1e-1, 1.0, 10.0, 1e3, 1e4):
+        out, stats = relax(ctrl, dirs, raycaster, SpringSettings(stiffness=k, bending=k / 10,
+                                                                  neighborhood=40, threshold=0.0,
+                                                                  steps=5000))
         terrain = np.where(np.abs(out[..., 0]) >= 1.0, 1.0, 0.0)
         assert (out[..., 1] >= terrain - 1e-9).all(), k
         assert np.isfinite(out).all() and stats["steps"] > 0
+        # the energy (sampled every 50 steps) never grows: damping and collisions only remove it
+        energy = np.array(stats["energy"])
+        assert len(energy) >= 1 and np.isfinite(energy).all()
+        assert (np.diff(energy) <= 1e-9 * (1 + np.abs(energy).max())).all(), (k, energy[:8])
 
 
 def _scene_of(tmp_path, text):

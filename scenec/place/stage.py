@@ -59,8 +59,8 @@ def _arc_length_u(ctrl, knots_u, knots_v, pu, pv, n: int = 1025) -> tuple[np.nda
 
 
 def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, float],
-                  n: tuple[int, int] = (64, 9)) -> tuple[float, float]:
-    """(largest gap, largest penetration) of the volume's bottom F(u, v, 0) over the span,
+                  n: tuple[int, int] = (64, 9)) -> tuple[float, float, float]:
+    """(largest gap, largest penetration, median gap) of the volume's bottom F(u, v, 0) over the span,
     probing the terrain along the lift direction F_w (Raycaster.offset_bounds)."""
     u = np.linspace(span[0], span[1], n[0])
     v = np.linspace(0.0, 1.0, n[1])
@@ -73,8 +73,9 @@ def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, f
     bound = raycaster.offset_bounds(points, up)  # > 0 inside the terrain, < 0 a gap below
     bound = bound[np.isfinite(bound)]
     if not bound.size:
-        return 0.0, 0.0
-    return float(max(0.0, -bound.min())), float(max(0.0, bound.max()))
+        return 0.0, 0.0, 0.0
+    return (float(max(0.0, -bound.min())), float(max(0.0, bound.max())),
+            float(max(0.0, -np.median(bound))))
 
 
 def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
@@ -164,7 +165,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         lap("refine")
     mesh = deform(volume, model, uvw, A)
     lap("deform")
-    gap, probe_penetration = probe_contact(volume, raycaster, span)
+    gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
     lap("probe")
     report = {
         "model": placement.model.name, "path": placement.path.name,
@@ -177,7 +178,8 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
                           round(float(grid.half_width_px.max()), 3)],
         "height": height, "volume": s["volume"],
         "triangles_in": int(len(model.faces)), "triangles_out": int(len(mesh.faces)),
-        "contact": {"largest_gap": gap, "largest_penetration": probe_penetration,
+        "contact": {"largest_gap": gap, "median_gap": median_gap,
+                    "largest_penetration": probe_penetration,
                     "surface_penetration": penetration, "control_points_lifted": lifted},
         "springs": springs_report,
         "refine": refine_report,

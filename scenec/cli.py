@@ -158,17 +158,27 @@ def list_keys() -> str:
     from .geometry import shapes
     from .lang import schema
 
+    from .place import settings
+
     blocks = {"image": schema.IMAGE, "camera": schema.CAMERA, "light": schema.LIGHT,
               "path": schema.PATH, "finish": schema.FINISH,
-              "solid/model": {**schema.APPEARANCE, **schema.OBJECT_EXTRA}}
+              "solid/model": {**schema.APPEARANCE, **schema.OBJECT_EXTRA},
+              "place": {**settings.PLACE, **schema.APPEARANCE},
+              "springs (in place)": settings.SPRINGS, "refine (in place)": settings.REFINE}
     blocks.update({f"shape {n}" + (" (model)" if s.model else ""): schema.shape_keys(s)
                    for n, s in shapes.SHAPES.items()})
     lines = []
     for block, keys in blocks.items():
         lines.append(f"{block}:")
         for name, key in keys.items():
-            default = "required" if key.default is schema.REQUIRED else (
-                "" if key.default in (None, False) else f"default {_fmt(key.default)}")
+            if key.default is schema.REQUIRED:
+                default = "required"
+            elif key.kind == "bool":
+                default = f"default {'yes' if key.default else 'no'}"
+            elif key.default is None or key.kind == "flag":
+                default = ""
+            else:
+                default = f"default {_fmt(key.default)}"
             lines.append(f"  {name:<14} {schema.describe(key):<30} {default:<22} {key.doc}".rstrip())
     return "\n".join(lines)
 

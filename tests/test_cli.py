@@ -129,3 +129,14 @@ def test_povray_error_is_relayed_with_file_and_line(scene, capsys, tmp_path):
     assert code == 3, err
     assert "cube.pov:" in err and "povray:" in err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_keys_lists_every_block_with_defaults(capsys):
+    code, out, _ = run_cli(capsys, "keys")
+    assert code == 0
+    for block in ("camera:", "place:", "springs (in place):", "refine (in place):", "shape teapot:",
+                  "shape snake (model):"):
+        assert block in out.splitlines(), block
+    assert any(line.split()[:1] == ["look_at"] and "default <0, 0, 0>" in line
+               for line in out.splitlines())
+    assert any(line.split()[:1] == ["bending"] and "default 0" in line for line in out.splitlines())

@@ -157,7 +157,6 @@ def list_keys() -> str:
     """Every block and shape with its keys, types, defaults and docs (the language's tables)."""
     from .geometry import shapes
     from .lang import schema
-
     from .place import settings
 
     blocks = {"image": schema.IMAGE, "camera": schema.CAMERA, "light": schema.LIGHT,

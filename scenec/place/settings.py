@@ -37,6 +37,9 @@ SPRINGS = {
     "bending": Key("float", 0.0, 0.0, doc="plate stiffness over second neighbours"),
     "steps": Key("int", 20000, 1, 10_000_000, "cap on time steps"),
     "timestep": Key("float", None, 1e-12, doc="time step (default: half the stability limit)"),
+    "direction": Key("enum", "ray", choices=("ray", "normal"),
+                     doc="each mass moves along its camera ray (default), or along the surface "
+                     "normal as the paper does for `volume offset`"),
 }
 REFINE = {
     "tolerance": Key("float", REQUIRED, 1e-9, doc="largest certified distance of a deformed edge "

@@ -2,14 +2,15 @@
 into the terrain.
 
 One mass M at every control point P_ij of the contact surface S, each with a single degree of
-freedom s_ij along its unit direction V_ij: p_ij = P_ij + s_ij V_ij. V_ij is F1's direction,
-toward the eye along the camera ray through P_ij, for both volumes. The paper moves F2's masses
-along the surface normal instead; we tried that, and at a cliff (the wall of a gap, the side of
-a dodecahedron) the normals of the contact surface turn sideways, so the masses slide along the
-terrain instead of rising, and the net never bridges (or runs away). The camera ray is the one
-direction that always leads out of the terrain (the camera saw the terrain from there), so it is
-used for the relaxation, and an F2 volume is then offset along the normals of the relaxed
-surface. The forces, projected on V_ij as the
+freedom s_ij along its unit direction V_ij: p_ij = P_ij + s_ij V_ij. By default V_ij is F1's
+direction, toward the eye along the camera ray through P_ij, for both volumes
+(`direction ray`); `direction normal` gives F2's masses the surface normal, as the paper does.
+The default differs because at a cliff (the wall of a gap, the side of a dodecahedron) the
+normals of the contact surface turn sideways, so normal-bound masses slide along the terrain
+instead of rising, and the net never bridges (or runs away: scenes/bridge.place). The camera ray
+always leads out of the terrain (the camera saw the terrain from there), and a move along it
+keeps the model where the user sketched it in the image; an F2 volume is then offset along the
+normals of the relaxed surface. The forces, projected on V_ij as the
 paper prescribes (a_ij = <a*_ij, V_ij> V_ij):
 
   springs   k * sum over the 4 neighbours of <D_ij^kl, V_bar> / a^2: the paper's

@@ -116,9 +116,12 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     lap("surface")
     springs_report = None
     if s["springs"] is not None:
-        # every mass moves along its camera ray (F1's V), also for F2; see springs.py
-        dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, "extrude")
-        settings = SpringSettings(**s["springs"])
+        spring_keys = dict(s["springs"])
+        along = spring_keys.pop("direction")
+        settings = SpringSettings(**spring_keys)
+        # each mass moves along its camera ray (F1's V) unless asked for F2's normal; springs.py
+        kind = "offset" if along == "normal" and s["volume"] == "offset" else "extrude"
+        dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
         ctrl, springs_report = relax(ctrl, dirs, raycaster, settings)
         springs_report.pop("energy")
         if springs_report["corrected_timestep"]:

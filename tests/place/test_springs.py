@@ -154,3 +154,20 @@ def test_linear_system_matches_the_force_formula():
     K, c = linear_system(ctrl, dirs, 3.0, 0.2, 2.0, 1.5, 0.4, 0.25)
     direct = _spring_acceleration(ctrl + offsets[..., None] * dirs, dirs, 3.0, 0.2, 2.0, 1.5, 0.4, 0.25)
     assert np.allclose(K @ offsets.ravel() + c, direct.ravel(), atol=1e-10)
+
+
+def test_springs_along_the_normal_bridge_worse_than_along_the_ray(tmp_path):
+    """`direction normal` (the paper's F2 masses) works, but at the gap's walls the normals of
+    the contact surface turn sideways and those masses slide instead of rising: the reason the
+    default is `ray`. Both stay finite and out of the terrain."""
+    def bottom(direction):
+        result = _compile(GAP + "place rug along across { height 0.1  span 0 1  volume offset  "
+                          f"springs {{ stiffness 200  direction {direction} }} }}\n",
+                          tmp_path / direction)
+        assert np.isfinite(result.placed[0].mesh.vertices).all()
+        return _bottom_over_gap(result)
+
+    along_ray, along_normal = bottom("ray"), bottom("normal")
+    assert along_ray >= 0.95 and along_normal < along_ray
+    with pytest.raises(Exception, match="`direction` takes `ray` or `normal`"):
+        _compile(GAP + "place rug along across { springs { direction sideways } }\n", tmp_path / "bad")

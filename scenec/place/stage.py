@@ -91,6 +91,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         clock = now
 
     model = placement.model.mesh
+    triangles_in = len(model.faces)
     low, high = model.bounds
     extent = high - low
     half_width = s["width"] or ("world", float(max(extent[2], 1e-6)) / 2.0)
@@ -180,7 +181,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         "half_width_px": [round(float(grid.half_width_px.min()), 3),
                           round(float(grid.half_width_px.max()), 3)],
         "height": height, "volume": s["volume"],
-        "triangles_in": int(len(model.faces)), "triangles_out": int(len(mesh.faces)),
+        "triangles_in": int(triangles_in), "triangles_out": int(len(mesh.faces)),
         "contact": {"largest_gap": gap, "median_gap": median_gap,
                     "largest_penetration": probe_penetration,
                     "surface_penetration": penetration, "control_points_lifted": lifted},

@@ -277,6 +277,8 @@ def test_compile_scene_reports_the_refinement(tmp_path):
     assert refined["method"] == "maxerror" and refined["rounds"] > 0
     assert refined["certified_max_bound"] <= 0.01 and refined["edges_over_tolerance"] == 0
     assert refined["triangles_out"] > refined["triangles_in"]
+    entry = report["placements"]["car_along_line"]
+    assert entry["triangles_in"] == refined["triangles_in"] < entry["triangles_out"]
     placed_ = result.placed[0]
     assert len(placed_.mesh.faces) == refined["triangles_out"]
     # the emitted deformed edges keep to the tolerance too

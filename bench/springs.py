@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
+from scenec.lang.errors import Collector
 from scenec.lang.parse import SceneFile, parse_text
 from scenec.lang.resolve import resolve
 from scenec.place import stage
@@ -55,18 +56,10 @@ def _net(scene):
         from dataclasses import replace
 
         stage.place_one(scene.camera, Raycaster([s.mesh for s in scene.solids]),
-                        replace(placement, settings=springs), _Quiet())
+                        replace(placement, settings=springs), Collector())
     finally:
         stage.relax = original
     return captured["ctrl"], captured["dirs"], captured["raycaster"]
-
-
-class _Quiet:
-    def warn(self, *args, **kwargs):
-        pass
-
-    def error(self, *args, **kwargs):
-        pass
 
 
 def _yardstick(nu: int, nv: int) -> float:

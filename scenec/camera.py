@@ -187,6 +187,16 @@ class Camera:
         pixels[~in_front] = np.nan
         return pixels, depth
 
+    def toward_eye(self, points: np.ndarray) -> np.ndarray:
+        """(..., 3) unit vectors from world points back along their camera rays: to the eye, or
+        against the view direction for an orthographic camera."""
+        points = np.asarray(points, dtype=np.float64)
+        if self.orthographic:
+            _, _, direction = self.basis()
+            return np.broadcast_to(-direction / np.linalg.norm(direction), points.shape).copy()
+        out = np.asarray(self.location) - points
+        return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
     def pixel_grid(self) -> np.ndarray:
         """(H*W, 2) float64 pixel centres (i + 0.5, j + 0.5), row-major (row j outer)."""
         columns, rows = np.meshgrid(

@@ -41,7 +41,8 @@ def draw_polyline(image: np.ndarray, pixels: np.ndarray, colour) -> None:
         return
     seg = np.diff(pixels, axis=0)
     steps = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) * 2).astype(int))
-    t = np.concatenate([np.arange(k) / k for k in steps])  # a loop over segments' step counts
+    first = np.repeat(np.cumsum(steps) - steps, steps)  # index of each segment's first step
+    t = (np.arange(steps.sum()) - first) / np.repeat(steps, steps)
     start = np.repeat(pixels[:-1], steps, axis=0)
     points = np.concatenate([start + t[:, None] * np.repeat(seg, steps, axis=0), pixels[-1:]])
     draw_dots(image, points, colour, radius=0)

@@ -20,29 +20,10 @@ from scipy.spatial import ConvexHull
 
 from scenec.geometry import ops
 from scenec.geometry.mesh import Mesh
+from scenec.keys import REQUIRED
+from scenec.keys import Key as Param  # a shape's parameter is a key of its block
 
 __all__ = ["REQUIRED", "SHAPES", "Param", "ShapeSpec"]
-
-
-class _Required:
-    """The type of `REQUIRED`: a parameter the scene must give."""
-
-    def __repr__(self) -> str:
-        return "REQUIRED"
-
-
-REQUIRED = _Required()
-
-
-@dataclass(frozen=True)
-class Param:
-    """One parameter of a shape: a value kind the schema converts, a default and bounds."""
-
-    kind: str
-    default: object = REQUIRED
-    min: float | None = None
-    max: float | None = None
-    doc: str = ""
 
 
 @dataclass(frozen=True)

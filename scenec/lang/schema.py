@@ -7,29 +7,14 @@ every mistake in a file is found in one pass and reported with a "did you mean".
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from ..geometry import shapes
+from ..keys import REQUIRED, Key
 from .errors import Collector, did_you_mean
 from .parse import Item, Value
 
-REQUIRED = shapes.REQUIRED
-
 _BOOL_WORDS = {"yes": True, "on": True, "true": True, "no": False, "off": False, "false": False}
-
-
-@dataclass(frozen=True)
-class Key:
-    """One key of a block. `kind` is a value type (see `convert`); `choices` for enums."""
-
-    kind: str
-    default: object = REQUIRED
-    min: float | None = None
-    max: float | None = None
-    doc: str = ""
-    choices: tuple[str, ...] = ()
-    count: int = 1  # for "ints"/"floats": how many numbers
 
 
 _EXAMPLES = {
@@ -231,7 +216,7 @@ def _join_enum_words(items: tuple[Item, ...], keys: Mapping[str, Key]) -> tuple[
 
 def shape_keys(spec: shapes.ShapeSpec) -> dict[str, Key]:
     """The procedural shape's parameters as block keys."""
-    return {n: Key(p.kind, p.default, p.min, p.max, p.doc) for n, p in spec.params.items()}
+    return dict(spec.params)
 
 
 # ---- the blocks ---------------------------------------------------------------------------

@@ -106,10 +106,9 @@ def shoot(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     hits = raycaster.first_hits(origins, directions)
     missed = ~hits.hit.reshape(nu, nv)
     t = hits.t.reshape(nu, nv)
-    edge = _seen_past_an_edge(t, missed, half_px / _pixels_per_world_unit(
-        camera, origins.reshape(nu, nv, 3)[:, nv // 2] + directions.reshape(nu, nv, 3)[:, nv // 2]
-        * np.where(np.isfinite(t[:, nv // 2]), t[:, nv // 2],
-                   np.median(t[~missed]) if (~missed).any() else 1.0)[:, None]))
+    under_curve = _points_under_curve(origins.reshape(nu, nv, 3), directions.reshape(nu, nv, 3),
+                                      t, missed)
+    edge = _seen_past_an_edge(t, missed, half_px / _pixels_per_world_unit(camera, under_curve))
     if edge.any():
         t = _fill_along_u(t.T, edge.T | missed.T).T  # from the kept hits across the strip
         t = np.where(missed, hits.t.reshape(nu, nv), t)
@@ -134,6 +133,15 @@ def shoot(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     shape3 = (nu, nv, 3)
     return ContactGrid(u, v, pixels, origins.reshape(shape3), directions.reshape(shape3),
                        points.reshape(shape3), missed, half_px, edge)
+
+
+def _points_under_curve(origins: np.ndarray, directions: np.ndarray, t: np.ndarray,
+                        missed: np.ndarray) -> np.ndarray:
+    """(nu, 3) hits of the strip's middle column; where it missed, at the median hit depth."""
+    middle = t.shape[1] // 2
+    fallback = np.median(t[~missed]) if (~missed).any() else 1.0
+    depth = np.where(np.isfinite(t[:, middle]), t[:, middle], fallback)
+    return origins[:, middle] + depth[:, None] * directions[:, middle]
 
 
 def _seen_past_an_edge(t: np.ndarray, missed: np.ndarray, half_width: np.ndarray) -> np.ndarray:

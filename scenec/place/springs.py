@@ -301,15 +301,6 @@ def _energy(K_sym, c, s: np.ndarray, v: np.ndarray) -> float:
     return float(0.5 * v @ v - 0.5 * s @ (K_sym @ s) - c @ s)
 
 
-def toward_eye(camera: Camera, points: np.ndarray) -> np.ndarray:
-    """(..., 3) unit vectors from points back along their camera rays."""
-    if camera.orthographic:
-        _, _, direction = camera.basis()
-        return np.broadcast_to(-direction / np.linalg.norm(direction), points.shape).copy()
-    out = np.asarray(camera.location) - points
-    return out / np.linalg.norm(out, axis=-1, keepdims=True)
-
-
 def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, camera: Camera,
                         raycaster: Raycaster, tolerance: float, density: int = 4,
                         max_rounds: int = 30) -> tuple[np.ndarray, int, float]:
@@ -348,7 +339,7 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ca
     stalled = 0
     for _ in range(max_rounds):  # rounds of lifting, not a loop over points
         points = surface_eval(ctrl, knots_u, knots_v, pu, pv, uu.ravel(), vv.ravel())
-        depth = raycaster.offset_bounds(points, toward_eye(camera, points))  # > 0: inside
+        depth = raycaster.offset_bounds(points, camera.toward_eye(points))  # > 0: inside
         penetration = float(max(0.0, np.nanmax(np.where(np.isfinite(depth), depth, 0.0))))
         if penetration < best[0]:
             best = (penetration, ctrl, raised.copy())
@@ -361,6 +352,6 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ca
         target = depth[rows] + 0.5 * tolerance
         lift = np.clip(lsqr(B[rows], target, atol=1e-10, btol=1e-10)[0], 0.0, 2.0 * penetration)
         raised |= lift > 1e-12
-        ctrl = ctrl + lift.reshape(nu, nv)[..., None] * toward_eye(camera, ctrl)
+        ctrl = ctrl + lift.reshape(nu, nv)[..., None] * camera.toward_eye(ctrl)
     penetration, ctrl, raised = best
     return ctrl, int(raised.sum()), penetration

@@ -26,12 +26,7 @@ from ..spline.trivariate import Trivariate
 def lift_directions(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
                     camera: Camera, kind: str) -> np.ndarray:
     """(nu, nv, 3) unit V_ij per control point: toward the eye (F1) or the normal (F2)."""
-    if camera.orthographic:
-        _, _, direction = camera.basis()
-        toward_eye = np.broadcast_to(-direction / np.linalg.norm(direction), ctrl.shape).copy()
-    else:
-        toward_eye = np.asarray(camera.location) - ctrl
-        toward_eye = toward_eye / np.linalg.norm(toward_eye, axis=-1, keepdims=True)
+    toward_eye = camera.toward_eye(ctrl)
     if kind == "extrude":
         return toward_eye
     gu, gv = np.meshgrid(greville(knots_u, pu), greville(knots_v, pv), indexing="ij")

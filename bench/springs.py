@@ -52,7 +52,7 @@ def _net(scene):
     stage.relax = spy
     try:
         placement = scene.placements[0]
-        springs = {**placement.settings, "springs": {}}
+        springs = {**placement.settings, "springs": {"direction": "ray"}}
         from dataclasses import replace
 
         stage.place_one(scene.camera, Raycaster([s.mesh for s in scene.solids]),

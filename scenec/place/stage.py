@@ -20,10 +20,11 @@ from ..raycast import Raycaster
 from ..spline.fit import fit_surface_grid
 from ..spline.surface import surface_eval
 from ..spline.trivariate import Trivariate
+from .clearance import lift_out_of_terrain
 from .contact import ContactGrid, MissError, shoot
 from .deform import deform, model_to_uvw
 from .sketch import OffsetError, Sketch
-from .springs import SpringSettings, lift_out_of_terrain, relax
+from .springs import SpringSettings, relax
 from .volume import build_volume, lift_directions
 
 Progress = Callable[[str], None]

@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import comb
 
 from . import _kernels
 from .basis import DOMAIN_TOL, basis_ders, find_span
@@ -53,34 +54,50 @@ def _outside_error(uvw: np.ndarray) -> ValueError:
     return ValueError(f"parameter uvw[{row}] = {uvw[row].tolist()} outside [0, 1]^3")
 
 
-def _axis_tables(knots, degrees, shape, extraction):
-    """Pack the three axes' knots, Bezier-extracted basis and span look-up for _kernels."""
-    pmax, nmax = max(degrees), max(shape)
+def _power_from_bernstein(p: int) -> np.ndarray:
+    """(p + 1, p + 1) matrix T with B_{k,p}(x) = sum_j T[k, j] x^j (Bernstein to power basis)."""
+    k, j = np.meshgrid(np.arange(p + 1), np.arange(p + 1), indexing="ij")
+    T = comb(p, k) * comb(p - k, j - k) * (-1.0) ** (j - k)
+    return np.where(j >= k, T, 0.0)
+
+
+def _axis_tables(knots, degrees, shape, extraction, M: int):
+    """Pack the three axes' knots, per-span power-basis polynomials and span look-up for
+    _kernels (layout in its docstring); M is the kernel width, basis functions r > p are zero."""
+    nmax = max(shape)
     lmax = max(t.size for t in knots)
     n_bins = [2 * int(np.count_nonzero(np.diff(t))) for t in knots]
     tab = {
         "knots": np.empty((3, lmax)),
-        "bern": np.zeros((3, nmax, pmax + 1, pmax + 1)),
-        "dbern": np.zeros((3, nmax, pmax + 1, pmax + 1)),
-        "inv_h": np.zeros((3, nmax)),
+        "coef": np.zeros((3, nmax, M, M)),
+        "dcoef": np.zeros((3, nmax, M, M)),
         "lut": np.zeros((3, max(n_bins)), dtype=np.int64),
         "ints": np.zeros((3, 3), dtype=np.int64),
+        "inv_h": np.zeros((3, nmax)),
         "reals": np.zeros((3, 4)),
     }
     for a, (t, p, n, nb) in enumerate(zip(knots, degrees, shape, n_bins, strict=True)):
         C, _, spans = extraction[a]
         h = t[spans + 1] - t[spans]
-        bern = C.transpose(0, 2, 1)  # [span, r, k]: basis function r, Bernstein index k
+        power = C.transpose(0, 2, 1) @ _power_from_bernstein(p)  # [span, r, j]
         tab["knots"][a, : t.size] = t
         tab["knots"][a, t.size :] = t[-1]
-        tab["bern"][a, spans, : p + 1, : p + 1] = bern
-        tab["dbern"][a, spans, : p + 1, :p] = p * np.diff(bern, axis=2) / h[:, None, None]
+        tab["coef"][a, spans, : p + 1, : p + 1] = power
+        tab["dcoef"][a, spans, : p + 1, :p] = power[:, :, 1:] * np.arange(1, p + 1) / h[:, None, None]
         tab["inv_h"][a, spans] = 1.0 / h
         lo, hi = t[p], t[n]
         tab["lut"][a, :nb] = find_span(t, p, lo + (hi - lo) * np.arange(nb) / nb)
         tab["ints"][a] = (p, n, nb)
         tab["reals"][a] = (lo, nb / (hi - lo), hi, DOMAIN_TOL * (hi - lo))
     return tuple(tab.values())
+
+
+def _padded_rows(lattice: np.ndarray, degrees, M: int) -> np.ndarray:
+    """The lattice with M - 1 - p zero control points appended along each axis, viewed as
+    (nu', nv', nw' * 3): the kernels' M-wide windows then never leave it."""
+    pad = [(0, M - 1 - p) for p in degrees] + [(0, 0)]
+    rows = np.pad(lattice, pad)
+    return rows.reshape(rows.shape[0], rows.shape[1], -1)
 
 
 def trivariate_eval(lattice, knots, degrees, uvw, der=(0, 0, 0)) -> np.ndarray:
@@ -150,8 +167,12 @@ class Trivariate:
         object.__setattr__(self, "degrees", degrees)
         extraction = tuple(extraction_operators(t, p) for t, p in zip(knots, degrees, strict=True))
         object.__setattr__(self, "_extraction", extraction)
-        object.__setattr__(self, "_tables", _axis_tables(self.knots, degrees, lattice.shape[:3],
-                                                         extraction))
+        compiled = _kernels.supports(degrees)
+        object.__setattr__(self, "_compiled", compiled)
+        if compiled:
+            object.__setattr__(self, "_rows", _padded_rows(lattice, degrees, _kernels.M))
+            object.__setattr__(self, "_tables", _axis_tables(self.knots, degrees, lattice.shape[:3],
+                                                             extraction, _kernels.M))
 
     @classmethod
     def identity(cls, shape, degrees, box=None) -> Trivariate:
@@ -177,14 +198,26 @@ class Trivariate:
 
     def _run(self, uvw, with_jac: bool):
         uvw = _as_uvw(uvw)
+        if not self._compiled:
+            return self._run_numpy(uvw, with_jac)
         n = uvw.shape[0]
         out = np.empty((n, 3))
         jac = np.empty((n if with_jac else 0, 3, 3))
-        rows = self.lattice.reshape(self.lattice.shape[0], self.lattice.shape[1], -1)
-        bad = _kernels.trivariate_eval(rows, self._tables, uvw, out, jac, with_jac,
-                                       *self.degrees)
-        if bad:
+        if _kernels.evaluate(self._rows, *self._tables, uvw, out, jac, with_jac):
             raise _outside_error(uvw)
+        return out, jac
+
+    def _run_numpy(self, uvw, with_jac: bool):
+        """The numpy evaluator, for degrees the compiled kernel does not serve (any past 3)."""
+        if not np.all((uvw >= -DOMAIN_TOL) & (uvw <= 1.0 + DOMAIN_TOL)):
+            raise _outside_error(uvw)
+        uvw = np.clip(uvw, 0.0, 1.0)
+        args = (self.lattice, self.knots, self.degrees, uvw)
+        out = trivariate_eval(*args)
+        if not with_jac:
+            return out, np.empty((0, 3, 3))
+        jac = np.stack([trivariate_eval(*args, der=tuple(int(a == b) for b in range(3)))
+                        for a in range(3)], axis=2)
         return out, jac
 
     def extraction(self, axis: int):

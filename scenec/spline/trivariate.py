@@ -25,9 +25,9 @@ from the caller's arithmetic) are clamped onto it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import comb
 
 import numpy as np
-from scipy.special import comb
 
 from . import _kernels
 from .basis import DOMAIN_TOL, basis_ders, find_span
@@ -56,9 +56,11 @@ def _outside_error(uvw: np.ndarray) -> ValueError:
 
 def _power_from_bernstein(p: int) -> np.ndarray:
     """(p + 1, p + 1) matrix T with B_{k,p}(x) = sum_j T[k, j] x^j (Bernstein to power basis)."""
-    k, j = np.meshgrid(np.arange(p + 1), np.arange(p + 1), indexing="ij")
-    T = comb(p, k) * comb(p - k, j - k) * (-1.0) ** (j - k)
-    return np.where(j >= k, T, 0.0)
+    T = np.zeros((p + 1, p + 1))
+    for k in range(p + 1):
+        for j in range(k, p + 1):
+            T[k, j] = comb(p, k) * comb(p - k, j - k) * (-1.0) ** (j - k)
+    return T
 
 
 def _axis_tables(knots, degrees, shape, extraction, M: int):

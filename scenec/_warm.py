@@ -1,0 +1,45 @@
+"""Compile every numba kernel into its on-disk cache: `python -m scenec._warm` (run by `./run setup`).
+
+Numba's `cache=True` keeps compiled code in `__pycache__` beside each module (it does not look at
+PYTHONDONTWRITEBYTECODE), so one run here makes every later process load the kernels instead of
+compiling them (tens of seconds on a busy two-core machine). The warm-up compiles a tiny scene
+that reaches every kernel: ray casting, the trivariate kernel with and without the Jacobian, and
+both refinement rules.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+SCENE = """\
+image  { width 64 height 48 }
+camera { location <0, 4.2, -9.5>  look_at <0, 0.3, 0>  angle 50 }
+light  { location <-8, 12, -9> }
+solid floor { plane { size 60 } }
+solid bump { cylinder { base <0, -2.2, -2>  cap <0, -2.2, 2>  radius 2.5  segments 24 } }
+model car { car { length 2.6  width 1.2  height 1.0 } }
+model snake { snake { length 3  radius 0.1 } }
+path left  { fractions <0.2, 0.54> <0.5, 0.54> }
+path right { fractions <0.5, 0.54> <0.8, 0.54> }
+place car along left  { lattice 8 4 2  refine { tolerance 0.05  method midpoint } }
+place car along right { lattice 8 4 2  refine { tolerance 0.05  method maxerror } }
+place snake along right { }
+"""
+
+
+def main() -> None:
+    from .compile import compile_scene
+    from .lang.resolve import load_scene
+
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "warm.place"
+        path.write_text(SCENE)
+        compile_scene(load_scene(path), Path(tmp) / "out", str(path))
+    print(f"scenec: numba kernels compiled and cached in {time.perf_counter() - start:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

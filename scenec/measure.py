@@ -99,16 +99,29 @@ def bottom_vertices(model_vertices: np.ndarray) -> np.ndarray:
     return np.flatnonzero(y <= y.min() + BOTTOM_BAND * max(np.ptp(y), 1e-12))
 
 
+def ring_bottoms(model_vertices: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """A ringed model's bottom skin: (r,) the lowest skin vertex of each ring, and (r,) how far
+    above the model's lowest point it lies, scaled to h (a snake's thin tail rests that high)."""
+    _, ring = ring_ids(model_vertices)
+    y = model_vertices[:, 1]
+    order = np.lexsort((y, ring))
+    first = order[np.r_[True, np.diff(ring[order]) != 0]]
+    return first, (y[first] - y.min()) * height / max(np.ptp(y), 1e-12)
+
+
 def rest(model_vertices: np.ndarray, placed: trimesh.Trimesh, terrains: list[Terrain],
-         height: float) -> dict:
+         height: float, index: np.ndarray | None = None, expected: np.ndarray | None = None) -> dict:
     """How the bottom skin rests on the terrain: median and 95th percentile of its distance to
     the nearest terrain point, % of h, over the supported bottom vertices.
 
     A bottom vertex is supported when the terrain lies within h of it straight below (world -y)
     or along its outward normal (a wrap around a jar's side); others (over a gap, past a cliff)
     are left out and counted. Vertices inside the terrain rest at 0 (penetration measures them).
+    `index` (k,) picks other bottom vertices (default `bottom_vertices`), `expected` (k,) the
+    distance each should keep (default 0); the figure is |distance - expected|.
     """
-    index = bottom_vertices(model_vertices)
+    index = bottom_vertices(model_vertices) if index is None else index
+    expected = np.zeros(len(index)) if expected is None else expected
     points = placed.vertices[index]
     lift = INSIDE_TOLERANCE * height
     down = np.broadcast_to([0.0, -1.0, 0.0], points.shape).copy()
@@ -118,7 +131,7 @@ def rest(model_vertices: np.ndarray, placed: trimesh.Trimesh, terrains: list[Ter
     inside = inside_depth(points, terrains) > 0
     supported = (drop <= height) | (along <= height) | inside
     distance = np.where(inside, 0.0, _nearest(terrains, points))
-    d = distance[supported] / height * 100.0
+    d = np.abs(distance - expected)[supported] / height * 100.0
     return {"rest_median": float(np.median(d)) if d.size else float("nan"),
             "rest_p95": float(np.percentile(d, 95)) if d.size else float("nan"),
             "rest_points": int(d.size), "unsupported": int((~supported).sum())}
@@ -296,7 +309,8 @@ def measure(model_vertices: np.ndarray, model_faces: np.ndarray, placed_vertices
     """
     placed = trimesh.Trimesh(placed_vertices, placed_faces, process=False)
     out: dict = {}
-    out.update(rest(model_vertices, placed, terrains, height))
+    bottom = ring_bottoms(model_vertices, height) if tube else (None, None)
+    out.update(rest(model_vertices, placed, terrains, height, *bottom))
     out.update(penetration(placed, terrains, height, samples))
     if tube:
         out.update(tube_shape(model_vertices, placed_vertices, half_width, height))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -178,6 +179,7 @@ def test_fold_orientation_follows_the_model_map():
 def _bench():
     spec = importlib.util.spec_from_file_location("bench_quality", ROOT / "bench" / "quality.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while it loads
     spec.loader.exec_module(module)
     return module
 
@@ -186,13 +188,19 @@ def _xfail(name: str, reason: str):
     return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=f"issue 9: {reason}"))
 
 
+# Reasons give the figures measured on main when the subset was written (% of h unless said).
 SUBSET = [
-    _xfail("stairs_a/side/tube/extrude", "TBD"),
-    _xfail("stairs_a/side/tube/offset", "TBD"),
-    _xfail("bump/e35/car/offset", "TBD"),
-    _xfail("jar/e35/tube/offset", "TBD"),
-    _xfail("rug_edge/e35/snake/offset", "TBD"),
-    _xfail("heightfield/e35/tube/extrude", "TBD"),
+    _xfail("stairs_a/side/tube/extrude", "rest median 6.2 / p95 74, ring radius error mean 28 / max 169, "
+           "axis -8.5%, 366 folded vertices, 223 piercing edges"),
+    _xfail("stairs_a/side/tube/offset", "rest median 6.2 / p95 74, ring radius error mean 26 / max 129, "
+           "axis -10.5%, 461 folded vertices, 328 piercing edges"),
+    _xfail("bump/e35/car/offset", "penetration 39 (7.9% of the skin inside the bump), axis -7.8%"),
+    _xfail("jar/e35/tube/offset", "penetration 15, ring radius error max 43, axis +7.4%, "
+           "15 folded vertices, 33 piercing edges"),
+    _xfail("rug_edge/e35/snake/offset", "penetration 21-34 into the rug, rest median 10, radius error "
+           "mean 30 / max 92, 164-184 folded vertices, 145-245 piercing edges"),
+    _xfail("heightfield/e35/tube/extrude", "0.4% of the skin inside the hills, ring radius error "
+           "mean 25 / max 58"),
 ]
 
 

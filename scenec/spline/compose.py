@@ -201,10 +201,11 @@ def chord_deviation(pieces: LinePieces, p1, p2) -> tuple[np.ndarray, np.ndarray]
     """Certified bound on each edge's distance from its chord, and where to split it.
 
     p1, p2: (n, 3) float, the chord ends (normally E(0), E(1), the mapped vertices). Returns
-    (bound (n,), t_split (n,)): the largest distance of a piece control point from the line
+    (bound (n,), t_split (n,)): the largest distance of a piece control point from the segment
     P1 P2 (from P1 if P1 == P2), and the nodal (Greville) parameter in t of that control point.
-    The curve lies in the convex hull of its control points and the distance to a line is
-    convex, so bound >= max_t dist(E(t), P1 P2).
+    The curve lies in the convex hull of its control points and the distance to a segment is
+    convex, so bound >= max_t dist(E(t), [P1, P2]). The segment, not its line: a folded F can
+    carry E on past P2 along the line and back, off the straight edge but on its line.
     """
     p1 = np.asarray(p1, dtype=np.float64)
     p2 = np.asarray(p2, dtype=np.float64)
@@ -216,7 +217,8 @@ def chord_deviation(pieces: LinePieces, p1, p2) -> tuple[np.ndarray, np.ndarray]
     length = np.linalg.norm(axis, axis=1, keepdims=True)
     unit = np.divide(axis, length, out=np.zeros_like(axis), where=length > 0)[seg]
     rel = pieces.ctrl - p1[seg][:, None, :]
-    rel -= np.einsum("mkd,md->mk", rel, unit)[:, :, None] * unit[:, None, :]
+    along = np.clip(np.einsum("mkd,md->mk", rel, unit), 0.0, length[seg])
+    rel -= along[:, :, None] * unit[:, None, :]
     dist = np.sqrt(np.einsum("mkd,mkd->mk", rel, rel))  # (n_pieces, D + 1)
     k = np.argmax(dist, axis=1)
     piece_max = dist[np.arange(k.size), k]

@@ -1,0 +1,191 @@
+"""Certified adaptive refinement of a model before its deformation (paper §4.2, DESIGN.md).
+
+Mapping only the vertices through F leaves every edge straight, while the exact image of edge
+e(t) = a + t (b - a) (parameter space, t in [0, 1]) is the curve E(t) = F(e(t)), piecewise
+polynomial of degree D = pu + pv + pw (3 (o - 1) for order o = p + 1). Two ways to decide which
+edges to split, side by side (`method`):
+
+    midpoint  the older method [10]: the error is estimated at the middle, Equation (2),
+              |F(mid) - (F(a) + F(b)) / 2|; the edge is split at t = 1/2 while that estimate
+              exceeds the tolerance. A sample, so it can accept edges that bend elsewhere.
+    maxerror  the paper's: the Bezier control points of E's pieces bound the distance of the
+              whole curve from the emitted segment F(a) F(b) (`bounds.edge_bounds`); the edge
+              is split at the nodal (Greville) parameter of the farthest control point and
+              accepted only when the bound is within the tolerance.
+
+Both report `certified_max_bound`, the maxerror bound over the result's edges, so a midpoint
+mesh shows what it left above the tolerance. `faces yes` also bounds the inside of every
+triangle (`bounds.face_bounds`) and bisects the longest edge of one that bulges.
+
+The modules, by idea: `bounds` the numba kernels of the edge and face bounds; `bisect` the
+crack-free longest-edge bisection of the mesh (numpy); this one the rounds that join them. It
+all runs in parameter space, before the stage deforms the result. Python loops run over rounds
+and the closure only. Why the result keeps to the tolerance on *every emitted edge*: an edge is
+accepted only with its bound computed on the chord between the exact vertices that are emitted
+(F at the canonical uvw, which neither the weld nor a later round moves), and every edge of the
+final mesh is either such an accepted edge or re-bounded before the loop may stop.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ...geometry.mesh import Mesh
+from ...spline.trivariate import Trivariate
+from .bisect import (
+    EdgeCache,
+    MeshState,
+    close_marks,
+    cut_faces,
+    edge_table,
+    face_corners,
+    guard_splits,
+    quality,
+    split_marked,
+    start_state,
+)
+from .bounds import centroid_estimates, edge_bounds, face_bounds, midpoint_estimates
+
+__all__ = ["RefineOptions", "cut_faces", "edge_bounds", "face_bounds", "quality", "refine",
+           "refine_mesh"]
+
+METHODS = ("maxerror", "midpoint")
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """Everything the refinement needs to know; `from_dict` reads a `refine { }` block.
+
+    tolerance: world units, the largest distance of a deformed edge from its emitted segment.
+    method: maxerror or midpoint. faces: also bound the inside of triangles. split_margin:
+    maxerror's split parameter is kept in [margin, 1 - margin]. weld_tol: parameter-space
+    distance under which vertices are one. merge_tol: knot crossings closer than this in t are
+    one. max_rounds, max_triangles: stop (report converged false) rather than run away.
+    """
+
+    tolerance: float
+    method: str = "maxerror"
+    faces: bool = False
+    split_margin: float = 0.1
+    weld_tol: float = 1e-9
+    merge_tol: float = 1e-13
+    max_rounds: int = 48
+    max_triangles: int = 4_000_000
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"method must be maxerror or midpoint, got {self.method!r}")
+        if not self.tolerance > 0.0:
+            raise ValueError(f"tolerance must be > 0, got {self.tolerance!r}")
+        if not 0.0 < self.split_margin <= 0.5:
+            raise ValueError(f"split_margin must lie in (0, 0.5], got {self.split_margin!r}")
+
+    @classmethod
+    def from_dict(cls, settings: dict[str, Any]) -> RefineOptions:
+        """From the parsed block (place.settings.REFINE: tolerance, method, faces)."""
+        return cls(tolerance=float(settings["tolerance"]),
+                   method=str(settings.get("method", "maxerror")),
+                   faces=bool(settings.get("faces", False)))
+
+
+def _bound_edges(volume: Trivariate, state: MeshState, key: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray, cache: EdgeCache, options: RefineOptions):
+    """(value (E,), t (E,)): bound (or Eq. 2 sample) and split parameter of each edge not yet
+    accepted (0 and 1/2 for cached ones, which are within the tolerance)."""
+    hit, _ = cache.lookup(key)
+    todo = np.flatnonzero(~hit)
+    value, t = np.zeros(key.size), np.full(key.size, 0.5)
+    a, b = state.c_uvw[lo[todo]], state.c_uvw[hi[todo]]
+    p1, p2 = state.c_world[lo[todo]], state.c_world[hi[todo]]
+    if options.method == "maxerror":
+        value[todo], t[todo] = edge_bounds(volume, a, b, p1, p2, options.merge_tol)
+        t = np.clip(t, options.split_margin, 1.0 - options.split_margin)
+    else:
+        value[todo] = midpoint_estimates(volume, a, b, p1, p2)
+    ok = todo[value[todo] <= options.tolerance]
+    cache.add(key[ok], value[ok])
+    return value, t
+
+
+def _bulging_faces(volume: Trivariate, state: MeshState, face_edge: np.ndarray,
+                   mark: np.ndarray, options: RefineOptions) -> np.ndarray:
+    """Indices of the faces without a marked edge whose inside leaves their plane by > tol."""
+    check = np.flatnonzero(~mark[face_edge].any(axis=1))
+    corner_uvw, corner_world = face_corners(state)
+    estimate = face_bounds if options.method == "maxerror" else centroid_estimates
+    fb = estimate(volume, corner_uvw[check], corner_world[check])
+    return check[fb > options.tolerance]
+
+
+def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: RefineOptions):
+    """Refine model (its vertices at uvw (n, 3) in [0, 1]^3) until every edge keeps to the
+    tolerance through volume. Returns (Mesh in the model frame, its uvw (n', 3), report dict)."""
+    clock = time.perf_counter()
+    tol = options.tolerance
+    state = start_state(volume, model, uvw, options.weld_tol)
+    cache = EdgeCache()
+    rounds = edges_split = faces_split = 0
+    converged = True
+    while True:
+        face_edge, lo, hi, key = edge_table(state.faces, state.canon)
+        value, t = _bound_edges(volume, state, key, lo, hi, cache, options)
+        mark = value > tol
+        length = np.linalg.norm(state.c_world[hi] - state.c_world[lo], axis=1)
+        longest = np.argmax(length[face_edge], axis=1)
+        if options.faces:
+            bulge = _bulging_faces(volume, state, face_edge, mark, options)
+            faces_split += bulge.size
+            mark[face_edge[bulge, longest[bulge]]] = True  # t stays 1/2: bisection
+        if not mark.any():
+            break
+        if rounds >= options.max_rounds or len(state.faces) > options.max_triangles:
+            converged = False
+            break
+        mark = close_marks(face_edge, longest, mark)
+        t = np.where(value > tol, t, 0.5)  # closure and face marks bisect
+        t = guard_splits(state, face_edge, lo, hi, longest, mark, t, value > tol)
+        state = split_marked(state, volume, face_edge, lo, hi, longest, mark, t)
+        rounds += 1
+        edges_split += int(mark.sum())
+    mesh, out_uvw = state.mesh()
+    report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged)
+    report["seconds"] = round(time.perf_counter() - clock, 4)
+    return mesh, out_uvw, report
+
+
+def _report(volume: Trivariate, state: MeshState, options: RefineOptions, model: Mesh, rounds: int,
+            edges_split: int, faces_split: int, converged: bool) -> dict:
+    """The maxerror bound over the result's edges (and faces), whichever method refined it."""
+    _, lo, hi, _ = edge_table(state.faces, state.canon)
+    bound, _ = edge_bounds(volume, state.c_uvw[lo], state.c_uvw[hi], state.c_world[lo],
+                           state.c_world[hi], options.merge_tol)
+    tol = options.tolerance
+    report = {
+        "method": options.method, "tolerance": tol,
+        "triangles_in": int(len(model.faces)), "triangles_out": int(len(state.faces)),
+        "vertices_in": int(len(model.vertices)), "vertices_out": int(len(state.canon)),
+        "edges_split": edges_split, "rounds": rounds, "converged": converged,
+        "edges": int(lo.size),
+        "certified_max_bound": float(bound.max()) if bound.size else 0.0,
+        "edges_over_tolerance": int(np.count_nonzero(bound > tol)),
+    }
+    if options.faces:
+        fb = face_bounds(volume, *face_corners(state))
+        report["faces"] = {
+            "certified_max_bound": float(fb.max()) if fb.size else 0.0,
+            "faces_over_tolerance": int(np.count_nonzero(fb > tol)),
+            "faces_split": faces_split,
+        }
+    return report
+
+
+def refine(volume: Trivariate, model: Mesh, uvw: np.ndarray,
+           settings: dict[str, Any] | RefineOptions):
+    """The stage's hook: settings is the parsed `refine { tolerance method faces }` block (or
+    RefineOptions). Returns refine_mesh's (Mesh, uvw, report)."""
+    options = settings if isinstance(settings, RefineOptions) else RefineOptions.from_dict(settings)
+    return refine_mesh(volume, model, uvw, options)

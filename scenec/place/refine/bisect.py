@@ -1,0 +1,219 @@
+"""Crack-free longest-edge bisection of a mesh whose vertices live in parameter space (§4.2).
+
+Scheme (Rivara): each round marks edges to split; a triangle with a marked edge also gets its
+longest edge (of the flat deformed triangle, the geometry that is rendered) marked, repeated
+until stable (`close`). Every triangle is then cut by its marks, first from the split point of
+its longest edge to the opposite corner, then from there to the split points of its other
+marked edges: 1, 2 or 3 marked edges give 2, 3 or 4 triangles, orientation kept (`cut`). Marks
+live on edges, so both triangles of an edge split it at the same new vertex (no T-junctions, a
+closed mesh stays closed), and cutting through the longest edge keeps angles bounded away from
+zero (Rivara's theorem, for midpoint splits). maxerror's off-centre splits are kept inside
+[margin, 1 - margin]; a face whose children would fall below half the quality of its input
+ancestor has its marked edges bisected instead (`guard`).
+
+Edges are identified by sorted pairs of *welded* vertex ids: the shapes make sharp creases by
+duplicating vertices, so the two sides of a crease are different index pairs over the same
+segment. Each canonical edge gets one split parameter and one new position; each duplicate
+(raw) edge gets its own new vertex there, so creases keep their two normals. New vertices get
+the model position and uvw by linear interpolation of the edge's ends (the model-to-uvw map is
+affine, so this is exact), normals interpolated and normalised. All numpy; no per-edge loops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...geometry.mesh import Mesh
+from ...geometry.ops import weld
+from ...spline.trivariate import Trivariate
+
+__all__ = ["EdgeCache", "MeshState", "close_marks", "cut_faces", "edge_table", "face_corners",
+           "guard_splits", "quality", "split_marked", "start_state"]
+
+#: Edge key = low id * _KEY + high id (ids stay below 2**31).
+_KEY = np.int64(1) << 32
+#: Local edge k of a face runs from corner k to corner k + 1.
+_NEXT = np.array([1, 2, 0])
+#: Longest-edge bisection templates over the slots (a, b, c, m0, m1, m2), edge 0 = (a, b) the
+#: longest; index = marks of edges (a, b), (b, c), (c, a) as bits 1, 2, 4 (-1: no triangle).
+_TEMPLATES = np.full((8, 4, 3), -1, dtype=np.int64)
+_TEMPLATES[0, :1] = [(0, 1, 2)]
+_TEMPLATES[1, :2] = [(0, 3, 2), (3, 1, 2)]
+_TEMPLATES[3, :3] = [(0, 3, 2), (3, 1, 4), (3, 4, 2)]
+_TEMPLATES[5, :3] = [(0, 3, 5), (5, 3, 2), (3, 1, 2)]
+_TEMPLATES[7, :4] = [(0, 3, 5), (5, 3, 2), (3, 1, 4), (3, 4, 2)]
+
+
+@dataclass
+class MeshState:
+    """The mesh being refined: raw vertices (as emitted) and canonical (welded) positions."""
+
+    faces: np.ndarray  # (m, 3) raw indices
+    canon: np.ndarray  # (n,) raw -> canonical id
+    normals: np.ndarray  # (n, 3) raw
+    c_uvw: np.ndarray  # (k, 3)
+    c_xyz: np.ndarray  # (k, 3) model frame
+    c_world: np.ndarray  # (k, 3) F(c_uvw)
+    root_quality: np.ndarray  # (m,) quality of each face's ancestor in the input (the guard)
+
+    def mesh(self) -> tuple[Mesh, np.ndarray]:
+        return Mesh(self.c_xyz[self.canon], self.faces, self.normals), self.c_uvw[self.canon]
+
+
+def edge_table(faces: np.ndarray, canon: np.ndarray):
+    """(face_edge (m, 3) into the unique canonical edges, lo (E,), hi (E,), key (E,) sorted)."""
+    ends = canon[faces]
+    start, end = ends, ends[:, _NEXT]
+    key = np.minimum(start, end) * _KEY + np.maximum(start, end)
+    ukey, inverse = np.unique(key.ravel(), return_inverse=True)
+    return inverse.reshape(faces.shape), ukey // _KEY, ukey % _KEY, ukey
+
+
+def close_marks(face_edge: np.ndarray, longest: np.ndarray, mark: np.ndarray) -> np.ndarray:
+    """Marks (E,) bool closed under 'a triangle with a marked edge has its longest edge marked'.
+
+    face_edge: (m, 3) int edge of each face side; longest: (m,) int the side of the longest."""
+    mark = mark.copy()
+    own = face_edge[np.arange(len(face_edge)), longest]
+    while True:
+        need = mark[face_edge].any(axis=1) & ~mark[own]
+        if not need.any():
+            return mark
+        mark[own[need]] = True
+
+
+def quality(corners: np.ndarray) -> np.ndarray:
+    """(m,) 4 sqrt(3) area / sum of squared sides of triangles (m, 3, 3): 1 equilateral, 0 flat."""
+    sides = corners - corners[:, [1, 2, 0]]
+    area2 = np.linalg.norm(np.cross(sides[:, 0], -sides[:, 2]), axis=1)
+    total = np.einsum("mkd,mkd->m", sides, sides)
+    return 2.0 * np.sqrt(3.0) * area2 / np.where(total > 0, total, 1.0)
+
+
+def cut_faces(faces: np.ndarray, longest: np.ndarray, mid: np.ndarray):
+    """Cut faces (m, 3) by split vertices mid (m, 3) (-1: edge not split), longest edge first.
+
+    Returns (children (c, 3), parent (c,)): indices into the slots of `faces` and `mid`."""
+    m = len(faces)
+    rows = np.arange(m)[:, None]
+    rot = (longest[:, None] + np.arange(3)) % 3
+    slots = np.concatenate([faces[rows, rot], mid[rows, rot]], axis=1)
+    code = (mid[rows, rot] >= 0) @ np.array([1, 2, 4])
+    tmpl = _TEMPLATES[code]  # (m, 4, 3)
+    valid = tmpl[:, :, 0] >= 0
+    children = np.take_along_axis(slots[:, None, :].repeat(4, axis=1), np.maximum(tmpl, 0), axis=2)
+    return children[valid], np.repeat(np.arange(m), valid.sum(axis=1))
+
+
+def guard_splits(state: MeshState, face_edge: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 longest: np.ndarray, mark: np.ndarray, t: np.ndarray,
+                 movable: np.ndarray) -> np.ndarray:
+    """Split parameters with off-centre ones moved to 1/2 where they would make slivers.
+
+    A face whose children (flat, from the chords) would fall below half its input ancestor's
+    quality has all its marked edges bisected instead. Every triangle is then either checked
+    or a midpoint longest-edge descendant of a checked one, whose angles Rivara bounds below
+    by half of that ancestor's. movable: (E,) bool, the edges split off-centre by maxerror.
+    """
+    t = t.copy()
+    active = np.flatnonzero(mark[face_edge].any(axis=1))
+    if not active.size:
+        return t
+    fe = face_edge[active]
+    corners = state.c_world[state.canon[state.faces[active]]]
+    n = len(active)
+    while True:
+        tt = t[fe][..., None]
+        split_world = (1 - tt) * state.c_world[lo[fe]] + tt * state.c_world[hi[fe]]
+        points = np.concatenate([corners, split_world], axis=1)  # (n, 6, 3): corners, then mids
+        slot = np.arange(n)[:, None] * 6
+        mid = np.where(mark[fe], slot + 3 + np.arange(3), -1)
+        children, parent = cut_faces(slot + np.arange(3), longest[active], mid)
+        q = quality(points.reshape(-1, 3)[children])
+        worst = np.full(n, np.inf)
+        np.minimum.at(worst, parent, q)
+        bad = worst < 0.5 * state.root_quality[active]
+        move = fe[bad][mark[fe[bad]] & movable[fe[bad]] & (t[fe[bad]] != 0.5)]
+        if not move.size:
+            return t
+        t[move] = 0.5
+
+
+def split_marked(state: MeshState, volume: Trivariate, face_edge: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray, longest: np.ndarray, mark: np.ndarray, t: np.ndarray) -> MeshState:
+    """Split the marked canonical edges at t (E,) and re-triangulate (longest-edge bisection).
+
+    The new points' uvw are clipped onto [0, 1]^3 (rounding of the interpolation) before F is
+    evaluated, so the emitted uvw and the chord ends the bounds use are the same numbers."""
+    faces, canon = state.faces, state.canon
+    m, n, k = len(faces), len(canon), len(state.c_uvw)
+    split = np.flatnonzero(mark)
+    tt = t[split, None]
+    new_c = np.full(mark.size, -1, dtype=np.int64)
+    new_c[split] = k + np.arange(split.size)
+    new_uvw = np.clip((1 - tt) * state.c_uvw[lo[split]] + tt * state.c_uvw[hi[split]], 0.0, 1.0)
+    c_uvw = np.concatenate([state.c_uvw, new_uvw])
+    c_xyz = np.concatenate([state.c_xyz, (1 - tt) * state.c_xyz[lo[split]] + tt * state.c_xyz[hi[split]]])
+    c_world = np.concatenate([state.c_world, volume.evaluate(new_uvw)])
+    # One new raw vertex per raw edge over a split canonical edge (creases keep two normals).
+    start, end = faces, faces[:, _NEXT]
+    rkey = (np.minimum(start, end) * _KEY + np.maximum(start, end)).ravel()
+    ukey, first, rinv = np.unique(rkey, return_index=True, return_inverse=True)
+    r_edge = face_edge.ravel()[first]
+    r_split = mark[r_edge]
+    r_lo, r_hi = ukey // _KEY, ukey % _KEY
+    flip = canon[r_lo] != lo[r_edge]
+    r_from = np.where(flip, r_hi, r_lo)[r_split]
+    r_to = np.where(flip, r_lo, r_hi)[r_split]
+    w = t[r_edge[r_split], None]
+    fallback = state.normals[r_from]
+    blend = (1 - w) * state.normals[r_from] + w * state.normals[r_to]
+    length = np.linalg.norm(blend, axis=1, keepdims=True)
+    normals = np.where(length > 1e-12, blend / np.where(length > 1e-12, length, 1.0), fallback)
+    r_new = np.full(ukey.size, -1, dtype=np.int64)
+    r_new[r_split] = n + np.arange(int(r_split.sum()))
+    mid = r_new[rinv].reshape(m, 3)
+    new_faces, parent = cut_faces(faces, longest, mid)
+    return MeshState(new_faces, np.concatenate([canon, new_c[r_edge[r_split]]]),
+                     np.concatenate([state.normals, normals]), c_uvw, c_xyz, c_world,
+                     state.root_quality[parent])
+
+
+def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: float) -> MeshState:
+    """Weld by parameter position; raw vertices snap onto their representative (< weld_tol)."""
+    uvw = np.asarray(uvw, dtype=np.float64)
+    if uvw.shape != model.vertices.shape:
+        raise ValueError(f"uvw {uvw.shape} must match the model's vertices {model.vertices.shape}")
+    canon, rep = weld(uvw, weld_tol) if len(uvw) else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    c_uvw = np.clip(uvw[rep], 0.0, 1.0)
+    c_world = volume.evaluate(c_uvw)
+    return MeshState(model.faces.copy(), canon, model.normals.copy(), c_uvw,
+                     model.vertices[rep].copy(), c_world, quality(c_world[canon[model.faces]]))
+
+
+class EdgeCache:
+    """Accepted canonical edges (their ids never change meaning) and their values."""
+
+    def __init__(self):
+        self.key = np.zeros(0, dtype=np.int64)
+        self.value = np.zeros(0)
+
+    def lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(hit (n,) bool, value (n,)) of keys (n,) int64."""
+        at = np.clip(np.searchsorted(self.key, key), 0, max(self.key.size - 1, 0))
+        hit = (self.key[at] == key) if self.key.size else np.zeros(key.size, dtype=bool)
+        return hit, (self.value[at] if self.key.size else np.zeros(key.size))
+
+    def add(self, key: np.ndarray, value: np.ndarray) -> None:
+        k, v = np.concatenate([self.key, key]), np.concatenate([self.value, value])
+        order = np.argsort(k, kind="stable")
+        self.key, self.value = k[order], v[order]
+
+
+def face_corners(state: MeshState) -> tuple[np.ndarray, np.ndarray]:
+    """(uvw (m, 3, 3), world (m, 3, 3)) of every face's corners."""
+    c = state.canon[state.faces]
+    return state.c_uvw[c], state.c_world[c]
+

@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
+from itertools import pairwise
 from pathlib import Path
 
 import lark
 from lark import Lark, Token, Tree
 
-from .errors import Diagnostic, Loc, SceneError, did_you_mean
+from .errors import MAX_DIAGNOSTICS, Diagnostic, Loc, SceneError, did_you_mean
 
 MAX_INCLUDE_DEPTH = 16
+MAX_NESTING = 32  # blocks inside blocks; the AST builder recurses once per level
+_BOM = b"\xef\xbb\xbf"
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,8 @@ class SceneFile:
     path: Path
     statements: tuple[Statement, ...]
     files: tuple[Path, ...] = field(default=())
+    errors: tuple[Diagnostic, ...] = ()  # syntax errors and unreadable includes, found while parsing
+    broken: frozenset[str] = frozenset()  # names and statement kinds lost to a syntax error
 
 
 @cache
@@ -79,13 +85,28 @@ def grammar_text() -> str:
 class _Builder:
     """Walks lark's tree into the AST, making `Loc`s that carry their source line."""
 
-    def __init__(self, file: str, text: str):
+    def __init__(self, file: str, lines: list[str], line0: int = 1, col0: int = 1):
+        """`lines` are the whole file's; the text parsed starts at (line0, col0) of it."""
         self.file = file
-        self.lines = text.splitlines()
+        self.lines = lines
+        self.line0, self.col0 = line0, col0
+        self.errors: list[Diagnostic] = []
 
     def loc(self, line: int, col: int, length: int = 1) -> Loc:
+        """A Loc from lark's (line, col) in the parsed text, in the file's coordinates."""
+        if line == 1:
+            col += self.col0 - 1
+        line += self.line0 - 1
         text = self.lines[line - 1] if 0 < line <= len(self.lines) else ""
         return Loc(self.file, line, col, max(1, length), text)
+
+    def number(self, tok: Token) -> float:
+        x = float(tok)
+        if not math.isfinite(x):
+            self.errors.append(Diagnostic(self.tok_loc(tok), f"the number `{_short(str(tok))}` is too "
+                                          "large", "numbers must be below 1e308 in size"))
+            return 0.0
+        return x
 
     def tok_loc(self, tok: Token) -> Loc:
         return self.loc(tok.line, tok.column, len(str(tok)))
@@ -98,9 +119,9 @@ class _Builder:
     def value(self, node: Tree) -> Value:
         loc = self.tree_loc(node)
         if node.data == "number":
-            return Value("number", float(node.children[0]), loc)
+            return Value("number", self.number(node.children[0]), loc)
         if node.data == "vector":
-            return Value("vector", tuple(float(c) for c in node.children), loc)
+            return Value("vector", tuple(self.number(c) for c in node.children), loc)
         if node.data == "string":
             return Value("string", _unquote(str(node.children[0])), loc)
         return Value("word", str(node.children[0]), loc)
@@ -170,28 +191,78 @@ def _describe(expected: set[str]) -> list[str]:
     return sorted(set(out))
 
 
+_HIDDEN = re.compile(r'"([^"\\\n]|\\.)*"|//[^\n]*|/\*.*?\*/', re.S)
+
+
+def _blank(text: str) -> str:
+    """`text` with strings and comments replaced by spaces (newlines kept): positions stay."""
+    return _HIDDEN.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), text)
+
+
+def _line_col(text: str, i: int) -> tuple[int, int]:
+    return text.count("\n", 0, i) + 1, i - (text.rfind("\n", 0, i) + 1) + 1
+
+
 def _unclosed_brace(text: str) -> tuple[int, int] | None:
     """(line, col) of the first `{` never closed, ignoring strings and comments."""
-    stripped = re.sub(r'"([^"\\\n]|\\.)*"|//[^\n]*|/\*(.|\n)*?\*/',
-                      lambda m: re.sub(r"[^\n]", " ", m.group(0)), text)
+    stripped = _blank(text)
     stack = []
-    for i, ch in enumerate(stripped):
-        if ch == "{":
-            stack.append(i)
-        elif ch == "}" and stack:
+    for m in re.finditer(r"[{}]", stripped):
+        if m.group(0) == "{":
+            stack.append(m.start())
+        elif stack:
             stack.pop()
-    if not stack:
-        return None
-    i = stack[0]
-    line = stripped.count("\n", 0, i) + 1
-    return line, i - (stripped.rfind("\n", 0, i) + 1) + 1
+    return _line_col(stripped, stack[0]) if stack else None
+
+
+_STATEMENT_START = re.compile(r"[{}]|(?<![A-Za-z0-9_])(?:image|camera|light|background|solid|model"
+                              r"|path|place|include)(?![A-Za-z0-9_])")
+
+
+def statement_spans(text: str) -> list[tuple[int, int]]:
+    """(start, end) offsets of the top-level statements, found without the grammar.
+
+    A statement starts at a statement word outside every block and ends where the next one
+    starts or where its block closes; the parser resynchronises at these after a syntax error.
+    """
+    stripped = _blank(text)
+    cuts = {0, len(text)}
+    depth = 0
+    for m in _STATEMENT_START.finditer(stripped):
+        tok = m.group(0)
+        if tok == "{":
+            depth += 1
+        elif tok == "}":
+            depth = max(0, depth - 1)
+            if depth == 0:
+                cuts.add(m.end())
+        elif depth == 0:
+            cuts.add(m.start())
+    bounds = sorted(cuts)
+    return [(a, b) for a, b in pairwise(bounds) if stripped[a:b].strip()]
+
+
+def _too_deep(b: _Builder, text: str) -> Diagnostic | None:
+    """An error at the first `{` nested deeper than MAX_NESTING, or None."""
+    depth = 0
+    for m in re.finditer(r"[{}]", _blank(text)):
+        depth += 1 if m.group(0) == "{" else -1
+        if depth > MAX_NESTING:
+            return Diagnostic(b.loc(*_line_col(text, m.start())),
+                              f"blocks nested more than {MAX_NESTING} deep", "close some blocks")
+    return None
+
+
+def _short(text: str, n: int = 40) -> str:
+    return text if len(text) <= n else text[:n] + "..."
 
 
 def _syntax_error(b: _Builder, text: str, exc: lark.exceptions.LarkError) -> SceneError:
     if isinstance(exc, lark.exceptions.UnexpectedCharacters):
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
         hint = "strings use double quotes" if ch == "'" else ""
-        return SceneError.at(b.loc(exc.line, exc.column), f"unexpected character `{ch}`", hint)
+        shown = ch if ch.isprintable() else repr(ch)[1:-1]
+        return SceneError.at(b.loc(exc.line, exc.column), f"unexpected character `{shown}`", hint)
     if isinstance(exc, lark.exceptions.UnexpectedToken | lark.exceptions.UnexpectedEOF):
         tok = getattr(exc, "token", None)
         expected = set(getattr(exc, "expected", ()) or ())
@@ -200,16 +271,17 @@ def _syntax_error(b: _Builder, text: str, exc: lark.exceptions.LarkError) -> Sce
             if where:
                 return SceneError.at(b.loc(*where), "this `{` is never closed",
                                      "add the missing `}` at the end of the block")
-            n = len(b.lines)
-            return SceneError.at(b.loc(n, len(b.lines[-1]) + 1 if b.lines else 1),
+            return SceneError.at(b.loc(*_line_col(text, len(text))),
                                  "unexpected end of file",
                                  "expected " + ", ".join(_describe(expected)))
         loc = b.tok_loc(tok)
-        got = f"`{tok}`" if tok.type != "$END" else "end of file"
+        got = f"`{_short(str(tok))}`" if tok.type != "$END" else "end of file"
         where = _unclosed_brace(text)
-        if where and where < (loc.line, loc.col) and tok.type != "RBRACE":
+        opened = b.loc(*where) if where else None
+        if opened and (opened.line, opened.col) < (loc.line, loc.col) and tok.type != "RBRACE":
+            where = (opened.line, opened.col)
             return SceneError([
-                Diagnostic(b.loc(*where), "this `{` is never closed",
+                Diagnostic(opened, "this `{` is never closed",
                            f"add the missing `}}` before line {loc.line}"),
                 Diagnostic(loc, f"unexpected {got}: this is still inside the block opened at "
                            f"line {where[0]}")])
@@ -234,13 +306,49 @@ def _syntax_error(b: _Builder, text: str, exc: lark.exceptions.LarkError) -> Sce
 
 
 def parse_text(text: str, file: str = "<string>") -> tuple[Statement, ...]:
-    """Parse one file's text (includes are not followed here)."""
-    b = _Builder(file, text)
+    """Parse one file's text (includes are not followed here); raises every syntax error."""
+    statements, errors, _ = parse_recovering(text, file)
+    if errors:
+        raise SceneError(errors)
+    return statements
+
+
+def parse_recovering(text: str, file: str = "<string>"
+                     ) -> tuple[tuple[Statement, ...], list[Diagnostic], frozenset[str]]:
+    """(statements, errors, broken): after a syntax error, parsing resumes at the next
+    statement (`statement_spans`), so one file reports up to MAX_DIAGNOSTICS of them.
+
+    `broken` holds the names and statement kinds of the statements lost to errors, so that
+    the resolver does not report them missing too.
+    """
+    lines = text.splitlines()
+    b = _Builder(file, lines)
+    deep = _too_deep(b, text)
+    if deep is not None:
+        return (), [deep], frozenset({"*"})
     try:
         tree = _parser().parse(text)
-    except lark.exceptions.LarkError as exc:
-        raise _syntax_error(b, text, exc) from None
-    return tuple(_flatten(b, tree))
+        statements = tuple(_flatten(b, tree))
+        return statements, b.errors, frozenset()
+    except lark.exceptions.LarkError:
+        pass
+    statements: list[Statement] = []
+    errors: list[Diagnostic] = []
+    broken: set[str] = set()
+    for start, end in statement_spans(text):
+        chunk = text[start:end]
+        cb = _Builder(file, lines, *_line_col(text, start))
+        try:
+            statements.extend(_flatten(cb, _parser().parse(chunk)))
+        except lark.exceptions.LarkError as exc:
+            errors.extend(_syntax_error(cb, chunk, exc).diagnostics)
+            head = re.match(r"\s*([A-Za-z_]\w*)(?:\s+([A-Za-z_]\w*))?", chunk)
+            if head:
+                broken.update(g for g in head.groups() if g)
+        errors.extend(cb.errors)
+        if len(errors) >= MAX_DIAGNOSTICS:
+            break
+    return tuple(statements), errors, frozenset(broken)
 
 
 def _flatten(b: _Builder, tree: Tree):
@@ -253,34 +361,80 @@ def _flatten(b: _Builder, tree: Tree):
             yield b.statement(node)
 
 
+def decode(data: bytes, file: str) -> str:
+    """A scene file's bytes as text: UTF-8, a leading byte-order mark dropped; anything else
+    is an error at the first byte that is not UTF-8."""
+    if data.startswith(_BOM):
+        data = data[len(_BOM):]
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise SceneError.at(Loc(file, 1, 1), "the file is UTF-16 text", "save it as UTF-8")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        good = data[:exc.start].decode("utf-8")
+        line, col = _line_col(good, len(good))
+        rest = data[exc.start:].split(b"\n", 1)[0].decode("utf-8", "replace")
+        raise SceneError.at(Loc(file, line, col, 1, good[good.rfind("\n") + 1:] + rest),
+                            f"byte 0x{data[exc.start]:02X} is not UTF-8 text",
+                            "save the file as UTF-8") from None
+
+
+@dataclass
+class _Reading:
+    """What parsing a scene and its includes collects besides the statements."""
+
+    files: list[Path] = field(default_factory=list)
+    errors: list[Diagnostic] = field(default_factory=list)
+    broken: set[str] = field(default_factory=set)
+
+
 def parse_file(path: str | Path, display: str | None = None) -> SceneFile:
-    """Parse a scene file and splice in its `include`s (relative to the including file)."""
+    """Parse a scene file and splice in its `include`s (relative to the including file).
+
+    The scene file itself must be readable (else SceneError); syntax errors and unreadable
+    includes are collected in `SceneFile.errors`, and parsing goes on past them.
+    """
     path = Path(path)
-    files: list[Path] = []
-    statements = list(_parse_recursive(path, display or str(path), None, (), files))
-    return SceneFile(path, tuple(statements), tuple(files))
+    reading = _Reading()
+    statements = list(_parse_recursive(path, display or str(path), None, (), reading))
+    return SceneFile(path, tuple(statements), tuple(reading.files),
+                     tuple(reading.errors[:MAX_DIAGNOSTICS]), frozenset(reading.broken))
+
+
+def _read(path: Path, display: str, at: Loc | None) -> str:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        hint = "paths are relative to the file that includes them" if at else "check the path"
+        raise SceneError.at(at, f"no such file: `{display}`", hint) from None
+    except IsADirectoryError:
+        raise SceneError.at(at, f"`{display}` is a folder, not a scene file") from None
+    except OSError as exc:
+        raise SceneError.at(at, f"cannot read `{display}`: {exc.strerror or exc}") from None
+    return decode(data, display)
 
 
 def _parse_recursive(path: Path, display: str, at: Loc | None, stack: tuple[Path, ...],
-                     files: list[Path]):
+                     reading: _Reading):
     real = path.resolve()
     if real in stack:
         raise SceneError.at(at, f"`{display}` includes itself", "remove the include cycle")
     if len(stack) >= MAX_INCLUDE_DEPTH:
-        raise SceneError.at(at, "includes nested too deeply")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneError.at(at, f"no such file: `{display}`",
-                            "paths are relative to the file that includes them") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError.at(at, f"cannot read `{display}`: {exc}") from None
-    files.append(real)
-    for st in parse_text(text, display):
+        raise SceneError.at(at, f"includes nested more than {MAX_INCLUDE_DEPTH} deep")
+    text = _read(path, display, at)
+    reading.files.append(real)
+    statements, errors, broken = parse_recovering(text, display)
+    reading.errors.extend(errors)
+    reading.broken |= broken
+    for st in statements:
         if st.kind != "include":
             yield st
             continue
         rel = st.value.value
         child = path.parent / rel
         child_display = str(Path(display).parent / rel)
-        yield from _parse_recursive(child, child_display, st.loc, stack + (real,), files)
+        try:
+            yield from _parse_recursive(child, child_display, st.loc, stack + (real,), reading)
+        except SceneError as exc:  # an unreadable include: report it and go on with the rest
+            reading.errors.extend(exc.diagnostics)
+            reading.broken.add("*")

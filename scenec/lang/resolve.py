@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from ..geometry.transform import (
     transform_mesh,
     translate_matrix,
 )
-from . import schema
+from . import limits, schema
 from .errors import Collector, Loc, did_you_mean
 from .parse import Item, SceneFile, Statement, parse_file
 
@@ -30,6 +31,7 @@ class Overrides:
 
     width: int | None = None
     height: int | None = None
+    memory: int | None = None  # bytes a compile may use (limits.DEFAULT_MEMORY when None)
 
 
 def load_scene(path: str | Path, overrides: Overrides = Overrides()) -> ir.Scene:
@@ -38,13 +40,15 @@ def load_scene(path: str | Path, overrides: Overrides = Overrides()) -> ir.Scene
 
 
 def resolve(sf: SceneFile, overrides: Overrides = Overrides()) -> ir.Scene:
-    r = _Resolver(sf)
+    r = _Resolver(sf, overrides.memory or limits.DEFAULT_MEMORY)
     for st in sf.statements:
         r.statement(st)
     return r.finish(overrides)
 
 
 _SINGLE = ("image", "camera", "background")
+MAX_PATH_POINTS = 10_000
+REFINE_GROWTH = 16  # refinement may split a model's triangles this many times over (its caps)
 
 
 def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
@@ -70,9 +74,13 @@ def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
 
 
 class _Resolver:
-    def __init__(self, sf: SceneFile):
+    def __init__(self, sf: SceneFile, memory: int = limits.DEFAULT_MEMORY):
         self.sf = sf
         self.out = Collector()
+        self.out.errors.extend(sf.errors)
+        self.broken = sf.broken  # statements lost to syntax errors: not reported missing
+        self.memory = memory
+        self.estimates: list[tuple[int, Loc, str]] = []  # (bytes, where, what) per big item
         self.first: dict[str, Statement] = {}
         self.image = {"width": 640, "height": 480}
         self.camera_values: dict | None = None
@@ -103,11 +111,19 @@ class _Resolver:
     def st_camera(self, st: Statement) -> None:
         self.camera_values = schema.read_block("camera", st.items, schema.CAMERA, self.out, st.loc)
         self.camera_loc = st.loc
+        self.camera_items = st.items
         if self.camera_values.get("orthographic") and self.camera_values.get("perspective"):
             self.out.error(st.loc, "camera is both `orthographic` and `perspective`", "keep one")
 
     def st_light(self, st: Statement) -> None:
         v = schema.read_block("light", st.items, schema.LIGHT, self.out, st.loc)
+        color = v["color"]
+        if color is not None and max(color) > 1 and all(float(c).is_integer() for c in color):
+            item = next(i for i in st.items if i.key == "color")
+            self.out.warn(item.values[0].loc if item.values else item.loc,
+                          f"light colour {schema.fmt_vector(color)} looks like 0-255 values",
+                          "colours run from 0 to 1 (a light may exceed 1 to be brighter): "
+                          f"write {schema.fmt_vector(tuple(c / 255 for c in color))}")
         if v["location"] is not None:
             self.lights.append(ir.Light(v["location"], v["color"], bool(v["shadowless"]), st.loc))
 
@@ -119,6 +135,10 @@ class _Resolver:
         self.background = tuple(float(c) for c in val.value)
 
     def _claim(self, name: str, loc: Loc) -> bool:
+        if len(name) > limits.MAX_NAME:
+            self.out.error(loc, f"the name is {len(name)} characters long; the limit is "
+                           f"{limits.MAX_NAME}", "pick a shorter name")
+            return False
         if name in self.names:
             self.out.error(loc, f"the name `{name}` is already used",
                            f"it was defined at {self.names[name]}; pick another name")
@@ -135,20 +155,64 @@ class _Resolver:
     def _object(self, st: Statement, kind: str) -> None:
         name, name_loc = st.names[0]
         claimed = self._claim(name, name_loc)
-        mesh = self._shape(st)
+        mesh = self._shape(st, kind)
         values = schema.read_block(f"{kind} `{name}`", st.items, schema.APPEARANCE, self.out,
                                    st.loc, extra=schema.OBJECT_EXTRA)
         appearance = appearance_of(values, st.items, self.out)
         matrix = self._transforms(st.items)
         if mesh is None or matrix is None or not claimed:
             return
-        mesh = transform_mesh(mesh, matrix)
+        with np.errstate(all="ignore"):
+            mesh = transform_mesh(mesh, matrix)
+        if not self._plausible_mesh(mesh, st.loc, f"{kind} `{name}`"):
+            return
         if kind == "solid":
             self.solids[name] = ir.Solid(name, st.shape.kind, mesh, appearance, st.loc)
         else:
             self.models[name] = ir.Model(name, st.shape.kind, mesh, appearance, st.loc)
 
-    def _shape(self, st: Statement) -> Mesh | None:
+    def _plausible_mesh(self, mesh: Mesh, loc: Loc, what: str) -> bool:
+        """A located error unless every vertex and normal is finite and the object's size is
+        one single-precision POV-Ray can draw (limits.MAX_COORDINATE, limits.MIN_EXTENT)."""
+        if not (np.isfinite(mesh.vertices).all() and np.isfinite(mesh.normals).all()):
+            self.out.error(loc, f"{what} comes out with coordinates that are not finite numbers",
+                           "check its sizes and `scale`")
+            return False
+        if len(mesh.faces) == 0:
+            self.out.error(loc, f"{what} has no triangles")
+            return False
+        reach = float(np.abs(mesh.vertices).max())
+        extent = float(np.ptp(mesh.vertices, axis=0).max())
+        if reach > limits.MAX_COORDINATE:
+            self.out.error(loc, f"{what} reaches {reach:.3g} from the origin; the limit is "
+                           f"{limits.MAX_COORDINATE:g}", "check its sizes, `scale` and `translate`")
+            return False
+        if extent < limits.MIN_EXTENT:
+            self.out.error(loc, f"{what} is only {extent:.3g} across; the limit is "
+                           f"{limits.MIN_EXTENT:g}", "check its sizes and `scale`")
+            return False
+        return True
+
+    def _affordable(self, kind: str, shape_kind: str, params: dict, loc: Loc) -> bool:
+        """Estimate the shape's triangles and bytes before building it (limits.py)."""
+        triangles = limits.shape_triangles(shape_kind, params)
+        if triangles > limits.MAX_OBJECT_TRIANGLES:
+            self.out.error(loc, f"`{shape_kind}` would have about {triangles:.3g} triangles; the "
+                           f"limit is {limits.MAX_OBJECT_TRIANGLES:,} per object",
+                           "lower its counts (`divisions`, `segments`, `rings` ...)")
+            return False
+        per = limits.BYTES_PER_SOLID_TRIANGLE if kind == "solid" else limits.BYTES_PER_MODEL_TRIANGLE
+        need = triangles * per + limits.shape_extra_bytes(shape_kind, params)
+        if limits.BASE_BYTES + need > self.memory:
+            self.out.error(loc, f"`{shape_kind}` needs about {limits.gigabytes(need)} "
+                           f"({triangles:,} triangles); the memory budget is "
+                           f"{limits.gigabytes(self.memory)}",
+                           "lower its counts, or raise the budget with `--memory 8G`")
+            return False
+        self.estimates.append((need, loc, f"`{shape_kind}`"))
+        return True
+
+    def _shape(self, st: Statement, kind: str) -> Mesh | None:
         shape = st.shape
         if shape.kind == "mesh":
             file = (self.sf.path.parent / shape.path)
@@ -166,10 +230,11 @@ class _Resolver:
         n_errors = len(self.out.errors)
         params = schema.read_block(f"`{shape.kind}`", shape.items, schema.shape_keys(spec),
                                    self.out, shape.loc)
-        if len(self.out.errors) > n_errors:
+        if len(self.out.errors) > n_errors or not self._affordable(kind, shape.kind, params, shape.loc):
             return None
         try:
-            return spec.build(params)
+            with np.errstate(all="ignore"):
+                return spec.build(params)
         except ValueError as exc:
             self.out.error(shape.loc, f"cannot build `{shape.kind}`: {exc}")
             return None
@@ -214,6 +279,10 @@ class _Resolver:
         if len(points) < 2:
             self.out.error(item.loc, f"path `{name}` needs at least two points")
             return
+        if len(points) > MAX_PATH_POINTS:
+            self.out.error(item.loc, f"path `{name}` has {len(points)} points; the limit is "
+                           f"{MAX_PATH_POINTS}", "sketch it with fewer points")
+            return
         self.paths[name] = ir.Path2D(name, np.array(points, dtype=float), st.loc,
                                      tuple(val.loc for val in item.values))
         self.path_kinds[name] = given[0]
@@ -228,11 +297,24 @@ class _Resolver:
         height = overrides.height or self.image["height"]
         camera = None
         if self.camera_values is None:
-            first = self.sf.statements[0].loc if self.sf.statements else None
-            self.out.error(first, "the scene has no camera",
-                           "add `camera { location <0, 2, -5> look_at <0, 0, 0> angle 60 }`")
-        elif self.camera_values["location"] is not None and width and height:
+            if not self.broken & {"camera", "*"}:
+                first = self.sf.statements[0].loc if self.sf.statements else Loc(
+                    self.sf.statements[0].loc.file if self.sf.statements else str(self.sf.path), 1, 1)
+                what = "the scene has no camera" if self.sf.statements else (
+                    "the file has no statements")
+                self.out.error(first, what,
+                               "add `camera { location <0, 2, -5> look_at <0, 0, 0> angle 60 }`")
+        elif all(x is not None for x in self.camera_values.values()) and width and height:
             v = self.camera_values
+            if max(abs(c) for c in v["location"]) > limits.MAX_COORDINATE:
+                self.out.error(self.camera_loc, f"the camera is farther than "
+                               f"{limits.MAX_COORDINATE:g} from the origin")
+            if v["angle"] < 5 and not v["orthographic"]:
+                item = next((i for i in self.camera_items if i.key == "angle"), None)
+                self.out.warn(item.loc if item else self.camera_loc,
+                              f"camera `angle {v['angle']:g}` is a very narrow view; angles are "
+                              "in degrees", f"for {v['angle']:g} radians write "
+                              f"`angle {math.degrees(v['angle']):.4g}`")
             try:
                 camera = Camera(location=v["location"], look_at=v["look_at"], angle=v["angle"],
                                 width=int(width), height=int(height), sky=v["sky"],
@@ -241,6 +323,7 @@ class _Resolver:
                 self.out.error(self.camera_loc, f"impossible camera: {exc}")
         paths = self._paths_in_pixels(width, height)
         placements = self._placements(paths)
+        self._check_budget()
         self.out.raise_if_any()
         if not self.lights:
             self.out.warn(self.camera_loc, "the scene has no light; objects show only their ambient colour",
@@ -252,15 +335,37 @@ class _Resolver:
             models=tuple(self.models.values()), paths=tuple(paths.values()),
             placements=tuple(placements), warnings=tuple(self.out.warnings))
 
+    def _check_budget(self) -> None:
+        """The whole scene's estimate against the memory budget, named by its largest part."""
+        total = limits.BASE_BYTES + sum(b for b, _, _ in self.estimates)
+        if total > self.memory and not self.out.errors:
+            need, loc, what = max(self.estimates, key=lambda e: e[0])
+            self.out.error(loc, f"the scene needs about {limits.gigabytes(total)}; the memory "
+                           f"budget is {limits.gigabytes(self.memory)} ({what} alone needs "
+                           f"{limits.gigabytes(need)})",
+                           "lower the counts of its largest parts, or raise the budget with "
+                           "`--memory 8G`")
+
+    def _estimate_placement(self, placement: ir.Placement) -> None:
+        s = placement.settings
+        rays = s["samples"][0] * s["samples"][1]
+        triangles = len(placement.model.mesh.faces) * (REFINE_GROWTH if s["refine"] else 1)
+        need = rays * limits.BYTES_PER_RAY + triangles * limits.BYTES_PER_MODEL_TRIANGLE
+        self.estimates.append((need, placement.loc, f"placement `{placement.name}`"))
+
     def _paths_in_pixels(self, width: int, height: int) -> dict[str, ir.Path2D]:
         out = {}
         for name, p in self.paths.items():
             px = p.pixels * np.array([width, height]) if self.path_kinds[name] == "fractions" else p.pixels
             outside = (px[:, 0] < 0) | (px[:, 0] > width) | (px[:, 1] < 0) | (px[:, 1] > height)
-            for i in np.flatnonzero(outside):
+            for i in np.flatnonzero(outside)[:5]:
                 self.out.error(p.point_locs[i], f"point {i + 1} of path `{name}` is outside the "
                                f"{width}x{height} image",
                                "pixels run from <0, 0> (top left) to <width, height>")
+            if not outside.any() and np.linalg.norm(np.diff(px, axis=0), axis=1).sum() < 1.0:
+                self.out.error(p.loc, f"the points of path `{name}` are all in one place",
+                               "a path needs at least two points a pixel or more apart")
+                continue
             out[name] = replace(p, pixels=px)
         return out
 
@@ -273,12 +378,13 @@ class _Resolver:
             (mname, mloc), (pname, ploc) = st.names
             model = self.models.get(mname)
             path = paths.get(pname)
-            if model is None and mname not in self.names:
+            lost = self.broken & {mname, pname, "*"}
+            if model is None and mname not in self.names and not lost:
                 self.out.error(mloc, f"no model named `{mname}`", did_you_mean(mname, self.models))
             elif model is None and mname in self.solids:
                 self.out.error(mloc, f"`{mname}` is a solid, not a model",
                                "declare it with `model` to place it")
-            if path is None and pname not in self.names:
+            if path is None and pname not in self.names and not lost:
                 self.out.error(ploc, f"no path named `{pname}`", did_you_mean(pname, self.paths))
             base = f"{mname}_along_{pname}"
             used[base] = used.get(base, 0) + 1
@@ -286,5 +392,6 @@ class _Resolver:
             placement = read_placement(st, name, model, path, self.out)
             if placement is not None and model is not None and path is not None:
                 placements.append(placement)
+                self._estimate_placement(placement)
         return placements
 

@@ -144,13 +144,25 @@ def _number(name: str, key: Key, v: Value, out: Collector, integer: bool | None 
     return int(x) if integer else x
 
 
+def fmt_vector(comps) -> str:
+    return "<" + ", ".join(f"{c:.4g}" for c in comps) + ">"
+
+
+def looks_0_255(comps) -> bool:
+    """Colour components that look like 8-bit values (whole numbers, some above 1, none above 255)."""
+    return 1 < max(comps) <= 255 and all(float(c).is_integer() for c in comps)
+
+
 def _bounded(name: str, key: Key, v: Value, out: Collector):
     comps = tuple(float(c) for c in v.value)
     lo, hi = key.min, key.max
     if (lo is not None and min(comps) < lo) or (hi is not None and max(comps) > hi):
         rng = f"[{lo:g}, {hi:g}]" if lo is not None and hi is not None else (
             f"at least {lo:g}" if lo is not None else f"at most {hi:g}")
-        out.error(v.loc, f"components of `{name}` must be {rng}")
+        hint = ""
+        if hi == 1.0 and lo == 0.0 and len(comps) == 3 and looks_0_255(comps):
+            hint = f"these look like 0-255 values: write {fmt_vector(tuple(c / 255 for c in comps))}"
+        out.error(v.loc, f"components of `{name}` must be {rng}", hint)
         return None
     return comps
 
@@ -168,10 +180,21 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
     seen: dict[str, Item] = {}
     misspelled: set[str] = set()  # keys an unknown key was taken for: no "needs" error too
     extra = extra or {}
+    previous: Item | None = None
     for item in items:
         if item.key in extra:
+            previous = item
             continue
         key = keys.get(item.key)
+        if key is None and _glued(item, previous):
+            unit, last = item.key, previous.values[-1].loc
+            written = last.line_text[last.col - 1:item.loc.col + len(unit) - 1]
+            out.error(last, f"`{written}`: numbers take no units (`{unit}`)",
+                      "lengths are in world units and angles in degrees: write the number alone "
+                      "(or `N px` for a width in pixels)")
+            previous = item
+            continue
+        previous = item
         if key is None:
             hint = did_you_mean(item.key, list(keys) + list(extra))
             misspelled.update(k for k in keys if hint == f"did you mean `{k}`?")
@@ -192,6 +215,18 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
             else:
                 values[name] = key.default
     return values
+
+
+UNITS = frozenset({"mm", "cm", "m", "km", "in", "inch", "ft", "deg", "degrees", "rad", "pt", "e"})
+
+
+def _glued(item: Item, previous: Item | None) -> bool:
+    """`radius 50cm`: a unit word written right after the previous item's last number."""
+    if previous is None or not previous.values or item.values or item.block is not None:
+        return False
+    last = previous.values[-1]
+    return (item.key.lower() in UNITS and last.kind == "number" and last.loc.line == item.loc.line
+            and last.loc.col + last.loc.length == item.loc.col)
 
 
 def _join_enum_words(items: tuple[Item, ...], keys: Mapping[str, Key]) -> tuple[Item, ...]:

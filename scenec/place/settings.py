@@ -9,9 +9,9 @@ from ..lang.parse import Statement
 from ..lang.schema import REQUIRED, Key
 
 PLACE = {
-    "width": Key("length", None, 0.0, doc="half-width d across the path: world units at the hit "
+    "width": Key("length", None, 0.0, 1e6, doc="half-width d across the path: world units at the hit "
                  "depth, or `N px` (default: half the model's width)"),
-    "height": Key("float", None, 1e-9, doc="height h of the volume above the terrain, world "
+    "height": Key("float", None, 1e-9, 1e6, doc="height h of the volume above the terrain, world "
                   "units (default: the model's height)"),
     "volume": Key("enum", "offset", choices=("offset", "extrude"),
                   doc="F1: extrude along the view direction (Eq. 5); F2: offset along normals (Eq. 6)"),
@@ -23,32 +23,62 @@ PLACE = {
     "on_miss": Key("enum", "error", choices=("error", "floor", "extend"),
                    doc="rays that hit nothing: an error, the lowest hit's level, or the neighbours' depth"),
     "solid": Key("bool", False, doc="the placed model joins the terrain for later placements"),
-    "clearance": Key("float", 0.01, 0.0, doc="largest penetration of the contact surface into the "
+    "clearance": Key("float", 0.01, 0.0, 10.0, doc="largest penetration of the contact surface into the "
                      "terrain allowed, as a fraction of `height`"),
 }
 SPRINGS = {
-    "stiffness": Key("float", 4.0, 1e-9, doc="spring coefficient k: a gap of width L sags "
+    "stiffness": Key("float", 4.0, 1e-9, 1e9, doc="spring coefficient k: a gap of width L sags "
                      "mass * gravity * L^2 / (8 k)"),
-    "mass": Key("float", 1.0, 1e-9, doc="mass M of each control point"),
-    "damping": Key("float", None, max=0.0, doc="velocity damping rho (< 0; default near-critical)"),
+    "mass": Key("float", 1.0, 1e-6, 1e9, doc="mass M of each control point"),
+    "damping": Key("float", None, -1e9, 0.0, doc="velocity damping rho (< 0; default near-critical)"),
     "neighborhood": Key("int", 4, 0, 1000, "masses around each candidate that are simulated"),
     "threshold": Key("float", 10.0, 0.0, 180.0, "angle test of §3.2 in degrees"),
-    "gravity": Key("float", 1.0, 0.0, doc="pull toward the terrain along -V"),
-    "bending": Key("float", 0.0, 0.0, doc="plate stiffness over second neighbours"),
-    "steps": Key("int", 20000, 1, 10_000_000, "cap on time steps"),
-    "timestep": Key("float", None, 1e-12, doc="time step (default: half the stability limit)"),
+    "gravity": Key("float", 1.0, 0.0, 1e6, doc="pull toward the terrain along -V"),
+    "bending": Key("float", 0.0, 0.0, 1e9, doc="plate stiffness over second neighbours"),
+    "steps": Key("int", 20000, 1, 1_000_000, "cap on time steps"),
+    "timestep": Key("float", None, 1e-9, 1e3, doc="time step (default: half the stability limit)"),
     "direction": Key("enum", "ray", choices=("ray", "normal"),
                      doc="each mass moves along its camera ray (default), or along the surface "
                      "normal as the paper does for `volume offset`"),
 }
 REFINE = {
-    "tolerance": Key("float", REQUIRED, 1e-9, doc="largest certified distance of a deformed edge "
+    "tolerance": Key("float", REQUIRED, 1e-6, 1e6, doc="largest certified distance of a deformed edge "
                      "from its straight chord, world units"),
     "method": Key("enum", "maxerror", choices=("maxerror", "midpoint"),
                   doc="split at the farthest Bezier control point (§4.2) or at the midpoint [10]"),
     "faces": Key("bool", False, doc="also bound and refine the interior of faces"),
 }
 
+
+
+MAX_WIDTH_PX = 16384
+
+
+def _check_counts(values: dict, locs: dict, st: Statement, out: Collector) -> None:
+    """Samples, lattice and degree against what the contact fit can do (a least-squares fit
+    needs at least as many samples as control points, and degree + 1 of each along u and v),
+    and the named limits on rays and control points (scenec/lang/limits.py)."""
+    from ..lang import limits
+
+    samples, lattice, degree = values.get("samples"), values.get("lattice"), values.get("degree")
+    if samples is None or degree is None:
+        return
+    at = locs.get("samples", st.loc)
+    need = lattice[:2] if lattice is not None else (degree + 1, degree + 1)
+    for axis, n, low in zip("uv", samples, need, strict=True):
+        if n < max(low, degree + 1):
+            what = "the lattice's" if lattice is not None and low > degree + 1 else "degree + 1 ="
+            out.error(at, f"`samples` along {axis} must be at least {what} {max(low, degree + 1)}, "
+                      f"got {n}", "raise `samples`, or lower `lattice` or `degree`")
+    if samples[0] * samples[1] > limits.MAX_RAYS:
+        out.error(at, f"`samples {samples[0]} {samples[1]}` casts {samples[0] * samples[1]:,} rays; "
+                  f"the limit is {limits.MAX_RAYS:,}", "lower `samples`")
+    if lattice is not None and lattice[0] * lattice[1] * lattice[2] > limits.MAX_CONTROL_POINTS:
+        out.error(locs["lattice"], f"`lattice` has {lattice[0] * lattice[1] * lattice[2]:,} control "
+                  f"points; the limit is {limits.MAX_CONTROL_POINTS:,}", "lower `lattice`")
+    width = values.get("width")
+    if width is not None and width[0] == "px" and width[1] > MAX_WIDTH_PX:
+        out.error(locs["width"], f"`width {width[1]:g} px` is wider than {MAX_WIDTH_PX} pixels")
 
 
 def read_placement(st: Statement, name: str, model: ir.Model | None, path: ir.Path2D | None,
@@ -72,6 +102,7 @@ def read_placement(st: Statement, name: str, model: ir.Model | None, path: ir.Pa
                 values[block] = schema.read_block(block, item.block, keys, out, item.loc)
     if values.get("span") is not None and values["span"][0] >= values["span"][1]:
         out.error(locs["span"], "`span` needs U0 < U1", "write `span 0.1 0.9`")
+    _check_counts(values, locs, st, out)
     if values.get("lattice") is not None and values.get("degree") is not None:
         low = min(values["lattice"][:2])
         if low < values["degree"] + 1:

@@ -1,7 +1,9 @@
 """scenec.place.refine: certified refinement (§4.2) against dense sampling of F, never compose.
 
-The deformed edge F(e(t)) and face F(x) are sampled with Trivariate.evaluate only, so the
-certificates are checked by something independent of the Bezier construction they rest on.
+Deformed edges F(e(t)) are sampled with scipy's NdBSpline on the volume's lattice and knots, and
+faces with Trivariate.evaluate, so the certificates are checked by something independent of the
+Bezier construction they rest on. An edge's deviation is its distance from the emitted straight
+segment (not the segment's line: a folded volume can carry the curve on past an end).
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy.interpolate import NdBSpline
 
 from scenec.compile import compile_scene
 from scenec.geometry.mesh import Mesh
@@ -67,9 +70,21 @@ def corner_bump_volume() -> Trivariate:
     return Trivariate(lattice, base.knots, base.degrees)
 
 
-def placed(model_name: str):
+def folded_volume(seed: int = 2) -> Trivariate:
+    """A crumpled lattice like a bad contact surface: six columns of control points in reverse
+    order along u (F folds, det J < 0), one control point 4.7 off, jitter everywhere."""
+    rng = np.random.default_rng(seed)
+    base = Trivariate.identity((20, 4, 2), (3, 3, 1), box=[[0, 0, 0], [4, 1.2, 1]])
+    lattice = base.lattice.copy()
+    lattice[6:12, :, :, 0] = lattice[6:12, :, :, 0][::-1]
+    lattice[4, 1, 0] += [0.0, -0.3, -4.7]
+    lattice += 0.01 * rng.normal(size=lattice.shape)
+    return Trivariate(lattice, base.knots, base.degrees)
+
+
+def placed(model_name: str, span=(0.0, 1.0)):
     model = MODELS[model_name]()
-    uvw, _ = model_to_uvw(model, (0.0, 1.0), False)
+    uvw, _ = model_to_uvw(model, span, False)
     return model, uvw
 
 
@@ -78,23 +93,27 @@ def edges_of(faces: np.ndarray) -> np.ndarray:
     return np.unique(np.sort(e, axis=1), axis=0)
 
 
-def line_distance(points, p1, p2) -> np.ndarray:
-    """Distance of points (n, s, 3) from the lines P1 P2 (n, 3) (from P1 where P1 = P2)."""
+def segment_distance(points, p1, p2) -> np.ndarray:
+    """Distance of points (n, s, 3) from the segments P1 P2 (n, 3) (from P1 where P1 = P2)."""
     axis = p2 - p1
     length = np.linalg.norm(axis, axis=1, keepdims=True)
     unit = np.divide(axis, length, out=np.zeros_like(axis), where=length > 0)
     rel = points - p1[:, None]
-    rel -= np.einsum("nsd,nd->ns", rel, unit)[..., None] * unit[:, None]
-    return np.linalg.norm(rel, axis=2)
+    along = np.clip(np.einsum("nsd,nd->ns", rel, unit), 0.0, length)
+    return np.linalg.norm(rel - along[..., None] * unit[:, None], axis=2)
 
 
-def sampled_edge_deviation(volume, uvw, faces, samples: int = 64) -> np.ndarray:
+def sampled_edge_deviation(volume, uvw, faces, samples: int = 64, vertices=None) -> np.ndarray:
+    """(E,) largest distance of `samples` points of F(e(t)) (scipy NdBSpline) from the segment
+    between the edge's ends: F at them, or the emitted `vertices` (n, 3) when given."""
+    spline = NdBSpline(volume.knots, volume.lattice, volume.degrees)
     e = edges_of(faces)
     a, b = uvw[e[:, 0]], uvw[e[:, 1]]
     t = np.linspace(0.0, 1.0, samples)
     x = (a[:, None] + t[None, :, None] * (b - a)[:, None]).reshape(-1, 3)
-    curve = volume.evaluate(x).reshape(len(e), samples, 3)
-    return line_distance(curve, volume.evaluate(a), volume.evaluate(b)).max(axis=1)
+    curve = spline(x).reshape(len(e), samples, 3)
+    ends = (spline(a), spline(b)) if vertices is None else (vertices[e[:, 0]], vertices[e[:, 1]])
+    return segment_distance(curve, *ends).max(axis=1)
 
 
 def sampled_face_deviation(volume, corner_uvw, n: int = 8) -> np.ndarray:
@@ -123,6 +142,51 @@ def test_maxerror_edges_never_leave_their_chords_by_more_than_the_tolerance(mode
     assert report["certified_max_bound"] <= tolerance
     assert report["certified_max_bound"] >= sampled.max() - 1e-12
     assert report["edges_over_tolerance"] == 0 and report["converged"]
+
+
+@pytest.mark.parametrize("volume_name", ["smooth", "crumpled"])
+def test_every_output_edge_sampled_densely_keeps_to_the_tolerance(volume_name):
+    """Issue 9: 64 NdBSpline samples on every emitted edge, measured from the segment between
+    its emitted ends. The crumpled lattice folds, so curves run on past an end of their edge."""
+    tolerance = 0.01
+    volume = bending_volume() if volume_name == "smooth" else folded_volume()
+    model, uvw = placed("box", (0.0, 0.8))
+    assert sampled_edge_deviation(volume, uvw, model.faces).max() > 10 * tolerance
+    mesh, out_uvw, report = refine_mesh(volume, model, uvw, RefineOptions(tolerance))
+    assert report["converged"] and report["edges_over_tolerance"] == 0
+    emitted = volume.evaluate(out_uvw)  # what deform emits for these uvw
+    sampled = sampled_edge_deviation(volume, out_uvw, mesh.faces, 64, emitted)
+    assert sampled.max() <= tolerance
+    assert report["certified_max_bound"] >= sampled.max() - 1e-12
+
+
+def test_edge_bounds_hold_the_curve_to_the_segment_where_it_runs_past_an_end():
+    """A fold along u keeps E(t) on its chord's line but carries it past P2 and back: no
+    distance from the line, all of it from the emitted edge."""
+    base = Trivariate.identity((8, 2, 2), (3, 1, 1))
+    lattice = base.lattice.copy()
+    lattice[5:, :, :, 0] = lattice[5:, :, :, 0][::-1].copy()
+    volume = Trivariate(lattice, base.knots, base.degrees)
+    a = np.array([[0.3, 0.5, 0.5], [0.0, 0.2, 0.7], [0.5, 0.0, 1.0]])
+    b = np.array([[1.0, 0.5, 0.5], [0.9, 0.2, 0.7], [0.95, 0.0, 1.0]])
+    bound, t_split = edge_bounds(volume, a, b)
+    t = np.linspace(0.0, 1.0, 2001)
+    curve = volume.evaluate((a[:, None] + t[None, :, None] * (b - a)[:, None]).reshape(-1, 3))
+    curve = curve.reshape(3, -1, 3)
+    np.testing.assert_allclose(curve[..., 1:], curve[:, :1, 1:].repeat(t.size, axis=1), atol=1e-12)
+    overshoot = segment_distance(curve, curve[:, 0], curve[:, -1]).max(axis=1)
+    assert np.all(overshoot > 0.01)
+    assert np.all(bound >= overshoot - 1e-12)
+    assert np.all((t_split > 0.0) & (t_split < 1.0))
+
+
+def test_options_from_the_settings_block_and_their_checks():
+    options = RefineOptions.from_dict({"tolerance": 0.02, "method": "midpoint", "faces": True})
+    assert options == RefineOptions(0.02, "midpoint", True)
+    assert RefineOptions.from_dict({"tolerance": 1}).method == "maxerror"
+    for bad in ({"tolerance": 0.0}, {"tolerance": 0.1, "split_margin": 0.7}):
+        with pytest.raises(ValueError):
+            RefineOptions(**bad)
 
 
 @pytest.mark.parametrize("method", ["maxerror", "midpoint"])
@@ -284,3 +348,31 @@ def test_compile_scene_reports_the_refinement(tmp_path):
     # the emitted deformed edges keep to the tolerance too
     sampled = sampled_edge_deviation(placed_.volume, placed_.uvw, placed_.mesh.faces)
     assert sampled.max() <= 0.01 * (1 + 1e-9)
+
+
+CAR_OVER_BUMP = """
+image  { width 160 height 120 }
+camera { location <-4, 5.5, -6>  look_at <0, 0.3, 0.5>  angle 50 }
+light  { location <-8, 12, -9> }
+solid floor { plane { size 60 } }
+solid bump { cylinder { base <-3, 0, 0>  cap <3, 0, 0>  radius 0.9  segments 96 } }
+model car { box { corner1 <0, 0, 0>  corner2 <2.6, 1.0, 1.2> } }
+path over { fractions <0.4, 0.85> <0.52, 0.25> }
+place car along over { span 0.25 0.75  refine { tolerance 0.005 } }
+"""
+
+
+def test_a_box_car_over_a_half_cylinder_bump_keeps_every_emitted_edge_to_the_tolerance(tmp_path):
+    """Issue 9's reproduction: a 12-triangle box over a half-cylinder bump, the camera in front
+    and to the left about 35 degrees up, so it does not see the bump's far side."""
+    path = tmp_path / "car_bump.place"
+    path.write_text(CAR_OVER_BUMP)
+    scene = resolve(SceneFile(path, parse_text(CAR_OVER_BUMP, str(path)), (path,)))
+    result = compile_scene(scene, tmp_path / "out", "car_bump.place")
+    placed_ = result.placed[0]
+    refined = placed_.report["refine"]
+    assert refined["triangles_in"] == 12 and refined["converged"]
+    assert refined["certified_max_bound"] <= 0.005
+    mesh = placed_.mesh
+    sampled = sampled_edge_deviation(placed_.volume, placed_.uvw, mesh.faces, 64, mesh.vertices)
+    assert sampled.size > 1000 and sampled.max() <= 0.005

@@ -1,13 +1,28 @@
-"""Contact (§3.1): the strip R(u, v) sampled on a grid, one camera ray per sample, first hits.
+"""Contact (§3.1, with the paper's §6 future work on occlusion): the terrain under the sketched strip.
 
-The half-width is a world distance d at the terrain: it becomes d(u) pixels from the depth of
-the hit under C(u) (perspective: d * f / depth with f the focal length in pixels; orthographic:
-d * W / image width in world units).
+The paper shoots one camera ray per sample of the image-plane strip R(u, v) and fits the contact
+surface through the first hits. Seen from a camera that does not look straight down, those hits
+are not the terrain under the model: past a stair nose or a bump's crest the rays land far
+behind (the terrain in between is hidden), across a riser seen edge-on the depth jumps, and the
+fitted surface floats, rings or dives. So scenec keeps the paper's ray only for what the user
+drew, the centre line, and drapes the strip over the terrain in the world:
 
-A ray whose hit lies much deeper or shallower than the hit under the curve in its row across the
-strip has passed the terrain's silhouette (the top edge of a stair, a jar's rim): its depth is
-refilled from the row's other hits, so the contact surface does not dive to the far floor.
-Rays that miss follow `on_miss`:
+  route    a camera ray through C(u) at dense samples of the sketch; its first hits are the
+           route on the terrain where the user sketched it. A step between neighbouring hits
+           much longer than the pixel step allows at that depth crosses terrain the camera does
+           not see (a hidden far side): the gap is bridged by the straight segment between the
+           two hits, dropped onto the terrain from above (world -y), the first surface that
+           supports the model. The route is then resampled by its arc length in 3D, so a hidden
+           far side gets its share of samples and u measures distance along the terrain.
+  across   at each route sample, the across direction b = T x n (route tangent T, terrain normal
+           n smoothed over the strip's width); the strip's samples Q = P + (2v - 1) d b are
+           dropped along -n onto the terrain (Raycaster.offset_bounds: out of a solid if Q is
+           inside one). A sample with no support within 2d (past a table's edge, over a hole)
+           stays on the route's tangent plane and is counted as unsupported.
+
+The half-width d is a world distance, or `N px` turned into world units at the route's depth
+(perspective: d * f / depth with f the focal length in pixels; orthographic: d * W / image
+width in world units). Centre rays that miss follow `on_miss`:
   error   the placement fails, naming the u-ranges that missed;
   floor   a missed ray stops at the level (y) of the lowest hit of the placement;
   extend  a missed ray stops at the depth interpolated from its hit neighbours along u.
@@ -16,14 +31,19 @@ Rays that miss follow `on_miss`:
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from ..camera import Camera
 from ..raycast import Raycaster
 from .sketch import Sketch
+
+UP = np.array([0.0, 1.0, 0.0])  # scene coordinates are POV-Ray's: y up
+_ROUTE_OVERSAMPLING = 4  # centre rays per u-sample, so hidden stretches are found and resampled
+_SMOOTHING = 4.0  # the route's frame is smoothed over this many half-widths or heights
+_JUMP = 6.0  # a route step this many times the pixel step's world length crosses hidden terrain
 
 
 class MissError(ValueError):
@@ -38,23 +58,32 @@ class MissError(ValueError):
 
 @dataclass(frozen=True)
 class ContactGrid:
-    """Hits on an (nu, nv) grid of the strip: u (nu,), v (nv,), pixels (nu, nv, 2), origins and
-    unit directions (nu, nv, 3) of the rays, points (nu, nv, 3), missed (nu, nv) bool (before
-    `on_miss` filled them), half_width_px (nu,), edge (nu, nv) bool: hits refilled because the
-    ray passed the terrain's silhouette."""
+    """The terrain under the strip on an (nu, nv) grid.
+
+    u (nu,) the grid's parameter along the route (arc length on the terrain, 0..1), v (nv,);
+    points (nu, nv, 3) on the terrain; pixels (nu, nv, 2) their image positions; route_u (nu,)
+    the sketch parameter each row's centre was seen at (constant over a hidden stretch);
+    normals (nu, 3) the smoothed terrain normal at each route sample, across (nu, 3) the unit
+    across direction b; missed (nu, nv) bool rows whose centre ray hit nothing (before
+    `on_miss` filled them); hidden (nu, nv) bool points the camera does not see; unsupported
+    (nu, nv) bool strip samples with no terrain under them; half_width (world) and
+    half_width_px (nu,) the strip's half-width in the image."""
 
     u: np.ndarray
     v: np.ndarray
-    pixels: np.ndarray
-    origins: np.ndarray
-    directions: np.ndarray
     points: np.ndarray
+    pixels: np.ndarray
+    route_u: np.ndarray
+    normals: np.ndarray
+    across: np.ndarray
     missed: np.ndarray
+    hidden: np.ndarray
+    unsupported: np.ndarray
+    half_width: float
     half_width_px: np.ndarray
-    edge: np.ndarray
 
 
-def _pixels_per_world_unit(camera: Camera, points: np.ndarray) -> np.ndarray:
+def pixels_per_world_unit(camera: Camera, points: np.ndarray) -> np.ndarray:
     """(n,) pixels spanned by one world unit across the view at each point's depth."""
     if camera.orthographic:
         return np.full(len(points), camera.width / camera.ortho_size[0])
@@ -82,81 +111,185 @@ def _missed_ranges(u: np.ndarray, missed_u: np.ndarray) -> list[tuple[float, flo
     return ranges
 
 
-def shoot(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tuple[str, float],
-          samples: tuple[int, int], on_miss: str) -> ContactGrid:
-    """Cast the strip's rays; raises MissError (on_miss error) and OffsetError (sketch)."""
-    nu, nv = samples
-    u = np.linspace(0.0, 1.0, nu)
-    v = np.linspace(0.0, 1.0, nv)
+def _unit(x: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(x, axis=-1, keepdims=True)
+    return x / np.where(length > 0, length, 1.0)
+
+
+def _centre_hits(camera: Camera, raycaster: Raycaster, sketch: Sketch, u: np.ndarray,
+                 on_miss: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Route points (m, 3), terrain normals (m, 3) facing the camera, missed (m,) bool."""
     centre, _, _ = sketch.evaluate(u)
-    kind, amount = half_width
-    if kind == "px":
-        half_px = np.full(nu, amount)
-    else:
-        origins, directions = camera.rays(centre)
-        hits = raycaster.first_hits(origins, directions)
-        if not hits.hit.any():
-            raise MissError([(0.0, 1.0)], nu, nu)
-        t = _fill_along_u(hits.t[:, None], ~hits.hit[:, None])[:, 0]
-        half_px = amount * _pixels_per_world_unit(camera, origins + t[:, None] * directions)
-    sketch.check_offset(u, half_px)
-    pixels = sketch.strip(u, v, half_px)
-    flat = pixels.reshape(-1, 2)
-    origins, directions = camera.rays(flat)
+    origins, directions = camera.rays(centre)
     hits = raycaster.first_hits(origins, directions)
-    missed = ~hits.hit.reshape(nu, nv)
-    t = hits.t.reshape(nu, nv)
-    under_curve = _points_under_curve(origins.reshape(nu, nv, 3), directions.reshape(nu, nv, 3),
-                                      t, missed)
-    edge = _seen_past_an_edge(t, missed, half_px / _pixels_per_world_unit(camera, under_curve))
-    if edge.any():
-        t = _fill_along_u(t.T, edge.T | missed.T).T  # from the kept hits across the strip
-        t = np.where(missed, hits.t.reshape(nu, nv), t)
+    missed = ~hits.hit
+    t = hits.t.copy()
+    normals = hits.normals.copy()
     if missed.any():
         if on_miss == "error" or missed.all():
-            raise MissError(_missed_ranges(u, missed.any(axis=1)), int(missed.sum()), missed.size)
+            raise MissError(_missed_ranges(u, missed), int(missed.sum()), missed.size)
         if on_miss == "extend":
-            t = _fill_along_u(t, missed)
-            still = ~np.isfinite(t)  # columns with no hit at all: from across the strip
-            t = _fill_along_u(t.T, still.T).T
+            t = _fill_along_u(t[:, None], missed[:, None])[:, 0]
         else:  # floor: the level of the lowest hit
-            floor_y = float(np.nanmin(hits.points[:, 1]))
-            dy = directions[:, 1].reshape(nu, nv)
-            oy = origins[:, 1].reshape(nu, nv)
+            floor_y = float(np.min(hits.points[~missed, 1]))
             with np.errstate(divide="ignore", invalid="ignore"):
-                t_floor = (floor_y - oy) / dy
-            if np.any(missed & ~(t_floor > 0)):
-                raise MissError(_missed_ranges(u, (missed & ~(t_floor > 0)).any(axis=1)),
-                                int(missed.sum()), missed.size)
+                t_floor = (floor_y - origins[:, 1]) / directions[:, 1]
+            bad = missed & ~(t_floor > 0)
+            if bad.any():
+                raise MissError(_missed_ranges(u, bad), int(missed.sum()), missed.size)
             t = np.where(missed, t_floor, t)
-    points = origins + t.reshape(-1)[:, None] * directions
-    shape3 = (nu, nv, 3)
-    return ContactGrid(u, v, pixels, origins.reshape(shape3), directions.reshape(shape3),
-                       points.reshape(shape3), missed, half_px, edge)
+        normals[missed] = UP
+    return origins + t[:, None] * directions, normals, missed
 
 
-def _points_under_curve(origins: np.ndarray, directions: np.ndarray, t: np.ndarray,
-                        missed: np.ndarray) -> np.ndarray:
-    """(nu, 3) hits of the strip's middle column; where it missed, at the median hit depth."""
-    middle = t.shape[1] // 2
-    fallback = np.median(t[~missed]) if (~missed).any() else 1.0
-    depth = np.where(np.isfinite(t[:, middle]), t[:, middle], fallback)
-    return origins[:, middle] + depth[:, None] * directions[:, middle]
+def _drop(raycaster: Raycaster, points: np.ndarray, up: np.ndarray,
+          reach: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """points (n, 3) moved along -up (n, 3) onto the terrain below (or up out of a solid they
+    are inside): the moved points and a (n,) bool, False where nothing is within `reach`."""
+    bound = raycaster.offset_bounds(points, up)
+    ok = np.isfinite(bound) & (np.abs(bound) <= reach)
+    return points + np.where(ok, bound, 0.0)[:, None] * up, ok
 
 
-def _seen_past_an_edge(t: np.ndarray, missed: np.ndarray, half_width: np.ndarray) -> np.ndarray:
-    """(nu, nv) hits whose depth differs from the hit under the sketched curve itself (the middle
-    of the row across the strip; the row's median where that missed) by more than twice the
-    strip's world width: the ray passed the terrain's silhouette (the top of a stair, a jar's
-    rim) and found something far behind or in front. They are refilled from the row's others."""
-    nv = t.shape[1]
-    rows = np.where(missed, np.nan, t)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # rows with no hit at all
-        reference = np.nanmedian(rows, axis=1)
-    centre = rows[:, nv // 2] if nv % 2 else np.nanmean(rows[:, nv // 2 - 1: nv // 2 + 1], axis=1)
-    reference = np.where(np.isfinite(centre), centre, reference)
-    limit = 4.0 * half_width
-    jump = ~missed & (np.abs(t - reference[:, None]) > limit[:, None])
-    keep_some = (~missed & ~jump).any(axis=1)
-    return jump & keep_some[:, None]
+def _bridge_hidden(raycaster: Raycaster, camera: Camera, points: np.ndarray, values: np.ndarray,
+                   pixel_step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Insert, into each step of the route that crosses hidden terrain, samples of the straight
+    segment between its ends dropped onto the terrain from above.
+
+    points (m, 3) the route; values (m, k) carried along (an inserted sample takes its step's
+    first end's). Returns the longer route's points, values and (m',) bool `inserted`."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    expected = pixel_step / pixels_per_world_unit(camera, points[:-1])
+    jumps = steps > _JUMP * expected
+    if not jumps.any():
+        return points, values, np.zeros(len(points), dtype=bool)
+    spacing = float(np.median(steps[~jumps])) if (~jumps).any() else float(np.median(expected))
+    counts = np.where(jumps, np.ceil(steps / max(spacing, 1e-12)).astype(np.int64) - 1, 0)
+    counts = np.minimum(counts, 4 * len(points))  # a bound on a pathological jump's samples
+    index = np.repeat(np.arange(len(steps)), counts)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    fraction = (np.arange(counts.sum()) - np.repeat(start, counts) + 1) / np.repeat(counts + 1, counts)
+    segment = points[index] + fraction[:, None] * (points[index + 1] - points[index])
+    dropped, ok = _drop(raycaster, segment, np.broadcast_to(UP, segment.shape), reach=np.inf)
+    order = np.argsort(np.concatenate([np.arange(len(points)), index + 0.5]), kind="stable")
+    merged = np.concatenate([points, np.where(ok[:, None], dropped, segment)])[order]
+    merged_values = np.concatenate([values, values[index]])[order]
+    inserted = np.concatenate([np.zeros(len(points), bool), np.ones(len(segment), bool)])[order]
+    return merged, merged_values, inserted
+
+
+def _resample(points: np.ndarray, values: list[np.ndarray], n: int):
+    """The route by its arc length: (n,) parameters 0..1, points (n, 3) and each value at them."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(steps)])
+    if arc[-1] <= 0:
+        raise MissError([(0.0, 1.0)], len(points), len(points))
+    target = np.linspace(0.0, arc[-1], n)
+    out = np.stack([np.interp(target, arc, points[:, k]) for k in range(3)], axis=1)
+    resampled = [np.stack([np.interp(target, arc, val[:, k]) for k in range(val.shape[1])], axis=1)
+                 for val in values]
+    return target / arc[-1], out, resampled, float(arc[-1])
+
+
+def _smooth(values: np.ndarray, window: int) -> np.ndarray:
+    """(n, k) values averaged over `window` neighbours along the route (ends mirrored)."""
+    if window <= 1:
+        return values
+    return uniform_filter1d(values, size=window, axis=0, mode="nearest")
+
+
+def _smooth_nan(values: np.ndarray, window: int) -> np.ndarray:
+    """Moving average of (n, k) values over `window` samples, ignoring NaN rows."""
+    valid = np.isfinite(values).all(axis=1)
+    total = _smooth(np.where(valid[:, None], values, 0.0), window)
+    count = _smooth(valid[:, None].astype(float), window)
+    return total / np.where(count > 0, count, 1.0)
+
+
+def _frame(camera: Camera, points: np.ndarray, normals: np.ndarray, window: int):
+    """An orthonormal frame along a route (n, 3): tangent T, normal n and across b = T x n, each
+    (n, 3), from the route's direction and the terrain normals (n, 3; NaN where unknown, as on a
+    hidden stretch) both averaged over `window` samples, so a staircase reads as a slope."""
+    tangent = _unit(_smooth(np.gradient(points, axis=0), window))
+    normal = _unit(_smooth_nan(normals, window))
+    unknown = np.linalg.norm(normal, axis=1) == 0
+    normal[unknown] = UP
+    across = np.cross(tangent, normal)
+    weak = np.linalg.norm(across, axis=1) < 0.2  # the route runs along its normal (a sheer drop)
+    if weak.any():
+        across[weak] = np.cross(tangent[weak], camera.toward_eye(points[weak]))
+    across = _unit(across)
+    return tangent, _unit(np.cross(across, tangent)), across
+
+
+def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tuple[str, float],
+          height: float, samples: tuple[int, int], on_miss: str) -> ContactGrid:
+    """The terrain under the sketched strip (module docstring). half_width: ("world", d) or
+    ("px", d); samples: (nu, nv). Raises MissError, and OffsetError (sketch.py) where the
+    strip's offsets would fold over in the image."""
+    nu, nv = samples
+    dense = max(_ROUTE_OVERSAMPLING * nu, 256)
+    u_img = np.linspace(0.0, 1.0, dense)
+    route, normals, missed = _centre_hits(camera, raycaster, sketch, u_img, on_miss)
+    normals[missed] = np.nan
+    carried = np.column_stack([normals, u_img, missed])
+    route, carried, inserted = _bridge_hidden(raycaster, camera, route, carried,
+                                              sketch.length / (dense - 1))
+    carried[inserted, :3] = np.nan  # hidden: the terrain normal is not seen there
+    _, route, (carried,), length = _resample_nan(route, carried, len(route))
+    kind, amount = half_width
+    d = float(np.median(amount / pixels_per_world_unit(camera, route))) if kind == "px" else float(amount)
+    window = max(1, int(round(_SMOOTHING * max(d, height) / (length / (len(route) - 1)))) | 1)
+    tangent, normal, across = _frame(camera, route, carried[:, :3], window)
+    # the sideways wobble of a route seen obliquely over hidden risers is not the user's
+    wobble = np.einsum("ij,ij->i", route - _smooth(route, window), across)
+    route, _ = _drop(raycaster, route - wobble[:, None] * across, normal,
+                     reach=np.abs(wobble) + 2.0 * d)
+    frame = np.column_stack([normal, across, carried[:, 3:]])
+    u, points, (frame,), length = _resample(route, [frame], nu)
+    normal, across, route_u, missed_u = frame[:, :3], frame[:, 3:6], frame[:, 6], frame[:, 7] > 0.5
+    tangent = _unit(np.gradient(points, axis=0))
+    across = _unit(np.cross(tangent, normal))
+    normal = _unit(np.cross(across, tangent))
+    # v runs the way the sketch's normal N points in the image, as the paper's strip does
+    ahead, _ = camera.project(points + 1e-3 * d * across)
+    here, _ = camera.project(points)
+    _, sketch_normal, _ = sketch.evaluate(route_u)
+    if np.nansum(np.einsum("ij,ij->i", ahead - here, sketch_normal)) < 0:
+        across = -across
+    sketch.check_offset(route_u, d * pixels_per_world_unit(camera, points))  # Eq. 4's cusps
+    v = np.linspace(0.0, 1.0, nv)
+    offsets = (2.0 * v - 1.0) * d
+    strip = points[:, None, :] + offsets[None, :, None] * across[:, None, :]
+    lift = np.broadcast_to(normal[:, None, :], strip.shape).reshape(-1, 3)
+    dropped, ok = _drop(raycaster, strip.reshape(-1, 3), lift, reach=2.0 * d)
+    grid = np.where(ok[:, None], dropped, strip.reshape(-1, 3)).reshape(nu, nv, 3)
+    pixels, _ = camera.project(grid.reshape(-1, 3))
+    hidden = ~_seen(camera, raycaster, grid.reshape(-1, 3), d)
+    half_px = d * pixels_per_world_unit(camera, points)
+    shape2 = (nu, nv)
+    return ContactGrid(u, v, grid, pixels.reshape(nu, nv, 2), route_u, normal, across,
+                       np.broadcast_to(missed_u[:, None], shape2).copy(), hidden.reshape(shape2),
+                       ~ok.reshape(shape2), d, half_px)
+
+
+def _resample_nan(points: np.ndarray, values: np.ndarray, n: int):
+    """_resample for values (m, k) whose rows may be NaN: NaN rows stay NaN where they lie."""
+    unknown = ~np.isfinite(values).all(axis=1)
+    filled = np.where(unknown[:, None], 0.0, values)
+    u, out, (resampled, mask), length = _resample(points, [filled, unknown[:, None].astype(float)], n)
+    resampled[mask[:, 0] > 0.5] = np.nan
+    return u, out, (resampled,), length
+
+
+def _seen(camera: Camera, raycaster: Raycaster, points: np.ndarray, scale: float) -> np.ndarray:
+    """(n,) bool: the camera's ray toward each point meets nothing before it."""
+    eye = camera.toward_eye(points)
+    if camera.orthographic:
+        _, depth = camera.project(points)
+        origins = points + eye * (depth[:, None] + 1.0)
+    else:
+        origins = np.broadcast_to(np.asarray(camera.location, dtype=np.float64), points.shape)
+    distance = np.linalg.norm(points - origins, axis=1)
+    hits = raycaster.first_hits(origins, -eye)
+    return ~hits.hit | (hits.t >= distance - 1e-3 * max(scale, 1e-9))

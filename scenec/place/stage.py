@@ -17,15 +17,15 @@ from ..camera import Camera
 from ..geometry.mesh import Mesh
 from ..lang.errors import Collector, Diagnostic, SceneError
 from ..raycast import Raycaster
-from ..spline.fit import fit_surface_grid
 from ..spline.surface import surface_eval
 from ..spline.trivariate import Trivariate
-from .clearance import lift_out_of_terrain
-from .contact import ContactGrid, MissError, shoot
+from .clearance import lift_out_of_terrain, outward_at_control_points
+from .contact import ContactGrid, MissError, drape
 from .deform import deform, model_to_uvw
 from .sketch import OffsetError, Sketch
-from .springs import SpringSettings, relax
-from .volume import build_volume, lift_directions
+from .springs import relax_placement
+from .surface import fit_contact_surface
+from .volume import build_volume
 
 Progress = Callable[[str], None]
 
@@ -101,7 +101,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     sketch = Sketch.through(placement.path.pixels)
     lap("sketch")
     try:
-        grid = shoot(camera, raycaster, sketch, half_width, s["samples"], s["on_miss"])
+        grid = drape(camera, raycaster, sketch, half_width, height, s["samples"], s["on_miss"])
     except OffsetError as exc:
         raise SceneError([Diagnostic(at.get("width", placement.loc), str(exc),
                                      "use a smaller `width`, or sketch a gentler bend there")]) from None
@@ -114,27 +114,18 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     degree = s["degree"]
     pu, pv = min(degree, nu - 1), min(degree, nv - 1)
     # §3.1: chord length along u on the middle row, arc length along v (surface_grid_params)
-    ctrl, knots_u, knots_v = fit_surface_grid(grid.points, nu, nv, pu, pv)
+    ctrl, knots_u, knots_v, sharp = fit_contact_surface(grid.points, nu, nv, pu, pv)
     lap("surface")
     springs_report = None
     if s["springs"] is not None:
-        spring_keys = dict(s["springs"])
-        along = spring_keys.pop("direction")
-        settings = SpringSettings(**spring_keys)
-        # each mass moves along its camera ray (F1's V) unless asked for F2's normal; springs.py
-        kind = "offset" if along == "normal" and s["volume"] == "offset" else "extrude"
-        dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
-        ctrl, springs_report = relax(ctrl, dirs, raycaster, settings)
-        springs_report.pop("energy")
-        if springs_report["corrected_timestep"]:
-            out.warn(at.get("springs", placement.loc), f"springs `timestep` "
-                     f"{settings.timestep:g} would be unstable; using {springs_report['timestep']:.3g}")
-        if not springs_report["converged"]:
-            out.warn(at.get("springs", placement.loc), f"springs stopped after "
-                     f"{springs_report['steps']} steps without converging",
-                     "raise `steps`, or lower `neighborhood`")
+        ctrl, springs_report, springs_warnings = relax_placement(
+            ctrl, knots_u, knots_v, pu, pv, camera, raycaster, s["springs"], s["volume"], height,
+            world_width=half_width[0] == "world")
+        for message, hint in springs_warnings:
+            out.warn(at.get("springs", placement.loc), message, hint)
         lap("springs")
-    ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
+    outward = outward_at_control_points(grid.u, grid.normals, knots_u, pu, nv)
+    ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward, raycaster,
                                                     s["clearance"] * height)
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
@@ -176,7 +167,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         "model": placement.model.name, "path": placement.path.name,
         "line": placement.loc.line if placement.loc else None,
         "rays": int(grid.missed.size), "missed": int(grid.missed.sum()),
-        "past_an_edge": int(grid.edge.sum()),
+        "hidden": int(grid.hidden.sum()), "unsupported": int(grid.unsupported.sum()),
         "lattice": list(volume.shape), "degrees": list(volume.degrees),
         "span": [round(span[0], 6), round(span[1], 6)],
         "half_width_px": [round(float(grid.half_width_px.min()), 3),

@@ -1,0 +1,63 @@
+"""The contact surface S(u, v) = F(u, v, 0) through the contact grid (§3.1), without ringing at
+the terrain's sharp features (the paper's §6: step noses, cliff edges).
+
+A least-squares B-spline through a staircase profile overshoots above each tread and dips below
+it next to every nose (Gibbs ringing), and the model then floats and dents there. Schoenberg's
+variation-diminishing approximation, control points taken from the data at their Greville
+abscissae, never oscillates more than its data, but it only approximates smooth terrain to
+O(spacing^2). So S uses both along u: the variation-diminishing control points within a few
+control spacings of a sharp feature, found where the terrain's direction along the route turns
+by more than `SHARP_TURN` between neighbouring samples, and the least-squares ones elsewhere,
+blended linearly between the two. Across the strip (v) it is the least-squares fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..spline.fit import fit_curve, fit_surface_grid, surface_grid_params
+from ..spline.knots import greville
+
+SHARP_TURN = 20.0  # degrees between neighbouring samples of the route: a crease of the terrain
+_REACH = 1.5  # the variation-diminishing points reach this many control supports past a crease
+
+
+def sharp_samples(points: np.ndarray) -> np.ndarray:
+    """(mu,) bool: grid rows where some column of the (mu, mv, 3) grid turns by more than
+    SHARP_TURN degrees along u."""
+    steps = np.diff(points, axis=0)
+    length = np.linalg.norm(steps, axis=-1)
+    unit = steps / np.where(length > 0, length, 1.0)[..., None]
+    cosine = np.einsum("ijk,ijk->ij", unit[1:], unit[:-1])
+    turn = (cosine < np.cos(np.radians(SHARP_TURN))).any(axis=1)
+    return np.concatenate([[False], turn, [False]])
+
+
+def _greville_rows(points: np.ndarray, params_u: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """(n, mv, 3) the grid's columns sampled at parameters g (n,) by linear interpolation."""
+    mu, mv, d = points.shape
+    flat = points.reshape(mu, mv * d)
+    out = np.stack([np.interp(g, params_u, flat[:, k]) for k in range(mv * d)], axis=1)
+    return out.reshape(len(g), mv, d)
+
+
+def fit_contact_surface(points: np.ndarray, nu: int, nv: int, pu: int, pv: int):
+    """Control net (nu, nv, 3) and knots of S through the (mu, mv, 3) contact grid.
+
+    Returns (ctrl, knots_u, knots_v, sharp) with sharp (nu,) the weight (0..1) of the
+    variation-diminishing points in each column of control points."""
+    ctrl, knots_u, knots_v = fit_surface_grid(points, nu, nv, pu, pv)
+    params_u, params_v = surface_grid_params(points)
+    crease = params_u[sharp_samples(points)]
+    if not crease.size:
+        return ctrl, knots_u, knots_v, np.zeros(nu)
+    g = greville(knots_u, pu)
+    reach = _REACH * (pu + 1) / max(nu - pu, 1)  # a control point's support is (p + 1) spans
+    distance = np.abs(g[:, None] - crease[None, :]).min(axis=1)
+    weight = np.clip(2.0 - distance / reach, 0.0, 1.0)
+    rows = _greville_rows(points, params_u, g)  # (nu, mv, 3)
+    across = rows.transpose(1, 0, 2).reshape(points.shape[1], nu * 3)
+    schoenberg, _ = fit_curve(across, nv, pv, params=params_v)
+    schoenberg = schoenberg.reshape(nv, nu, 3).transpose(1, 0, 2)
+    blended = weight[:, None, None] * schoenberg + (1.0 - weight[:, None, None]) * ctrl
+    return blended, knots_u, knots_v, weight

@@ -1,7 +1,9 @@
 """`scenec preview`: the camera's view drawn with Embree (no POV-Ray), pixel-aligned with the
 render, with each placement's construction drawn over it: the sketched path C(u) (yellow), the
 offset curves C±(u) (cyan), the ray hits (green dots; misses red) and the contact layer of the
-lattice, P_ij0, as a net (white). The quick way to see where a path falls before a long render.
+lattice, P_ij0, as a net (white) and the knot cells where the volume folds (det J certified of
+the wrong sign somewhere in the cell, spline.jacobian) filled dark red on their bottom face, F(u, v, 0).
+The quick way to see where a path falls before a long render.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from .ir import Scene
 from .raycast import Raycaster
 
 YELLOW, CYAN, GREEN, RED, WHITE = (1, 0.9, 0.1), (0.2, 0.9, 1), (0.1, 0.9, 0.2), (1, 0.15, 0.1), (1, 1, 1)
+FOLD = (0.85, 0.0, 0.0)
 
 
 def shade(scene: Scene, meshes: list, colours: list) -> np.ndarray:
@@ -59,6 +62,26 @@ def draw_dots(image: np.ndarray, pixels: np.ndarray, colour, radius: int = 1) ->
     image[cells[ok, 1], cells[ok, 0]] = colour
 
 
+def draw_folds(image: np.ndarray, camera, volume, span: tuple[float, float], n: int = 16) -> int:
+    """Fill the bottom face F(u, v, 0) of every folded knot cell over the span with FOLD, from
+    n x n samples per cell (vectorised over cells). Returns the number of folded cells drawn."""
+    from .spline.jacobian import FOLDED, certify_det_jacobian
+
+    bounds = certify_det_jacobian(volume)
+    box = bounds.box[(bounds.status == FOLDED) & (bounds.box[:, 1, 0] > span[0])
+                     & (bounds.box[:, 0, 0] < span[1])]
+    if not len(box):
+        return 0
+    t = np.linspace(0.0, 1.0, n)
+    a, b = np.meshgrid(t, t, indexing="ij")
+    u = box[:, 0, 0, None] + a.ravel() * (box[:, 1, 0] - box[:, 0, 0])[:, None]  # (cells, n * n)
+    v = box[:, 0, 1, None] + b.ravel() * (box[:, 1, 1] - box[:, 0, 1])[:, None]
+    uvw = np.stack([u.ravel(), v.ravel(), np.zeros(u.size)], axis=1)
+    pixels = camera.project(volume.evaluate(uvw))[0]
+    draw_dots(image, pixels, FOLD, radius=1)
+    return len(box)
+
+
 def preview_image(scene: Scene, placed: list) -> np.ndarray:
     """(H, W, 3) float image of the scene with every placement's construction overlaid."""
     meshes = [s.mesh for s in scene.solids] + [p.mesh for p in placed]
@@ -78,6 +101,7 @@ def preview_image(scene: Scene, placed: list) -> np.ndarray:
             draw_polyline(image, row, WHITE)
         for col in projected.transpose(1, 0, 2):
             draw_polyline(image, col, WHITE)
+        draw_folds(image, cam, p.volume, p.span)
         u = np.linspace(0, 1, 400)
         centre, normal, _ = p.sketch.evaluate(u)
         half = np.interp(u, g.u, g.half_width_px)[:, None]

@@ -148,3 +148,26 @@ def test_build_volume_records_the_limit(jar_scene, monkeypatch):
     u0, u1 = offset["offset_limited_u"]
     assert 0.0 < u0 < u1 < 1.0
     assert extrude == {"offset_limited": 0, "offset_min_height": 0.6, "offset_limited_u": None}
+
+
+def _fold_pixels(image: np.ndarray) -> np.ndarray:
+    return (image[..., 0] > 0.8) & (image[..., 1] < 0.05) & (image[..., 2] < 0.05)
+
+
+def test_preview_draws_folded_cells_in_red(jar_scene, monkeypatch):
+    from scenec.preview import preview_image
+
+    scene = jar_scene()
+    with monkeypatch.context() as patch:
+        patch.setattr(stage, "build_volume", functools.partial(volume.build_volume, limit=False))
+        folded, _ = stage.run_placements(scene)
+    image = preview_image(scene, folded)
+    red = _fold_pixels(image)
+    assert red.sum() > 20
+    # around the pixel check_folds names for the fold
+    region = check_folds(folded[0].volume, folded[0].span, scene.camera).regions[0]
+    ys, xs = np.nonzero(red)
+    assert np.min(np.hypot(xs + 0.5 - region.pixel[0], ys + 0.5 - region.pixel[1])) < 3
+    assert np.all(np.abs(ys + 0.5 - region.pixel[1]) < 25)
+    unfolded, _ = stage.run_placements(scene)
+    assert not _fold_pixels(preview_image(scene, unfolded)).any()

@@ -1,12 +1,20 @@
-"""Certified refinement (paper §4.2): maxerror against midpoint on three placed models.
+"""Certified refinement (paper §4.2): maxerror against midpoint on four placed models.
 
 Run: .venv/bin/python bench/refine.py [tolerance_scale]. For each input (a low-poly car over a
-bump, a coarse snake on stairs, a flat glyph-like slab on the teapot's body) both methods refine
-to the same tolerance T; the table gives triangles out, the certified largest error (the
-maxerror bound, for both), and seconds. Then midpoint's tolerance is lowered (T / 1.25^k) until
-its certified bound is <= T, and the ratio of triangles maxerror needs to midpoint's is printed
-(the target is <= 0.7). Last, the edge-bound throughput on the final edges (edges per second of
+bump, issue 9's 12-triangle box over a half-cylinder, a coarse snake on stairs, a flat
+glyph-like slab on the teapot's body) both methods refine to the same tolerance T; the table
+gives triangles out, the certified largest error (the maxerror bound, for both), and seconds.
+Then midpoint's tolerance is lowered (T / 1.25^k) until its certified bound is <= T, and the
+ratio of triangles maxerror needs to midpoint's is printed (the target is <= 0.7). Last, the
+edge-bound throughput on the final edges (edges per second of
 refine.edge_bounds, and of compose_line + chord_deviation, which it reproduces).
+
+Where the triangles go (issue 9): `closure` is the share of splits the longest-edge closure made
+(edges within the tolerance, split to keep the triangles' shape); `sampled` the largest distance
+of 64 scipy NdBSpline samples per final edge from its emitted segment (independent of the
+bound, must be <= T); `tight` the median of sampled / certified over the final edges (1: the
+bound is exact); `folded` the share of final triangles whose centroid has det J <= 0, where a
+crumpled volume, not the model, sets the count.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.interpolate import NdBSpline
 
 from scenec.lang.errors import Collector
 from scenec.lang.resolve import load_scene
@@ -35,6 +44,16 @@ solid bump { cylinder { base <0, -2.2, -2>  cap <0, -2.2, 2>  radius 2.5  segmen
 model car { car { length 2.6  width 1.2  height 1.0 } }
 path over { fractions <0.345, 0.538> <0.655, 0.538> }
 place car along over { lattice 12 4 2 }
+""", 0.005),
+    "box over bump": ("""
+image  { width 320 height 240 }
+camera { location <-4, 5.5, -6>  look_at <0, 0.3, 0.5>  angle 50 }
+light  { location <-8, 12, -9> }
+solid floor { plane { size 60 } }
+solid bump { cylinder { base <-3, 0, 0>  cap <3, 0, 0>  radius 0.9  segments 96 } }
+model car { box { corner1 <0, 0, 0>  corner2 <2.6, 1.0, 1.2> } }
+path over { fractions <0.4, 0.85> <0.52, 0.25> }
+place car along over { span 0.25 0.75 }
 """, 0.005),
     "snake on stairs": ("""
 image  { width 320 height 240 }
@@ -92,6 +111,28 @@ def edges_of(mesh):
     return np.unique(np.sort(e, axis=1), axis=0)
 
 
+def where_it_goes(volume, mesh, uvw, samples=64):
+    """(largest sampled deviation from the emitted segments, median sampled / certified,
+    share of triangles with det J <= 0 at the centroid) of a refined mesh."""
+    e = edges_of(mesh)
+    a, b = uvw[e[:, 0]], uvw[e[:, 1]]
+    spline = NdBSpline(volume.knots, volume.lattice, volume.degrees)
+    t = np.linspace(0.0, 1.0, samples)
+    curve = spline((a[:, None] + t[None, :, None] * (b - a)[:, None]).reshape(-1, 3))
+    p1, p2 = spline(a), spline(b)
+    axis = p2 - p1
+    length = np.linalg.norm(axis, axis=1, keepdims=True)
+    unit = np.divide(axis, length, out=np.zeros_like(axis), where=length > 0)
+    rel = curve.reshape(len(e), samples, 3) - p1[:, None]
+    along = np.clip(np.einsum("nsd,nd->ns", rel, unit), 0.0, length)
+    sampled = np.linalg.norm(rel - along[..., None] * unit[:, None], axis=2).max(axis=1)
+    bound, _ = edge_bounds(volume, a, b, p1, p2)
+    some = bound > 1e-9
+    tight = float(np.median(sampled[some] / bound[some])) if some.any() else 1.0
+    folded = float(np.mean(volume.det_jacobian(uvw[mesh.faces].mean(axis=1)) <= 0.0))
+    return float(sampled.max()), tight, folded
+
+
 def throughput(volume, uvw, edges, repeats=3):
     a, b = uvw[edges[:, 0]], uvw[edges[:, 1]]
     p1, p2 = volume.evaluate(a), volume.evaluate(b)
@@ -108,7 +149,8 @@ def throughput(volume, uvw, edges, repeats=3):
 
 def main(scale: float = 1.0) -> None:
     print(f"{'input':<17} {'T':>7} {'method':<9} {'tris in':>7} {'tris out':>8} "
-          f"{'certified':>10} {'over T':>6} {'seconds':>8}")
+          f"{'certified':>10} {'over T':>6} {'seconds':>8} {'closure':>7} {'sampled':>8} "
+          f"{'tight':>5} {'folded':>6}")
     summary = []
     for name, (text, tolerance) in INPUTS.items():
         tolerance *= scale
@@ -120,7 +162,9 @@ def main(scale: float = 1.0) -> None:
             results[method] = (mesh, out_uvw, report)
             print(f"{name:<17} {tolerance:>7.4f} {method:<9} {len(model.faces):>7} "
                   f"{report['triangles_out']:>8} {report['certified_max_bound']:>10.5f} "
-                  f"{report['edges_over_tolerance']:>6} {seconds:>8.3f}")
+                  f"{report['edges_over_tolerance']:>6} {seconds:>8.3f} "
+                  f"{report['edges_split_by_closure'] / max(report['edges_split'], 1):>7.2f} "
+                  + "{:>8.5f} {:>5.2f} {:>6.3f}".format(*where_it_goes(volume, mesh, out_uvw)))
         needed, tol = midpoint_to_certify(volume, model, uvw, tolerance)
         mesh, out_uvw, report = results["maxerror"]
         ours, compose = throughput(volume, out_uvw, edges_of(mesh))

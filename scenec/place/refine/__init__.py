@@ -128,7 +128,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     tol = options.tolerance
     state = start_state(volume, model, uvw, options.weld_tol)
     cache = EdgeCache()
-    rounds = edges_split = faces_split = 0
+    rounds = edges_split = faces_split = by_closure = 0
     converged = True
     while True:
         face_edge, lo, hi, key = edge_table(state.faces, state.canon)
@@ -145,7 +145,9 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         if rounds >= options.max_rounds or len(state.faces) > options.max_triangles:
             converged = False
             break
+        marked = int(mark.sum())
         mark = close_marks(face_edge, longest, mark)
+        by_closure += int(mark.sum()) - marked
         t = np.where(value > tol, t, 0.5)  # closure and face marks bisect
         t = guard_splits(state, face_edge, lo, hi, longest, mark, t, value > tol)
         state = split_marked(state, volume, face_edge, lo, hi, longest, mark, t)
@@ -153,6 +155,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         edges_split += int(mark.sum())
     mesh, out_uvw = state.mesh()
     report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged)
+    report["edges_split_by_closure"] = by_closure  # within tolerance, split to keep shape
     report["seconds"] = round(time.perf_counter() - clock, 4)
     return mesh, out_uvw, report
 

@@ -7,9 +7,12 @@ missing, 70 internal error (one line; `--traceback` shows the stack).
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import sys
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 from . import __version__
@@ -29,7 +32,21 @@ exit codes:
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # argparse exits 2 on usage errors already; keep its text
         self.print_usage(sys.stderr)
-        self.exit(EXIT_USAGE, f"scenec: error: {message}\n")
+        hint = ""
+        if re.search(r"unrecognized arguments: .*\+[WH]\d", message):
+            hint = "  hint: scenec runs povray itself: use --width N and --height N\n"
+        elif "unrecognized arguments: +" in message or "unrecognized arguments: -" in message:
+            hint = "  hint: povray's own options are not passed on; `scenec render --help` lists scenec's\n"
+        self.exit(EXIT_USAGE, f"scenec: error: {message}\n{hint}")
+
+
+def _memory(text: str) -> int:
+    from .lang.limits import parse_memory
+
+    try:
+        return parse_memory(text)
+    except (ValueError, IndexError):
+        raise argparse.ArgumentTypeError(f"not a size: {text!r} (write e.g. 4G or 512M)") from None
 
 
 def _positive(text: str) -> int:
@@ -57,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--width", type=_positive, help="image width in pixels (overrides `image`)")
         p.add_argument("--height", type=_positive, help="image height in pixels (overrides `image`)")
         p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+        p.add_argument("--memory", type=_memory, metavar="SIZE",
+                       help="refuse scenes estimated to need more memory than this (default 4G)")
         return p
 
     p = scene_command("compile", "parse, build and write build/NAME/NAME.pov, its .inc files "
@@ -89,7 +108,7 @@ def _load(args):
 
     if args.scene.suffix != ".place":
         _say(args, f"scenec: warning: {args.scene} does not end in .place")
-    scene = load_scene(args.scene, Overrides(args.width, args.height))
+    scene = load_scene(args.scene, Overrides(args.width, args.height, args.memory))
     for warning in scene.warnings:
         print(warning.format(), file=sys.stderr)
     return scene
@@ -149,8 +168,9 @@ def export(args, scene, outdir: Path) -> int:
 
 
 def _display(path: Path) -> str:
-    """The scene path as the user wrote it: generated headers name it this way."""
-    return str(path)
+    """The scene as generated headers name it: its file name, so that the bytes written do not
+    depend on how (or from where) the path was typed."""
+    return path.name
 
 
 def list_keys() -> str:
@@ -188,10 +208,45 @@ def _fmt(value) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
+class OutputError(Exception):
+    """An output path that cannot be written: the message names the path and the reason."""
+
+
+def _writable_folder(folder: Path, what: str) -> None:
+    """Raise OutputError unless `folder` is (or can be made as) a writable folder."""
+    probe = folder
+    while not probe.exists():
+        if probe.is_symlink():
+            raise OutputError(f"{what} `{folder}`: `{probe}` is a broken link")
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        reason = "is a file, not a folder" if probe == folder else f"`{probe}` is a file, not a folder"
+        raise OutputError(f"{what} `{folder}`: {reason}")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        reason = "is read-only" if probe == folder else f"`{probe}` is read-only"
+        raise OutputError(f"{what} `{folder}`: {reason} (no permission to write)")
+
+
+def check_outputs(args, name: str) -> None:
+    """Every output path of the command, checked before any work (exit 1 with the reason)."""
+    command = args.command
+    if command in ("compile", "render", "export"):
+        outdir = getattr(args, "outdir", None) or Path("build") / name
+        _writable_folder(outdir, "cannot write the output folder")
+    if command in ("render", "preview") and args.output is not None:
+        if args.output.is_dir():
+            raise OutputError(f"cannot write the image `{args.output}`: it is a folder",)
+        _writable_folder(args.output.parent, f"cannot write the image `{args.output}` into")
+
+
 def run(args) -> int:
     if args.command == "keys":
         print(list_keys())
         return EXIT_OK
+    if args.command != "check":
+        check_outputs(args, args.scene.stem)
     scene = _load(args)
     if args.command == "check":
         _say(args, f"scenec: {args.scene}: ok ({len(scene.solids)} solids, {len(scene.models)} "
@@ -224,7 +279,13 @@ def main(argv: list[str] | None = None) -> int:
     from .render import PovrayError
 
     try:
-        return run(args)
+        with warnings.catch_warnings():
+            if not args.traceback:  # library warnings are not the user's business (issue 13)
+                warnings.simplefilter("ignore")
+            return run(args)
+    except OutputError as exc:
+        print(f"scenec: error: {exc}", file=sys.stderr)
+        return EXIT_SCENE
     except SceneError as exc:
         print(exc.format(), file=sys.stderr)
         return EXIT_SCENE

@@ -37,6 +37,29 @@ def emit_objects(scene: Scene, scene_file: str, placed: list) -> list[EmitObject
     return objects
 
 
+def check_emittable(scene: Scene, placed: list) -> None:
+    """Nothing non-finite or empty is written: every object's vertices and normals are finite
+    and it keeps at least one triangle POV-Ray can draw, else a located error naming it."""
+    from .emit.pov import drop_degenerate_faces
+    from .lang.errors import Collector
+
+    out = Collector()
+    items = [(f"solid `{s.name}`", s.mesh, s.loc) for s in scene.solids]
+    items += [(f"placement `{p.placement.name}`", p.mesh, p.placement.loc) for p in placed]
+    for what, mesh, loc in items:
+        if not (np.isfinite(mesh.vertices).all() and np.isfinite(mesh.normals).all()):
+            out.error(loc, f"{what} came out with coordinates that are not finite numbers",
+                      "its sizes are too large or too small for the deformation; check "
+                      "`height`, `width` and the model's size")
+        elif not (np.linalg.norm(mesh.normals, axis=1) > 0).all():
+            out.error(loc, f"{what} has vertex normals of zero length",
+                      "the deformation collapses there; check `height` and the path")
+        elif len(drop_degenerate_faces(mesh)) == 0:
+            out.error(loc, f"{what} has no triangle POV-Ray can draw (all are degenerate in "
+                      "single precision)", "check its sizes and `scale`")
+    out.raise_if_any()
+
+
 def ffd_npz(placed) -> bytes:
     """The placement's FFD and placed mesh as an .npz (see README: `--export-ffd`)."""
     buffer = io.BytesIO()
@@ -56,6 +79,7 @@ def compile_scene(scene: Scene, outdir: Path, scene_file: str,
         from .place.stage import run_placements
 
         placed, warnings = run_placements(scene, progress)
+    check_emittable(scene, placed)
     objects = emit_objects(scene, scene_file, placed)
     files: dict[Path, str | bytes] = dict(scene_files(scene, objects, outdir, scene_file))
     report = {

@@ -83,8 +83,14 @@ class Collector:
         self.errors.extend(error.diagnostics)
 
     def raise_if_any(self) -> None:
+        """Raise every error collected, in the order of the files' lines."""
         if self.errors:
-            raise SceneError(self.errors)
+            raise SceneError(sorted(self.errors, key=_order))
+
+
+def _order(d: Diagnostic) -> tuple:
+    return (d.loc is not None, d.loc.file if d.loc else "", d.loc.line if d.loc else 0,
+            d.loc.col if d.loc else 0)
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:

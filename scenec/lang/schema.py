@@ -7,6 +7,7 @@ every mistake in a file is found in one pass and reported with a "did you mean".
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 from ..geometry import shapes
@@ -189,7 +190,7 @@ def read_block(what: str, items: tuple[Item, ...], keys: Mapping[str, Key], out:
         if key is None and _glued(item, previous):
             unit, last = item.key, previous.values[-1].loc
             written = last.line_text[last.col - 1:item.loc.col + len(unit) - 1]
-            out.error(last, f"`{written}`: numbers take no units (`{unit}`)",
+            out.error(replace(last, length=len(written)), f"`{written}`: numbers take no units (`{unit}`)",
                       "lengths are in world units and angles in degrees: write the number alone "
                       "(or `N px` for a width in pixels)")
             previous = item

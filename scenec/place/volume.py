@@ -35,18 +35,22 @@ OFFSET_SHRINK, OFFSET_ROUNDS = 0.7, 10
 
 
 def lift_directions(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
-                    camera: Camera, kind: str) -> np.ndarray:
-    """(nu, nv, 3) unit V_ij per control point: toward the eye (F1) or the normal (F2)."""
+                    camera: Camera, kind: str, outward: np.ndarray | None = None) -> np.ndarray:
+    """(nu, nv, 3) unit V_ij per control point: toward the eye (F1) or the normal (F2).
+
+    F2's normals are turned to the side of `outward` (nu, nv, 3), the terrain's outside under
+    each control point (contact.py: the camera does not see all of it), or toward the eye."""
     toward_eye = camera.toward_eye(ctrl)
     if kind == "extrude":
         return toward_eye
     gu, gv = np.meshgrid(greville(knots_u, pu), greville(knots_v, pv), indexing="ij")
     normals = surface_normals(ctrl, knots_u, knots_v, pu, pv, gu.ravel(), gv.ravel())
     normals = normals.reshape(ctrl.shape)
-    flip = np.einsum("ijk,ijk->ij", normals, toward_eye) < 0
+    side = toward_eye if outward is None else outward
+    flip = np.einsum("ijk,ijk->ij", normals, side) < 0
     normals[flip] *= -1
     degenerate = np.linalg.norm(normals, axis=-1) == 0
-    normals[degenerate] = toward_eye[degenerate]
+    normals[degenerate] = side[degenerate]
     return normals
 
 
@@ -83,9 +87,10 @@ def limit_offset_folds(ctrl: np.ndarray, lift: np.ndarray, knots: tuple, degrees
     for _ in range(rounds):  # a loop over rounds; each certifies the cells in question at once
         bounds = certify_det_jacobian(tri, orientation=orientation, u_range=u_range)
         orientation = bounds.orientation  # the whole volume's, from the first round
-        # det J on the bottom face (w = 0) is h (S_u x S_v) . n: no height mends a fold there
-        bottom = orientation * bounds.coef[:, [0, -1]][:, :, [0, -1], 0].reshape(-1, 4)
-        folded = np.isin(bounds.status, (FOLDED, UNCERTAIN)) & (bottom > 0).all(axis=1)
+        # det J on the bottom face (w = 0) is h (S_u x S_v) . n, whatever h: lowering mends a
+        # cell only where that face is certified right (its coefficients, w index 0, all > 0)
+        bottom = (orientation * bounds.coef[..., 0]).reshape(len(bounds.coef), -1).min(axis=1)
+        folded = np.isin(bounds.status, (FOLDED, UNCERTAIN)) & (bottom > 0)
         if not folded.any():
             break
         lower = _supporting(tri, bounds.index[folded])
@@ -98,7 +103,8 @@ def limit_offset_folds(ctrl: np.ndarray, lift: np.ndarray, knots: tuple, degrees
 
 def build_volume(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, degree: int,
                  camera: Camera, height: float, kind: str, nw: int = 2,
-                 limit: bool = True, record: dict | None = None) -> Trivariate:
+                 limit: bool = True, record: dict | None = None,
+                 outward: np.ndarray | None = None) -> Trivariate:
     """ctrl (nu, nv, 3) float: the contact surface's control net. Returns F as a Trivariate.
 
     For F2 (`offset`) with limit the height is lowered per control point where the offsets
@@ -111,7 +117,7 @@ def build_volume(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, deg
     pw = min(degree, nw - 1)
     knots_w = clamped_uniform_knots(nw, pw)
     w = greville(knots_w, pw)
-    lift = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
+    lift = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind, outward)
     knots, degrees = (knots_u, knots_v, knots_w), (pu, pv, pw)
     if kind == "offset" and limit:
         tri, heights = limit_offset_folds(ctrl, lift, knots, degrees, height)

@@ -27,16 +27,14 @@ PLACE = {
                      "terrain allowed, as a fraction of `height`"),
 }
 SPRINGS = {
-    "stiffness": Key("float", 4.0, 1e-9, 1e9, doc="spring coefficient k: a gap of width L sags "
-                     "mass * gravity * L^2 / (8 k)"),
-    "mass": Key("float", 1.0, 1e-6, 1e9, doc="mass M of each control point"),
-    "damping": Key("float", None, -1e9, 0.0, doc="velocity damping rho (< 0; default near-critical)"),
-    "neighborhood": Key("int", 4, 0, 1000, "masses around each candidate that are simulated"),
+    "stiffness": Key("float", 4.0, 0.0, doc="the sheet's stiffness in multiples of `height` h, "
+                     "relative to its own weight: a free end stiffness * h long droops by h; 0 "
+                     "follows the terrain, large bridges gaps straight"),
+    "bending": Key("float", 0.0, 0.0, doc="resistance to changes of curvature: bends spread over "
+                   "about bending * h, so step noses are rounded, not kinked"),
+    "neighborhood": Key("int", 4, 0, 1000, "masses around each candidate that may move (§3.2)"),
     "threshold": Key("float", 10.0, 0.0, 180.0, "angle test of §3.2 in degrees"),
-    "gravity": Key("float", 1.0, 0.0, 1e6, doc="pull toward the terrain along -V"),
-    "bending": Key("float", 0.0, 0.0, 1e9, doc="plate stiffness over second neighbours"),
-    "steps": Key("int", 20000, 1, 1_000_000, "cap on time steps"),
-    "timestep": Key("float", None, 1e-9, 1e3, doc="time step (default: half the stability limit)"),
+    "steps": Key("int", 200, 1, 100_000, "cap on the solver's active-set iterations"),
     "direction": Key("enum", "ray", choices=("ray", "normal"),
                      doc="each mass moves along its camera ray (default), or along the surface "
                      "normal as the paper does for `volume offset`"),

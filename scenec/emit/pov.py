@@ -17,6 +17,7 @@ import numpy as np
 from .. import __version__
 from ..geometry.mesh import Mesh
 from ..ir import Appearance, Light, Scene
+from ._text import float_rows, int_rows
 from .pov_camera import pov_camera
 
 
@@ -44,11 +45,13 @@ def identifier(name: str) -> str:
 
 
 def _rows(array: np.ndarray, fmt: str) -> str:
-    """Rows of a 2D array as `,\\n  <...>` text with one `%` over the flattened array (fast)."""
-    if len(array) == 0:
-        return ""
-    line = "  <" + ",".join([fmt] * array.shape[1]) + ">"
-    return (",\n".join([line] * len(array))) % tuple(array.ravel().tolist())
+    """Rows of a 2D array as `,\\n  <...>` text, numbers as `fmt` (`%.9g` or `%d`) writes them;
+    compiled (emit._text), the same bytes as Python's `%` over the flattened array."""
+    if fmt == "%.9g":
+        return float_rows(array)
+    if fmt == "%d":
+        return int_rows(array)
+    raise ValueError(f"unsupported row format {fmt!r}")
 
 
 def drop_degenerate_faces(mesh: Mesh) -> np.ndarray:

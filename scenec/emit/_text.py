@@ -1,0 +1,235 @@
+"""Rows of numbers as POV-Ray text, byte for byte what Python's `%.9g` / `%d` write, compiled.
+
+The mesh2 writer spent most of its time in Python's float formatting (one `%` over millions of
+floats). Here the nine significant digits are found in numpy, and numba lays the characters out:
+
+  digits: |x| = D * 10^(X - 8) rounded to nine digits, D in [1e8, 1e9). |x| * 10^(8 - X) is
+          computed in float64 with an absolute error below 1e-6 for D < 1e9, so rounding it is
+          exact unless its fraction lies within 1e-6 of one half; those rare near-ties (and
+          values too small or large for the scaling, |X| > 58) are formatted by Python itself.
+  layout: C's %g with precision P = 9: fixed notation when -4 <= X < 9, else d.ddde+XX; trailing
+          zeros and a trailing point are removed (no `#` flag). -0.0 prints as `-0`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Bytes per formatted number at most: sign, 9 digits, point, `0.000` prefix or `e-308`.
+_WIDTH = 24
+_NEAR_TIE = 1e-6
+
+
+#: Exact powers of ten (10^0 .. 10^22 are exactly representable in float64).
+_P10 = np.array([10.0**k for k in range(23)])
+
+
+@njit(cache=True)
+def _digits_kernel(x, p10, D, X):
+    """D[q], X[q] for each x[q] (see the module docstring); returns the indices whose rounding
+    it cannot certify, for Python to settle. The scaling is at most three exact-power steps,
+    each rounding once (relative error 1.2e-16 per step, so below 4e-7 on D)."""
+    unsure = np.empty(x.size, dtype=np.int64)
+    n_unsure = 0
+    for q in range(x.size):
+        a = abs(x[q])
+        if a == 0.0:
+            D[q] = 0
+            X[q] = 0
+            continue
+        e = int(np.floor(np.log10(a)))
+        ok = -58 <= e <= 58
+        m = 0.0
+        if ok:
+            for _ in range(2):  # log10 may be one off next to a power of ten
+                k = 8 - e
+                m = a
+                while k > 22:
+                    m *= p10[22]
+                    k -= 22
+                while k < -22:
+                    m /= p10[22]
+                    k += 22
+                m = m * p10[k] if k >= 0 else m / p10[-k]
+                if m >= 1e9 - 0.5:
+                    e += 1
+                elif m < 1e8 - 0.5:
+                    e -= 1
+                else:
+                    break
+            ok = 1e8 - 0.5 <= m < 1e9 - 0.5 and abs(m - np.floor(m) - 0.5) >= _NEAR_TIE
+        if not ok:
+            unsure[n_unsure] = q
+            n_unsure += 1
+            continue
+        d = int(np.rint(m))
+        D[q] = d
+        X[q] = e
+    return unsure[:n_unsure]
+
+
+def _digits(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(D (n,) int32 nine-digit mantissas, X (n,) int16 decimal exponents) of finite x (n,),
+    with D = 0 for zeros; exact (Python's formatting settles the uncertain ones)."""
+    D = np.empty(x.size, dtype=np.int32)
+    X = np.empty(x.size, dtype=np.int16)
+    for i in _digits_kernel(x, _P10, D, X):  # rare: exact decimal rounding by Python
+        mant, exp = (f"{abs(x[i]):.8e}").split("e")
+        D[i], X[i] = int(mant.replace(".", "")), int(exp)
+    return D, X
+
+
+@njit(cache=True, inline="always")
+def _put_uint(buf, pos, value):
+    """Write the decimal digits of value >= 0 at buf[pos:]; returns the new position."""
+    value = np.uint64(value)
+    n = 1
+    v = value
+    while v >= 10:
+        v //= np.uint64(10)
+        n += 1
+    for k in range(n - 1, -1, -1):
+        buf[pos + k] = np.uint64(48) + value % np.uint64(10)
+        value //= np.uint64(10)
+    return pos + n
+
+
+@njit(cache=True, inline="always")
+def _put_g9(buf, pos, neg, D, X, digits):
+    """`%.9g` of the number (-1)^neg * D * 10^(X - 8) (D = 0 for zero); digits: (9,) scratch."""
+    if neg:
+        buf[pos] = 45  # '-'
+        pos += 1
+    if D == 0:
+        buf[pos] = 48
+        return pos + 1
+    v = np.uint32(D)
+    for k in range(8, -1, -1):
+        digits[k] = v % np.uint32(10)
+        v //= np.uint32(10)
+    last = 8
+    while last > 0 and digits[last] == 0:
+        last -= 1
+    if -4 <= X < 9:
+        if X >= 0:
+            for k in range(X + 1):
+                buf[pos] = 48 + digits[k]
+                pos += 1
+            if last > X:
+                buf[pos] = 46  # '.'
+                pos += 1
+                for k in range(X + 1, last + 1):
+                    buf[pos] = 48 + digits[k]
+                    pos += 1
+        else:
+            buf[pos] = 48
+            buf[pos + 1] = 46
+            pos += 2
+            for _ in range(-X - 1):
+                buf[pos] = 48
+                pos += 1
+            for k in range(last + 1):
+                buf[pos] = 48 + digits[k]
+                pos += 1
+        return pos
+    buf[pos] = 48 + digits[0]
+    pos += 1
+    if last > 0:
+        buf[pos] = 46
+        pos += 1
+        for k in range(1, last + 1):
+            buf[pos] = 48 + digits[k]
+            pos += 1
+    buf[pos] = 101  # 'e'
+    buf[pos + 1] = 45 if X < 0 else 43
+    pos += 2
+    e = -X if X < 0 else X
+    if e < 10:
+        buf[pos] = 48
+        pos += 1
+    return _put_uint(buf, pos, e)
+
+
+@njit(cache=True)
+def _float_rows(neg, D, X, n_cols):
+    """`,\\n`-joined `  <a,b,c>` rows of the flattened (n_rows * n_cols,) numbers, as bytes."""
+    n = D.size
+    buf = np.empty(n * _WIDTH + (n // n_cols) * 6, dtype=np.uint8)
+    digits = np.empty(9, dtype=np.int64)
+    pos = 0
+    c = n_cols - 1
+    for q in range(n):
+        c = 0 if c == n_cols - 1 else c + 1
+        if c == 0:
+            if q > 0:
+                buf[pos] = 44  # ','
+                buf[pos + 1] = 10
+                pos += 2
+            buf[pos] = 32
+            buf[pos + 1] = 32
+            buf[pos + 2] = 60  # '<'
+            pos += 3
+        else:
+            buf[pos] = 44
+            pos += 1
+        pos = _put_g9(buf, pos, neg[q], D[q], X[q], digits)
+        if c == n_cols - 1:
+            buf[pos] = 62  # '>'
+            pos += 1
+    return buf[:pos]
+
+
+@njit(cache=True)
+def _int_rows(values, n_cols):
+    """As _float_rows for `%d` of int64 values (n_rows * n_cols,)."""
+    n = values.size
+    buf = np.empty(n * 21 + (n // n_cols) * 6, dtype=np.uint8)
+    pos = 0
+    c = n_cols - 1
+    for q in range(n):
+        c = 0 if c == n_cols - 1 else c + 1
+        if c == 0:
+            if q > 0:
+                buf[pos] = 44
+                buf[pos + 1] = 10
+                pos += 2
+            buf[pos] = 32
+            buf[pos + 1] = 32
+            buf[pos + 2] = 60
+            pos += 3
+        else:
+            buf[pos] = 44
+            pos += 1
+        v = values[q]
+        if v < 0:
+            buf[pos] = 45
+            pos += 1
+            v = -v
+        pos = _put_uint(buf, pos, v)
+        if c == n_cols - 1:
+            buf[pos] = 62
+            pos += 1
+    return buf[:pos]
+
+
+def float_rows(array: np.ndarray) -> str:
+    """Rows of a finite (n, k) float array as `  <a,b,c>` lines joined by `,\\n`, each number as
+    `%.9g` writes it. ValueError for non-finite values."""
+    array = np.asarray(array, dtype=np.float64)
+    if array.size == 0:
+        return ""
+    flat = np.ascontiguousarray(array).ravel()
+    if not np.isfinite(flat).all():
+        raise ValueError("float_rows needs finite values")
+    D, X = _digits(flat)
+    return str(memoryview(_float_rows(np.signbit(flat), D, X, array.shape[1])), "ascii")
+
+
+def int_rows(array: np.ndarray) -> str:
+    """Rows of an (n, k) integer array as `  <i,j,k>` lines joined by `,\\n` (`%d`)."""
+    array = np.asarray(array)
+    if array.size == 0:
+        return ""
+    flat = np.ascontiguousarray(array, dtype=np.int64).ravel()
+    return str(memoryview(_int_rows(flat, array.shape[1])), "ascii")

@@ -1,0 +1,59 @@
+"""scenec.emit._text: compiled `%.9g` / `%d` rows against Python's own formatting."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scenec.emit._text import float_rows, int_rows
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20240611)
+
+
+def python_rows(array: np.ndarray, fmt: str) -> str:
+    """The reference: Python's `%` over every number, rows joined as the mesh2 writer does."""
+    return ",\n".join("  <" + ",".join(fmt % x for x in row) + ">" for row in array.tolist())
+
+
+EDGE = [0.0, -0.0, 1.0, -1.0, 0.1, 1e-4, 9.99999999e-5, 1e-5, 123456789.0, 123456789.5,
+        999999999.5, 999999999.4, 1e9, 1e-9, 5e-324, 2.5e-310, 1e308, -1.7976931348623157e308,
+        0.5, 0.125, 1.25e-7, 0.000123456785, 100000000.0, 12345.6789, 2.0**-30, 3.0**40,
+        1e22, 1e23, 1e-22, 1e-23, 6.123233995736766e-17, 0.30000000000000004]
+
+
+def test_edge_values_match_python():
+    values = np.array(EDGE + [-x for x in EDGE] + [0.0] * (-len(EDGE) * 2 % 3)).reshape(-1, 3)
+    assert float_rows(values) == python_rows(values, "%.9g")
+
+
+@pytest.mark.parametrize("scale", [1e-12, 1e-3, 1.0, 1e4, 1e12])
+def test_random_values_match_python(rng, scale):
+    values = rng.normal(size=(3000, 3)) * scale * 10.0 ** rng.integers(-3, 4, size=(3000, 3))
+    assert float_rows(values) == python_rows(values, "%.9g")
+
+
+def test_near_ties_match_python(rng):
+    # nine significant digits and a five in the tenth: the values closest to rounding ties
+    digits = rng.integers(10**8, 10**9, size=6000) * 10 + 5
+    values = (digits * 10.0 ** rng.integers(-20, 10, size=6000).astype(float)).reshape(-1, 3)
+    assert float_rows(values) == python_rows(values, "%.9g")
+
+
+def test_float32_rounded_values_match_python(rng):
+    values = rng.normal(size=(3000, 3)).astype(np.float32).astype(np.float64)
+    assert float_rows(values) == python_rows(values, "%.9g")
+
+
+def test_int_rows_match_python(rng):
+    faces = rng.integers(-(10**12), 10**12, size=(500, 3))
+    faces[0] = [0, 9, 10]
+    assert int_rows(faces) == python_rows(faces, "%d")
+    assert int_rows(np.zeros((0, 3), dtype=np.int64)) == ""
+
+
+def test_non_finite_is_refused():
+    with pytest.raises(ValueError, match="finite"):
+        float_rows(np.array([[0.0, np.nan, 1.0]]))

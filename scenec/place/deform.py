@@ -31,14 +31,26 @@ def model_to_uvw(mesh: Mesh, span: tuple[float, float], flip_v: bool) -> tuple[n
     return np.clip(uvw, 0.0, 1.0), A
 
 
+def normals_through(total: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit n' (n, 3) ∝ T^-T n, det T (n,)) for T = total (n, 3, 3) and normals (n, 3).
+
+    Closed form, batched, no inverse: with T's columns t0, t1, t2, det(T) T^-T has columns
+    t1 x t2, t2 x t0, t0 x t1 (the cofactor matrix), so T^-T n = (n0 t1 x t2 + n1 t2 x t0 +
+    n2 t0 x t1) / det T. Where |det T| <= 1e-300 the normal falls back to normalize's default.
+    """
+    t0, t1, t2 = total[:, :, 0], total[:, :, 1], total[:, :, 2]
+    c0 = np.cross(t1, t2)
+    det = np.einsum("ij,ij->i", t0, c0)
+    out = c0 * normals[:, 0:1]
+    out += np.cross(t2, t0) * normals[:, 1:2]
+    out += np.cross(t0, t1) * normals[:, 2:3]
+    out *= np.where(np.abs(det) > 1e-300, np.sign(det), 0.0)[:, None]
+    return normalize(out), det
+
+
 def deform(volume: Trivariate, mesh: Mesh, uvw: np.ndarray, A: np.ndarray) -> Mesh:
-    """The model's vertices through F, with normals through (J A)^-T."""
+    """The model's vertices through F, with normals through (J A)^-T (normals_through)."""
     points, jac = volume.evaluate_with_jacobian(uvw)
-    total = jac @ A  # (n, 3, 3): d(world)/d(model)
-    det = np.linalg.det(total)
-    safe = np.abs(det) > 1e-300
-    inv_t = np.zeros_like(total)
-    inv_t[safe] = np.linalg.inv(total[safe]).transpose(0, 2, 1)
-    normals = normalize(np.einsum("nij,nj->ni", inv_t, mesh.normals))
+    normals, det = normals_through(jac @ A, mesh.normals)  # J A: d(world)/d(model)
     faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
     return Mesh(points, faces, normals)

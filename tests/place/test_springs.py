@@ -1,13 +1,15 @@
-"""Mass-springs (§3.2): bridging a gap, sag against stiffness, stability, and a contact surface
-that never cuts into the terrain, all measured with independent Embree probes."""
+"""Springs (§3.2, issue 10): the sheet's energy against closed forms, the bounded solver against
+scipy's L-BFGS-B, bridging by stiffness, the invariants and the fallback, the width rescale."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from scipy.optimize import minimize
 
-from scenec.place.springs import SpringSettings, stable_timestep
-from scenec.raycast import Raycaster
+from scenec.camera import Camera
+from scenec.place.springs import bounded_minimum, energy, keep_world_width
 from tests.place.test_placement import _compile
 
 GAP = """
@@ -35,139 +37,107 @@ def _place(tmp_path, settings: str):
     return _compile(text, tmp_path)
 
 
-def test_without_springs_the_rug_follows_the_hits_into_the_gap(tmp_path):
+def test_plate_energy_matches_the_integral_of_a_parabola():
+    """E(s) of a net bent into y = c x^2 (straight across v) is the plate's integral
+    D/w / 2 * int |p''|^2 dA = D/w / 2 * (2c)^2 * area plus the weight int y dA, D/w = k^4 h^3 / 8."""
+    nu, nv, length, width, c, k, h = 41, 5, 4.0, 1.0, 0.05, 3.0, 0.2
+    x, z = np.meshgrid(np.linspace(0, length, nu), np.linspace(0, width, nv), indexing="ij")
+    ctrl = np.stack([x, np.zeros_like(x), z], axis=-1)
+    dirs = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
+    H, g = energy(ctrl, dirs, k, 0.0, h)
+    s = (c * x**2).ravel()
+    plate = k**4 * h**3 / 8
+    # interior rows only carry second differences: (length - 2 a) of the length, a quadrature
+    a = length / (nu - 1)
+    expected_bend = 0.5 * plate * (2 * c) ** 2 * (length - a) * width
+    assert 0.5 * s @ (H @ s) == pytest.approx(expected_bend, rel=0.03)
+    expected_weight = np.trapezoid(np.trapezoid(c * x**2, z[0], axis=1), x[:, 0])
+    assert g @ s == pytest.approx(expected_weight, rel=1e-9)
+    # a plane in any orientation costs no bending
+    tilt = (0.3 * x + 0.7 * z).ravel()
+    assert abs(tilt @ (H @ tilt)) < 1e-9 * (s @ (H @ s))
+
+
+def test_bending_term_is_blind_to_parabolas_and_sees_cubics():
+    nu, nv = 30, 4
+    x, z = np.meshgrid(np.linspace(0, 3, nu), np.linspace(0, 1, nv), indexing="ij")
+    ctrl = np.stack([x, np.zeros_like(x), z], axis=-1)
+    dirs = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
+    H, _ = energy(ctrl, dirs, 0.0, 2.0, 0.1)
+    quad, cubic = (x**2).ravel(), (x**3).ravel()
+    assert abs(quad @ (H @ quad)) < 1e-8 * (cubic @ (H @ cubic)) and cubic @ (H @ cubic) > 0
+
+
+def test_bounded_minimum_agrees_with_lbfgsb():
+    """The active-set solver against scipy's L-BFGS-B on the same bound-constrained energy."""
+    rng = np.random.default_rng(5)
+    nu, nv = 12, 4
+    x, z = np.meshgrid(np.linspace(0, 3, nu), np.linspace(0, 0.5, nv), indexing="ij")
+    ctrl = np.stack([x, np.where(np.abs(x - 1.5) < 0.6, 0.0, 1.0), z], axis=-1)
+    dirs = rng.normal([0.0, 1.0, 0.3], 0.05, (nu, nv, 3))
+    dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
+    H, g = energy(ctrl, dirs, 4.0, 1.0, 0.25)
+    H = (H + 1e-9 * sp.identity(nu * nv)).tocsr()
+    lo = -rng.uniform(0, 0.2, nu * nv)
+    hi = lo + 2.0
+    free = np.ones(nu * nv, bool)
+    ours, iterations, converged = bounded_minimum(H, g, lo, hi, free, lo.copy(), 100)
+    assert converged and iterations < 30
+    f = lambda s: (0.5 * s @ (H @ s) + g @ s, H @ s + g)  # noqa: E731
+    ref = minimize(f, np.clip(np.zeros_like(lo), lo, hi), jac=True, method="L-BFGS-B",
+                   bounds=list(zip(lo, hi, strict=True)), options={"maxiter": 20000, "ftol": 1e-15,
+                                                                     "gtol": 1e-12})
+    assert f(ours)[0] <= ref.fun + 1e-7 * abs(ref.fun)
+    assert np.abs(ours - ref.x).max() < 2e-3
+
+
+def test_without_springs_the_rug_follows_the_terrain_into_the_gap(tmp_path):
     assert _bottom_over_gap(_place(tmp_path, "")) < 0.2
 
 
-def test_stiff_springs_bridge_the_gap(tmp_path):
-    result = _place(tmp_path, "springs { stiffness 200 }")
-    assert _bottom_over_gap(result) >= 0.95
+def test_bridges_monotonically_with_stiffness(tmp_path):
+    """0 lies on the floor, the stiffest stays >= 95% of the blocks' height, none in between is
+    lower than a softer one; every run either held all invariants or warned."""
+    heights = []
+    for k in (0, 5, 10, 20, 60):
+        result = _place(tmp_path / str(k), f"springs {{ stiffness {k} }}")
+        heights.append(_bottom_over_gap(result))
+        report = result.report["placements"]["rug_along_across"]["springs"]
+        assert report["converged"] == (not report["failed"])
+        if report["failed"]:
+            assert any("springs kept the unrelaxed surface" in w.message for w in result.warnings)
+    assert heights[0] < 0.05 and heights[-1] >= 0.95, heights
+    assert all(b >= a - 1e-6 for a, b in zip(heights, heights[1:], strict=False)), heights
+
+
+def test_a_solver_that_stops_short_keeps_the_unrelaxed_surface_with_a_warning(tmp_path):
+    unrelaxed = _bottom_over_gap(_place(tmp_path / "none", ""))
+    result = _place(tmp_path / "short", "springs { stiffness 60  steps 1 }")
     report = result.report["placements"]["rug_along_across"]["springs"]
-    assert report["converged"] and report["steps"] > 0
+    assert not report["converged"] and "solver converged" in report["failed"]
+    assert _bottom_over_gap(result) == pytest.approx(unrelaxed, abs=1e-9)
+    warning = next(w for w in result.warnings if "springs kept the unrelaxed surface" in w.message)
+    assert "solver converged" in warning.message and warning.loc is not None
 
 
-def test_sag_decreases_monotonically_with_stiffness(tmp_path):
-    heights = [_bottom_over_gap(_place(tmp_path / str(k), f"springs {{ stiffness {k} }}"))
-               for k in (0.5, 2, 8, 32, 128)]
-    assert all(b > a for a, b in zip(heights, heights[1:], strict=False)), heights
-    assert heights[0] < 0.9
+@pytest.mark.parametrize("stiffness", [0.0, 1e-3, 10, 1e4, 1e300])
+def test_stiffness_sweep_never_flies_off(tmp_path, stiffness):
+    result = _place(tmp_path / "springs", f"springs {{ stiffness {stiffness} bending {stiffness / 10} }}")
+    v = result.placed[0].mesh.vertices
+    assert np.isfinite(v).all()
+    # block tops plus the height (or where the unrelaxed surface already rings): nothing flew away
+    top = max(1.0 + 0.1, _place(tmp_path / "none", "").placed[0].mesh.vertices[:, 1].max())
+    assert v[:, 1].max() < top + 0.02 * 0.1
+    assert v[:, 1].min() > -1e-6  # nothing fell through the floor
 
 
-@pytest.mark.parametrize("stiffness", [1e-3, 1e-1, 10, 1e3, 1e4])
-def test_stiffness_sweep_is_stable(tmp_path, stiffness):
-    result = _place(tmp_path, f"springs {{ stiffness {stiffness} bending {stiffness / 10} }}")
-    mesh = result.placed[0].mesh
-    assert np.isfinite(mesh.vertices).all()
-    assert mesh.vertices[:, 1].max() < 1.5  # nothing flew away
-    assert mesh.vertices[:, 1].min() > -1e-6  # nothing fell through the floor
-
-
-def test_unstable_timestep_is_corrected_with_a_warning(tmp_path):
-    result = _place(tmp_path, "springs { stiffness 50 timestep 10 }")
-    assert any("would be unstable" in w.message for w in result.warnings)
-    assert np.isfinite(result.placed[0].mesh.vertices).all()
-
-
-def test_timestep_is_within_the_stability_limit():
-    settings = SpringSettings(stiffness=10.0, bending=2.0, mass=0.5)
-    dt = stable_timestep(settings, 0.2, 0.1)
-    omega2 = (10 * (4 / 0.04 + 4 / 0.01) + 2 * (16 / 0.2**4 + 16 / 0.1**4)) / 0.5
-    assert dt == pytest.approx(1 / np.sqrt(omega2)) and dt < 2 / np.sqrt(omega2)
-
-
-STAIRS = """
-image  { width 200 height 150 }
-camera { location <-4, 3, -2.5>  look_at <1, 0.6, 0>  angle 50 }
-light  { location <-10, 14, -8> }
-solid floor { plane { size 40 } }
-solid stairs { stairs { steps 4  width 3.5  depth 0.5  rise 0.3 } }
-model rug { rug { length 3  width 0.8  thickness 0.03 } }
-path up { pixels <45, 115> <100, 78> <138, 50> }
-"""
-
-
-@pytest.mark.parametrize("springs", ["", "springs { stiffness 20 bending 0.01 }"])
-def test_contact_surface_never_cuts_into_the_stairs(tmp_path, springs):
-    """Dense samples of F(u, v, 0), judged by trimesh's signed distance to the stairs (positive
-    inside) and by the floor's height: nowhere deeper than the clearance, 1% of the height."""
-    import trimesh
-
-    text = STAIRS + f"place rug along up {{ height 0.1 {springs} }}\n"
-    result = _compile(text, tmp_path)
-    placed = result.placed[0]
-    tolerance = 0.01 * 0.1
-    u = np.linspace(0, 1, 240)
-    v = np.linspace(0, 1, 24)
-    uu, vv = np.meshgrid(u, v, indexing="ij")
-    points = placed.volume.evaluate(np.stack([uu.ravel(), vv.ravel(), np.zeros(uu.size)], axis=1))
-    stairs = next(s for s in _solids(tmp_path, text) if s.name == "stairs").mesh
-    solid = trimesh.Trimesh(stairs.vertices, stairs.faces, process=True)
-    assert solid.is_watertight
-    depth = trimesh.proximity.signed_distance(solid, points)
-    assert depth.max() < tolerance + 1e-9, depth.max()
-    assert points[:, 1].min() > -tolerance - 1e-9
-
-
-def test_masses_never_end_below_the_terrain(tmp_path):
-    """relax() alone: a net dropped onto two blocks and the floor between them; every mass ends
-    on or above the closed-form terrain (floor y = 0, block tops y = 1), none fell through."""
-    from scenec.place.springs import relax
-
-    scene = _scene_of(tmp_path, GAP)
-    raycaster = Raycaster([s.mesh for s in scene.solids])
-    x, z = np.meshgrid(np.linspace(-6, 6, 40), np.linspace(-0.5, 0.5, 5), indexing="ij")
-    ctrl = np.stack([x, np.full_like(x, 1.5), z], axis=-1)
-    dirs = np.tile([0.0, 1.0, 0.0], x.shape + (1,))
-    for k in (1e-3, 1e-1, 1.0, 10.0, 1e3, 1e4):
-        out, stats = relax(ctrl, dirs, raycaster, SpringSettings(stiffness=k, bending=k / 10,
-                                                                  neighborhood=40, threshold=0.0,
-                                                                  steps=5000))
-        terrain = np.where(np.abs(out[..., 0]) >= 1.0, 1.0, 0.0)
-        assert (out[..., 1] >= terrain - 1e-9).all(), k
-        assert np.isfinite(out).all() and stats["steps"] > 0
-        # the energy (sampled every 50 steps) never grows: damping and collisions only remove it
-        energy = np.array(stats["energy"])
-        assert len(energy) >= 1 and np.isfinite(energy).all()
-        assert (np.diff(energy) <= 1e-9 * (1 + np.abs(energy).max())).all(), (k, energy[:8])
-
-
-def _scene_of(tmp_path, text):
-    from tests.place.test_placement import _scene
-
-    return _scene(text, tmp_path / "terrain")
-
-
-def _solids(tmp_path, text):
-    return _scene_of(tmp_path, text).solids
-
-
-def test_linear_system_matches_the_force_formula():
-    """The sparse K s + c of the time loop equals the forces derived from positions."""
-    from scenec.place.springs import _spring_acceleration, linear_system
-
-    rng = np.random.default_rng(3)
-    ctrl = np.stack(np.meshgrid(np.linspace(0, 3, 9), [0.0], np.linspace(0, 1, 5), indexing="ij"),
-                    axis=-1)[:, 0] + rng.normal(0, 0.05, (9, 5, 3))
-    dirs = rng.normal([0, 1, 0.2], 0.2, (9, 5, 3))
-    dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
-    offsets = rng.normal(0, 0.1, (9, 5))
-    K, c = linear_system(ctrl, dirs, 3.0, 0.2, 2.0, 1.5, 0.4, 0.25)
-    direct = _spring_acceleration(ctrl + offsets[..., None] * dirs, dirs, 3.0, 0.2, 2.0, 1.5, 0.4, 0.25)
-    assert np.allclose(K @ offsets.ravel() + c, direct.ravel(), atol=1e-10)
-
-
-def test_springs_along_the_normal_bridge_worse_than_along_the_ray(tmp_path):
-    """`direction normal` (the paper's F2 masses) works, but at the gap's walls the normals of
-    the contact surface turn sideways and those masses slide instead of rising: the reason the
-    default is `ray`. Both stay finite and out of the terrain."""
-    def bottom(direction):
-        result = _compile(GAP + "place rug along across { height 0.1  span 0 1  volume offset  "
-                          f"springs {{ stiffness 200  direction {direction} }} }}\n",
-                          tmp_path / direction)
-        assert np.isfinite(result.placed[0].mesh.vertices).all()
-        return _bottom_over_gap(result)
-
-    along_ray, along_normal = bottom("ray"), bottom("normal")
-    assert along_ray >= 0.95 and along_normal < along_ray
-    with pytest.raises(Exception, match="`direction` takes `ray` or `normal`"):
-        _compile(GAP + "place rug along across { springs { direction sideways } }\n", tmp_path / "bad")
+def test_keep_world_width_restores_a_row_moved_toward_the_eye():
+    """A row across the strip at depth 10, moved along its camera rays to depth 6, shrinks to
+    6/10 of its world width; the rescale gives the width back (closed form: similar triangles)."""
+    camera = Camera(location=(0.0, 0.0, 0.0), look_at=(0.0, 0.0, 1.0), angle=60.0, width=160, height=120)
+    z = np.linspace(-0.5, 0.5, 7)
+    before = np.stack([np.zeros(7), z, np.full(7, 10.0)], axis=-1)[None].repeat(3, axis=0)
+    after = before * 0.6  # the rays all start at the eye
+    fixed = keep_world_width(before, after, camera)
+    width = np.linalg.norm(fixed[:, -1] - fixed[:, 0], axis=-1)
+    assert np.allclose(width, 1.0) and np.allclose(fixed[:, 3], after[:, 3])

@@ -38,7 +38,7 @@ from scipy.ndimage import uniform_filter1d
 
 from ..camera import Camera
 from ..raycast import Raycaster
-from .sketch import Sketch
+from .sketch import OffsetError, Sketch
 
 UP = np.array([0.0, 1.0, 0.0])  # scene coordinates are POV-Ray's: y up
 _ROUTE_OVERSAMPLING = 4  # centre rays per u-sample, so hidden stretches are found and resampled
@@ -206,11 +206,12 @@ def _smooth_nan(values: np.ndarray, window: int) -> np.ndarray:
     return total / np.where(count > 0, count, 1.0)
 
 
-def _frame(camera: Camera, points: np.ndarray, normals: np.ndarray, window: int):
+def _frame(camera: Camera, points: np.ndarray, normals: np.ndarray, window: int, window_t: int):
     """An orthonormal frame along a route (n, 3): tangent T, normal n and across b = T x n, each
-    (n, 3), from the route's direction and the terrain normals (n, 3; NaN where unknown, as on a
-    hidden stretch) both averaged over `window` samples, so a staircase reads as a slope."""
-    tangent = _unit(_smooth(np.gradient(points, axis=0), window))
+    (n, 3), from the route's direction averaged over `window_t` samples and the terrain normals
+    (n, 3; NaN where unknown, as on a hidden stretch) over `window`, so that a staircase's
+    normal reads as a slope's while a sketched bend keeps its tangent."""
+    tangent = _unit(_smooth(np.gradient(points, axis=0), window_t))
     normal = _unit(_smooth_nan(normals, window))
     unknown = np.linalg.norm(normal, axis=1) == 0
     normal[unknown] = UP
@@ -239,16 +240,22 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     _, route, (carried,), length = _resample_nan(route, carried, len(route))
     kind, amount = half_width
     d = float(np.median(amount / pixels_per_world_unit(camera, route))) if kind == "px" else float(amount)
-    window = max(1, int(round(_SMOOTHING * max(d, height) / (length / (len(route) - 1)))) | 1)
-    tangent, normal, across = _frame(camera, route, carried[:, :3], window)
-    # the sideways wobble of a route seen obliquely over hidden risers is not the user's
-    wobble = np.einsum("ij,ij->i", route - _smooth(route, window), across)
+    spacing = length / (len(route) - 1)
+    window = max(1, int(round(_SMOOTHING * max(d, height) / spacing)) | 1)
+    window_t = max(1, int(round(2.0 * d / spacing)) | 1)
+    tangent, normal, across = _frame(camera, route, carried[:, :3], window, window_t)
+    # the sideways jumps of a route seen obliquely over hidden risers are not the user's: the
+    # route is straightened across, near hidden stretches only, so sketched bends stay put
+    hidden = ~np.isfinite(carried[:, 0])
+    near_hidden = _smooth((_smooth(hidden[:, None].astype(float), window) > 0).astype(float), window)
+    wobble = near_hidden[:, 0] * np.einsum("ij,ij->i", route - _smooth(route, window), across)
     route, _ = _drop(raycaster, route - wobble[:, None] * across, normal,
                      reach=np.abs(wobble) + 2.0 * d)
     frame = np.column_stack([normal, across, carried[:, 3:]])
     u, points, (frame,), length = _resample(route, [frame], nu)
     normal, across, route_u, missed_u = frame[:, :3], frame[:, 3:6], frame[:, 6], frame[:, 7] > 0.5
-    tangent = _unit(np.gradient(points, axis=0))
+    window_u = max(1, int(round(window_t * nu / len(route))) | 1)
+    tangent = _unit(_smooth(np.gradient(points, axis=0), window_u))
     across = _unit(np.cross(tangent, normal))
     normal = _unit(np.cross(across, tangent))
     # v runs the way the sketch's normal N points in the image, as the paper's strip does
@@ -257,7 +264,7 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     _, sketch_normal, _ = sketch.evaluate(route_u)
     if np.nansum(np.einsum("ij,ij->i", ahead - here, sketch_normal)) < 0:
         across = -across
-    sketch.check_offset(route_u, d * pixels_per_world_unit(camera, points))  # Eq. 4's cusps
+    _check_offset(camera, points, tangent, across, u, d, length, kind)
     v = np.linspace(0.0, 1.0, nv)
     offsets = (2.0 * v - 1.0) * d
     strip = points[:, None, :] + offsets[None, :, None] * across[:, None, :]
@@ -271,6 +278,20 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     return ContactGrid(u, v, grid, pixels.reshape(nu, nv, 2), route_u, normal, across,
                        np.broadcast_to(missed_u[:, None], shape2).copy(), hidden.reshape(shape2),
                        ~ok.reshape(shape2), d, half_px)
+
+
+def _check_offset(camera: Camera, points: np.ndarray, tangent: np.ndarray, across: np.ndarray,
+                  u: np.ndarray, d: float, length: float, kind: str) -> None:
+    """Raise OffsetError where the strip's sides P +- d b fold over (Eq. 4's cusps, on the
+    terrain): the route turns sideways with a radius under d."""
+    ds = length / max(len(points) - 1, 1)
+    bend = np.abs(np.einsum("ij,ij->i", np.gradient(tangent, axis=0), across)) / ds
+    worst = int(np.argmax(bend))
+    if bend[worst] * d >= 1.0:
+        pixel, _ = camera.project(points[worst][None])
+        scale = float(pixels_per_world_unit(camera, points[worst][None])[0]) if kind == "px" else 1.0
+        raise OffsetError(float(u[worst]), pixel[0], scale / bend[worst], scale * d,
+                          unit="px" if kind == "px" else "world")
 
 
 def _resample_nan(points: np.ndarray, values: np.ndarray, n: int):

@@ -22,11 +22,16 @@ _TABLE = 4096  # arc-length lookup resolution
 class OffsetError(ValueError):
     """The offset distance exceeds the radius of curvature: C+ or C- loops on itself."""
 
-    def __init__(self, u: float, pixel: np.ndarray, radius: float, offset: float):
+    def __init__(self, u: float, pixel: np.ndarray, radius: float, offset: float, unit: str = "px"):
         self.u, self.pixel, self.radius, self.offset = u, pixel, radius, offset
         super().__init__(f"the offset curve folds over itself near u = {u:.2f} (pixel "
                          f"<{pixel[0]:.0f}, {pixel[1]:.0f}>): the path bends with a radius of "
-                         f"{radius:.1f} px there, less than the half-width of {offset:.1f} px")
+                         f"{_length(radius, unit)} there, less than the half-width of "
+                         f"{_length(offset, unit)}")
+
+
+def _length(value: float, unit: str) -> str:
+    return f"{value:.1f} px" if unit == "px" else f"{value:.3g}"
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from ..lang.errors import Collector, Diagnostic, SceneError
 from ..raycast import Raycaster
 from ..spline.surface import surface_eval
 from ..spline.trivariate import Trivariate
+from .checks import extrude_shear, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points
 from .contact import ContactGrid, MissError, drape
 from .deform import deform, model_to_uvw
@@ -130,7 +131,8 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
     lap("clearance")
-    volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s["volume"], nw)
+    volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s["volume"], nw,
+                          outward=outward)
     lap("volume")
     # x -> u, z -> v, y -> w keeps the model unmirrored when (F_u x F_v) . F_w < 0
     _, jac = volume.evaluate_with_jacobian(np.array([[0.5, 0.5, 0.0]]))
@@ -162,6 +164,13 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     mesh = deform(volume, model, uvw, A)
     lap("deform")
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
+    skin, findings = skin_contact(mesh, uvw, grid.u, grid.normals, raycaster, camera, height)
+    shear = None
+    if s["volume"] == "extrude":
+        shear, sheared = extrude_shear(volume, grid.u, grid.normals, span, camera)
+        findings += [sheared] if sheared else []
+    for finding in findings:
+        out.warn(placement.loc, f"place `{placement.name}`: {finding.text()}", finding.hint)
     lap("probe")
     report = {
         "model": placement.model.name, "path": placement.path.name,
@@ -176,7 +185,9 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         "triangles_in": int(triangles_in), "triangles_out": int(len(mesh.faces)),
         "contact": {"largest_gap": gap, "median_gap": median_gap,
                     "largest_penetration": probe_penetration,
-                    "surface_penetration": penetration, "control_points_lifted": lifted},
+                    "surface_penetration": penetration, "control_points_lifted": lifted,
+                    "skin": skin, "extrude_shear_degrees": shear},
+        "warnings": [f.as_dict() for f in findings],
         "springs": springs_report,
         "refine": refine_report,
         "seconds": timings,

@@ -14,9 +14,10 @@ exactly linear in w: with the default NW = 2 and degree 1 in w, w = 1 is the top
 
 An offset along normals folds (det J < 0, the volume turns inside out) where h exceeds the
 concave radius of curvature of S (DESIGN.md "Offset curves"): a floor meeting a wall, a groove.
-The lattice's top layer then runs backwards there. F2 therefore lowers its height where det J,
-certified per knot cell (spline.jacobian), shows a fold (`limit_offset_folds`), a few rounds;
-build_volume records how many control points were lowered, so the stage can say so.
+The lattice's top layer then runs backwards there. F2 therefore untangles itself where det J,
+certified per knot cell (spline.jacobian), shows a fold (`limit_offset_folds`): it smooths the
+normals round the crease for a few rounds, then lowers the height a little; build_volume records
+how many control points were changed, so the stage can say so.
 """
 
 from __future__ import annotations
@@ -29,9 +30,11 @@ from ..spline.knots import clamped_uniform_knots, greville
 from ..spline.surface import surface_normals
 from ..spline.trivariate import Trivariate
 
-#: Each round of limit_offset_folds scales the heights over a folded cell by this factor, at most
-#: OFFSET_ROUNDS times (0.7 ** 10 = 3%).
-OFFSET_SHRINK, OFFSET_ROUNDS = 0.7, 10
+#: limit_offset_folds: OFFSET_ROUNDS rounds smoothing normals (OFFSET_PASSES neighbour averages
+#: each), then OFFSET_LOWER_ROUNDS scaling heights by OFFSET_SHRINK, never below OFFSET_FLOOR of
+#: the height (lower, a snake crossing a stair's inner corner is pinched to a ribbon, which looks
+#: worse than the fold; lowering alone, tried first, did that).
+OFFSET_ROUNDS, OFFSET_PASSES, OFFSET_LOWER_ROUNDS, OFFSET_SHRINK, OFFSET_FLOOR = 10, 3, 2, 0.7, 0.5
 
 
 def lift_directions(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
@@ -70,35 +73,61 @@ def _lattice(ctrl: np.ndarray, lift: np.ndarray, heights: np.ndarray, w: np.ndar
     return ctrl[:, :, None, :] + (w[None, None, :, None] * heights[:, :, None, None]) * lift[:, :, None, :]
 
 
+def _neighbour_mean(lift: np.ndarray) -> np.ndarray:
+    """(nu, nv, 3) normalised sum of each direction and its 4 neighbours (edges repeated)."""
+    padded = np.pad(lift, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    total = (padded[1:-1, 1:-1] + padded[:-2, 1:-1] + padded[2:, 1:-1]
+             + padded[1:-1, :-2] + padded[1:-1, 2:])
+    length = np.linalg.norm(total, axis=-1, keepdims=True)
+    return np.divide(total, length, out=lift.copy(), where=length > 0)
+
+
 def limit_offset_folds(ctrl: np.ndarray, lift: np.ndarray, knots: tuple, degrees: tuple, height: float,
-                       shrink: float = OFFSET_SHRINK, rounds: int = OFFSET_ROUNDS
-                       ) -> tuple[Trivariate, np.ndarray]:
-    """The F2 volume with its height lowered where the offsets cross (a certified fold).
+                       rounds: int = OFFSET_ROUNDS, shrink: float = OFFSET_SHRINK,
+                       floor: float = OFFSET_FLOOR) -> tuple[Trivariate, np.ndarray, np.ndarray, int]:
+    """The F2 volume untangled where its offsets cross (a certified fold).
 
     ctrl, lift: (nu, nv, 3) S's net and the unit normals n_ij; knots, degrees: of u, v, w.
-    Each round certifies det J per knot cell (spline.jacobian) and multiplies the heights of the
-    control columns acting on a folded or undecided cell by `shrink`: the offset then stays within the concave
-    radius of curvature of S there. Returns (volume, heights (nu, nv) float64).
+    Each round certifies det J per knot cell (spline.jacobian) and, over the control columns
+    acting on a folded or undecided cell (and one more along u), averages each normal with its
+    4 neighbours: the offset turns round a concave crease gradually instead of crossing itself,
+    with its height kept. After `rounds` of that, what still folds has its heights scaled by
+    `shrink` per round, not below floor * height. Returns (volume, lift (nu, nv, 3), heights
+    (nu, nv), number of control points whose normal was smoothed).
     """
     w = greville(knots[2], degrees[2])
     heights = np.full(ctrl.shape[:2], float(height))
+    lift = lift.copy()
+    smoothed = np.zeros(ctrl.shape[:2], dtype=bool)
     tri = Trivariate(_lattice(ctrl, lift, heights, w), knots, degrees)
     u_range, orientation = None, None
-    for _ in range(rounds):  # a loop over rounds; each certifies the cells in question at once
+    for round_ in range(rounds + OFFSET_LOWER_ROUNDS):  # a loop over rounds, each on all cells at once
         bounds = certify_det_jacobian(tri, orientation=orientation, u_range=u_range)
         orientation = bounds.orientation  # the whole volume's, from the first round
-        # det J on the bottom face (w = 0) is h (S_u x S_v) . n, whatever h: lowering mends a
-        # cell only where that face is certified right (its coefficients, w index 0, all > 0)
+        # det J on the bottom face (w = 0) is h (S_u x S_v) . n: a fold there is S's own, not the
+        # offset's; only cells whose bottom face is certified right (w index 0 > 0) are mended
         bottom = (orientation * bounds.coef[..., 0]).reshape(len(bounds.coef), -1).min(axis=1)
         folded = np.isin(bounds.status, (FOLDED, UNCERTAIN)) & (bottom > 0)
         if not folded.any():
             break
-        lower = _supporting(tri, bounds.index[folded])
-        heights[lower] *= shrink
+        mark = _supporting(tri, bounds.index[folded])
+        if round_ < rounds:
+            mark[1:] |= mark[:-1].copy()
+            mark[:-1] |= mark[1:].copy()
+            for _ in range(OFFSET_PASSES):
+                lift[mark] = _neighbour_mean(lift)[mark]
+            smoothed |= mark
+        else:
+            mark &= heights > floor * height * (1 + 1e-9)
+            if not mark.any():
+                break
+            heights[mark] = np.maximum(heights[mark] * shrink, floor * height)
         tri = Trivariate(_lattice(ctrl, lift, heights, w), knots, degrees)
-        rows = np.flatnonzero(lower.any(axis=1))  # the next round checks where these columns act
-        u_range = (float(knots[0][rows[0]]), float(knots[0][rows[-1] + degrees[0] + 1]))
-    return tri, heights
+        rows = np.flatnonzero(mark.any(axis=1))  # the next round checks where these columns act
+        first = max(rows[0] - 1, 0)
+        last = min(rows[-1] + 1, ctrl.shape[0] - 1)
+        u_range = (float(knots[0][first]), float(knots[0][last + degrees[0] + 1]))
+    return tri, lift, heights, int(smoothed.sum())
 
 
 def build_volume(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, degree: int,
@@ -108,8 +137,9 @@ def build_volume(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, deg
     """ctrl (nu, nv, 3) float: the contact surface's control net. Returns F as a Trivariate.
 
     For F2 (`offset`) with limit the height is lowered per control point where the offsets
-    would fold (limit_offset_folds); record, a dict, receives "offset_limited" (control
-    points limited), "offset_min_height" (the lowest height used) and "offset_limited_u"
+    would fold (limit_offset_folds); record, a dict, receives "offset_smoothed" (control points
+    whose normal was smoothed), "offset_limited" (control points lowered), "offset_min_height"
+    (the lowest height used) and "offset_limited_u"
     ([u0, u1] Greville range of the limited points, or None).
     """
     nu, nv, _ = ctrl.shape
@@ -120,14 +150,15 @@ def build_volume(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, deg
     lift = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind, outward)
     knots, degrees = (knots_u, knots_v, knots_w), (pu, pv, pw)
     if kind == "offset" and limit:
-        tri, heights = limit_offset_folds(ctrl, lift, knots, degrees, height)
+        tri, lift, heights, smoothed = limit_offset_folds(ctrl, lift, knots, degrees, height)
     else:
-        heights = np.full((nu, nv), float(height))
+        heights, smoothed = np.full((nu, nv), float(height)), 0
         tri = Trivariate(_lattice(ctrl, lift, heights, w), knots, degrees)
     if record is not None:
         limited = heights < height
         rows = np.flatnonzero(limited.any(axis=1))
         gu = greville(knots_u, pu)
-        record.update(offset_limited=int(limited.sum()), offset_min_height=float(heights.min()),
+        record.update(offset_smoothed=smoothed, offset_limited=int(limited.sum()),
+                      offset_min_height=float(heights.min()),
                       offset_limited_u=[float(gu[rows[0]]), float(gu[rows[-1]])] if rows.size else None)
     return tri

@@ -175,7 +175,9 @@ def test_flat_terrain_only_translates_the_model(tmp_path):
 ])
 def test_bottom_rests_on_analytic_terrain(tmp_path, terrain):
     """A tilted plane and a large sphere: the bottom vertices (w = 0) lie on the terrain's
-    surface within 1e-3 of the model's height (trimesh's closest-point distance)."""
+    surface within 2e-3 of the model's height (trimesh's closest-point distance). The sphere's
+    own facets sag 40 (1 - cos(pi / 720)) = 3.8e-4 = 1.3e-3 h from the round sphere, which is
+    what a smooth contact surface through them follows."""
     import trimesh
 
     text = OBLIQUE.replace("solid floor { plane { size 40 } }", terrain) + (
@@ -186,7 +188,7 @@ def test_bottom_rests_on_analytic_terrain(tmp_path, terrain):
     bottom = placed.mesh.vertices[placed.uvw[:, 2] < 1e-12]
     _, distance, _ = trimesh.proximity.closest_point(trimesh.Trimesh(solid.vertices, solid.faces), bottom)
     height = np.ptp(_scene(text, tmp_path / "m").models[1].mesh.vertices[:, 1])
-    assert len(bottom) > 20 and distance.max() < 1e-3 * height, distance.max()
+    assert len(bottom) > 20 and distance.max() < 2e-3 * height, distance.max()
 
 
 def test_contact_layer_is_the_fitted_surface_through_the_hits(tmp_path):

@@ -127,10 +127,10 @@ def test_offset_folds_at_the_jar_foot_unless_limited(jar_scene, monkeypatch):
     assert report.folded == 0 and report.ok
     det = nd_det(placed.volume, uvw)
     assert np.all(report.orientation * det > 0)
-    # only the columns near the foot were lowered; the rest keeps the full height
+    # only the columns near the foot were lowered (not below half); the rest keeps the full height
     tri = placed.volume
     top = np.linalg.norm(tri.lattice[:, :, -1] - tri.lattice[:, :, 0], axis=-1)
-    assert np.isclose(np.max(top), 0.6) and np.min(top) < 0.6
+    assert np.isclose(np.max(top), 0.6) and 0.3 - 1e-9 <= np.min(top) < 0.6
     assert np.mean(np.isclose(top, 0.6)) > 0.5
 
 
@@ -144,10 +144,12 @@ def test_build_volume_records_the_limit(jar_scene, monkeypatch):
     stage.run_placements(jar_scene())
     stage.run_placements(jar_scene("volume extrude"))
     offset, extrude = records
-    assert offset["offset_limited"] > 0 and offset["offset_min_height"] < 0.6
+    assert offset["offset_smoothed"] > 0
+    assert offset["offset_limited"] > 0 and 0.3 - 1e-9 <= offset["offset_min_height"] < 0.6  # floor 0.5 h
     u0, u1 = offset["offset_limited_u"]
     assert 0.0 < u0 < u1 < 1.0
-    assert extrude == {"offset_limited": 0, "offset_min_height": 0.6, "offset_limited_u": None}
+    assert extrude == {"offset_smoothed": 0, "offset_limited": 0, "offset_min_height": 0.6,
+                       "offset_limited_u": None}
 
 
 def _fold_pixels(image: np.ndarray) -> np.ndarray:

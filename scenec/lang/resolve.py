@@ -321,7 +321,7 @@ class _Resolver:
                                 orthographic=bool(v["orthographic"]))
             except ValueError as exc:
                 self.out.error(self.camera_loc, f"impossible camera: {exc}")
-        paths = self._paths_in_pixels(width, height)
+        paths = self._paths_in_pixels(width, height) if width and height else {}
         placements = self._placements(paths)
         self._check_budget()
         self.out.raise_if_any()

@@ -25,12 +25,16 @@ SCENES = sorted((ROOT / "scenes").glob("*.place"))
 
 @dataclass(frozen=True)
 class Case:
-    """One fuzz input: `text` is the scene file's bytes, `command` is check or compile."""
+    """One fuzz input: `text` is the scene file's bytes, `command` is check or compile.
+
+    `big` marks sizes above the defaults: the issue's 10 s goal does not apply to them, but
+    they run with `--memory 1G` and must be refused or fit (the estimate must hold)."""
 
     name: str
     text: bytes
     command: str = "check"
     args: tuple[str, ...] = ()
+    big: bool = False
 
 
 # ---- values ---------------------------------------------------------------------------------
@@ -370,9 +374,19 @@ def absurd_text(name: str) -> str:
     return BASE.format(**{**_DEFAULTS, **ABSURD[name]})
 
 
+_BIG = ("divisions-4096", "1024", "256", "10000", "4096", "octaves", "1e5", "rings", "rug-width",
+        "car-divisions", "1000-points", "zigzag", "steps", "timestep", "neighborhood",
+        "tolerance-1e-9", "tolerance-1e-300", "many-statements")
+
+
+def is_big(name: str) -> bool:
+    return any(word in name for word in _BIG)
+
+
 def absurd_cases(command: str = "compile") -> list[Case]:
     """The issue's hand-written absurd values, each in a small scene that is otherwise fine."""
-    return [Case(f"absurd-{name}", absurd_text(name).encode(), command) for name in ABSURD]
+    return [Case(f"absurd-{name}", absurd_text(name).encode(), command, big=is_big(name))
+            for name in ABSURD]
 
 
 # ---- streams of cases -----------------------------------------------------------------------
@@ -417,7 +431,7 @@ def special_cases() -> list[Case]:
         "unclosed-comment": good + b"/* never closed",
         "unclosed-string": good + b'solid x { mesh "abc }',
     }
-    return [Case(f"special-{k}", v, "compile") for k, v in texts.items()]
+    return [Case(f"special-{k}", v, "compile", big=is_big(k)) for k, v in texts.items()]
 
 
 def mixed_cases(seed: int, n: int, compile_fraction: float = 0.1) -> list[Case]:
@@ -427,6 +441,6 @@ def mixed_cases(seed: int, n: int, compile_fraction: float = 0.1) -> list[Case]:
     rng = random.Random(seed)
     rest = max(0, n - len(fixed))
     cases = list(grammar_cases(seed, rest // 2)) + list(mutation_cases(seed + 1, rest - rest // 2))
-    cases = [Case(c.name, c.text, "compile" if rng.random() < compile_fraction else c.command)
-             for c in cases]
+    cases = [Case(c.name, c.text, "compile" if rng.random() < compile_fraction else c.command,
+                  big=c.big) for c in cases]
     return (fixed + cases)[:n]

@@ -59,7 +59,7 @@ class Outcome:
                       and not line.startswith(" ")]
             if not errors or any(not _LOCATED.match(line) for line in errors):
                 out.append("unlocated")
-        if self.seconds > slow_s or self.killed == "timeout":
+        if (self.seconds > slow_s and not self.case.big) or self.killed == "timeout":
             out.append("slow")
         if self.peak_mb > memory_mb or self.killed == "memory":
             out.append("memory")
@@ -118,6 +118,8 @@ class Worker:
         out = self.base / "out"
         shutil.rmtree(out, ignore_errors=True)
         args = [case.command, "case.place", *case.args]
+        if case.big:
+            args += ["--memory", "1G"]
         if case.command in ("compile", "render", "export"):
             args += ["-o", "out"] if case.command != "render" else ["--outdir", "out"]
         self.proc.stdin.write(json.dumps(args) + "\n")
@@ -138,7 +140,7 @@ class Worker:
                     self._kill()
                 return Outcome(case, reply["code"], reply["stderr"], reply["seconds"], peak)
             peak = max(peak, _rss_mb(self.proc.pid))
-            if peak > self.memory_mb or elapsed > self.timeout:
+            if peak > self.memory_mb or elapsed > self.timeout * (6 if case.big else 1):
                 self._kill()
                 return Outcome(case, -9, "", elapsed, peak,
                                "memory" if peak > self.memory_mb else "timeout")

@@ -43,8 +43,12 @@ def main(n_points: int = 1_000_000, n_segments: int = 20_000) -> None:
         jac = best_rate(lambda t=tri: t.evaluate_with_jacobian(uvw), n_points)
         ref = best_rate(lambda f=nd: f(uvw), n_points, repeats=3)
         name = "x".join(map(str, shape))
-        rows.append((f"F(uvw) cubic {name}", ours, ref, err))
-        rows.append((f"F and J cubic {name}", jac, ref, np.nan))
+        rows.append((f"F(uvw) cubic {name} (goal 20 M/s, 15x)", ours, ref, err))
+        rows.append((f"F and J cubic {name} (goal 8 M/s)", jac, ref, np.nan))
+        few = uvw[:10]
+        latency = 10 / best_rate(lambda t=tri, few=few: t.evaluate(few), 10, repeats=200)
+        rows.append((f"F(uvw) 10 points {name}: {latency * 1e3:.3f} ms (goal <= 0.1)",
+                     10 / latency, np.nan, np.nan))
         a, b = rng.random((2, n_segments, 3))
         short = a + 0.02 * rng.normal(size=a.shape)
         for label, end in [("random", b), ("short", np.clip(short, 0, 1))]:
@@ -57,10 +61,10 @@ def main(n_points: int = 1_000_000, n_segments: int = 20_000) -> None:
             pieces = compose_line(tri, a, end).segment.size / n_segments
             rows.append((f"compose {label} segs {name} ({pieces:.1f} pieces/seg)",
                          best_rate(compose, n_segments, repeats=3), np.nan, np.nan))
-    print(f"{'benchmark':<46} {'per s':>12} {'NdBSpline/s':>12} {'ratio':>7} {'max err':>9}")
+    print(f"{'benchmark':<58} {'per s':>12} {'NdBSpline/s':>12} {'ratio':>7} {'max err':>9}")
     for label, rate, ref, err in rows:
         ratio = rate / ref if np.isfinite(ref) else np.nan
-        print(f"{label:<46} {rate:>12,.0f} {ref:>12,.0f} {ratio:>7.1f} {err:>9.1e}"
+        print(f"{label:<58} {rate:>12,.0f} {ref:>12,.0f} {ratio:>7.1f} {err:>9.1e}"
               .replace("nan", "  -"))
 
 

@@ -1,0 +1,49 @@
+"""mesh2 writer throughput: the compiled formatter (emit._text) against Python's `%` over the
+flattened array (the writer before it, same bytes), in the same run, at two sizes for linearity.
+
+Run: .venv/bin/python bench/emit.py [max_triangles]. Goal (issue 11): >= 2 M triangles/s, linear.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from scenec.emit._text import float_rows, int_rows
+
+
+def python_rows(array: np.ndarray, fmt: str) -> str:
+    line = "  <" + ",".join([fmt] * array.shape[1]) + ">"
+    return (",\n".join([line] * len(array))) % tuple(array.ravel().tolist())
+
+
+def write(vertices, normals, faces, rows, irows) -> int:
+    return len(rows(vertices)) + len(rows(normals)) + len(irows(faces))
+
+
+def main(max_triangles: int = 1_000_000) -> None:
+    rng = np.random.default_rng(0)
+    float_rows(np.ones((2, 3)))  # load the numba cache
+    int_rows(np.ones((2, 3), dtype=np.int64))
+    print(f"{'triangles':>10} {'ours M tri/s':>13} {'python %':>9} {'ratio':>6}  goal >= 2 M/s")
+    for m in (max_triangles // 4, max_triangles):
+        n = m // 2  # a closed mesh has about half as many vertices as triangles
+        vertices = rng.normal(size=(n, 3))
+        normals = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
+        faces = rng.integers(0, n, size=(m, 3))
+        best = []
+        for rows, irows in [(float_rows, int_rows),
+                            (lambda a: python_rows(a, "%.9g"), lambda a: python_rows(a, "%d"))]:
+            times = []
+            for _ in range(2):
+                start = time.perf_counter()
+                write(vertices, normals, faces, rows, irows)
+                times.append(time.perf_counter() - start)
+            best.append(min(times))
+        print(f"{m:>10,} {m / best[0] / 1e6:>13.2f} {m / best[1] / 1e6:>9.2f} {best[1] / best[0]:>6.1f}")
+
+
+if __name__ == "__main__":
+    main(*(int(x) for x in sys.argv[1:2]))

@@ -86,4 +86,4 @@ def parse_memory(text: str) -> int:
 
 
 def gigabytes(n: float) -> str:
-    return f"{n / (1 << 30):.2f} GB" if n >= 1 << 28 else f"{n / (1 << 20):.0f} MB"
+    return f"{n / (1 << 30):.2f} GB" if n >= 1 << 30 else f"{n / (1 << 20):.0f} MB"

@@ -396,7 +396,13 @@ def parse_file(path: str | Path, display: str | None = None) -> SceneFile:
     """
     path = Path(path)
     reading = _Reading()
-    statements = list(_parse_recursive(path, display or str(path), None, (), reading))
+    display = display or str(path)
+    statements = list(_parse_recursive(path, display, None, (), reading))
+    if not statements and not reading.errors:
+        first = _read(path, display, None).split("\n", 1)[0]
+        reading.errors.append(Diagnostic(Loc(display, 1, 1, 1, first), "the file has no statements",
+                                         "a scene needs at least `camera { location <0, 2, -5> }`"))
+        reading.broken.add("camera")
     return SceneFile(path, tuple(statements), tuple(reading.files),
                      tuple(reading.errors[:MAX_DIAGNOSTICS]), frozenset(reading.broken))
 

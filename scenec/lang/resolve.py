@@ -297,7 +297,7 @@ class _Resolver:
         height = overrides.height or self.image["height"]
         camera = None
         if self.camera_values is None:
-            if not self.broken & {"camera", "*"}:
+            if not self.broken & {"camera", "*"} and (self.sf.statements or not self.sf.errors):
                 first = self.sf.statements[0].loc if self.sf.statements else Loc(
                     self.sf.statements[0].loc.file if self.sf.statements else str(self.sf.path), 1, 1)
                 what = "the scene has no camera" if self.sf.statements else (

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .emit.files import write_all
+from .emit.files import write_set
 from .emit.pov import EmitObject, scene_files
 from .ir import Scene
 
@@ -90,6 +90,6 @@ def compile_scene(scene: Scene, outdir: Path, scene_file: str,
     if export_ffd:
         for p in placed:
             files[outdir / f"{p.placement.name}.ffd.npz"] = ffd_npz(p)
-    write_all(files)
+    write_set(outdir, files)
     pov = outdir / f"{scene.name}.pov"
     return CompileResult(pov, sorted(files), report, placed, warnings)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import ctypes
+import glob
 import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
 from dataclasses import dataclass
@@ -61,20 +64,57 @@ def povray_messages(output: str) -> list[str]:
     return out
 
 
+def _die_with_parent(parent: int):
+    """A preexec_fn: the child gets SIGKILL when scenec dies (Linux prctl PR_SET_PDEATHSIG),
+    so a killed render never leaves povray running."""
+    def setup() -> None:
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):  # not Linux: povray outlives a killed scenec
+            return
+        if os.getppid() != parent:  # the parent died before prctl took effect
+            os.kill(os.getpid(), signal.SIGKILL)
+    return setup
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def remove_orphans(png: Path) -> None:
+    """Delete temporary PNGs of `png` left by renders that were killed (their process is gone)."""
+    for tmp in png.parent.glob(f".{glob.escape(png.name)}.*.png"):
+        pid = tmp.name[len(png.name) + 2:].split(".", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True,
            timeout: float | None = None) -> RenderResult:
     """Render `pov` to `png` atomically (POV-Ray writes a temp file that replaces `png`)."""
-    pov = Path(pov).resolve()
+    pov = Path(pov).absolute()  # not resolved: messages name build/NAME, not the set behind it
     png = Path(png).absolute()
     png.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{png.stem}.", suffix=".png", dir=png.parent)
+    remove_orphans(png)
+    fd, tmp = tempfile.mkstemp(prefix=f".{png.name}.{os.getpid()}.", suffix=".png", dir=png.parent)
     os.close(fd)
     usual_mode(tmp)
     try:
         cmd = povray_command(pov, Path(tmp), width, height, antialias)
         try:
             proc = subprocess.run(cmd, cwd=pov.parent, capture_output=True, text=True,
-                                  timeout=timeout, errors="replace")
+                                  timeout=timeout, errors="replace",
+                                  preexec_fn=_die_with_parent(os.getpid()))
         except subprocess.TimeoutExpired:
             raise PovrayError(f"povray took longer than {timeout:g} s on {pov}") from None
         output = proc.stdout + proc.stderr

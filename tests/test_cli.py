@@ -119,7 +119,10 @@ def test_render_writes_png_of_requested_size(scene, capsys, tmp_path):
     assert str(png) in out
     pixels = read_pixels(png)
     assert pixels.shape == (60, 80, 3)
-    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    # no temporary file anywhere; the only hidden entry is the compiled sets of `b` (emit/files.py)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == [".b.sets"]
+    assert sorted(p.name for p in (tmp_path / ".b.sets").iterdir())[0] == "lock"
+    assert len(list((tmp_path / ".b.sets").iterdir())) == 2
 
 
 @pytest.mark.povray

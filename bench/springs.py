@@ -1,95 +1,133 @@
-"""Mass-spring relaxation on a 128 x 16 contact grid: time to converge, sag over a gap for a
-sweep of stiffness, the final penetration, and a yardstick measured in the same process (a
-sparse direct solve of the unconstrained equilibrium of the same grid), since this machine is
-shared and absolute times are noisy.
+"""Springs (issue 10): the sweep of stiffness x bending x camera elevation x terrain, with the
+invariants each run held or failed, and the solver's time on 128 x 16 and 512 x 64 nets against a
+yardstick measured in the same process (one sparse LU of a 2D Laplacian of the same size), since
+this machine is shared and absolute times are noisy.
 
-    .venv/bin/python bench/springs.py
+    .venv/bin/python bench/springs.py            # scale rows and the sweep (a few minutes)
+    .venv/bin/python bench/springs.py --scale    # scale rows only
 """
 
 from __future__ import annotations
 
+import math
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import splu
 
-from scenec.lang.errors import Collector
+from scenec.compile import compile_scene
 from scenec.lang.parse import SceneFile, parse_text
 from scenec.lang.resolve import resolve
-from scenec.place import stage
-from scenec.place.springs import SpringSettings, relax
-from scenec.raycast import Raycaster
+from scenec.place import springs
 
-GAP = """
-image  { width 640 height 160 }
-camera { location <0, 20, 0>  look_at <0, 0, 0>  angle 40  sky <0, 0, 1>  orthographic }
-light  { location <0, 30, 0> }
-solid floor { plane { size 60 } }
-solid left  { box { corner1 <-7, 0, -2>  corner2 <-1, 1, 2> } }
-solid right { box { corner1 <1, 0, -2>  corner2 <7, 1, 2> } }
-model rug { rug { length 8  width 1  thickness 0.05 } }
-path across { fractions <0.1, 0.5> <0.9, 0.5> }
-place rug along across { volume extrude  height 0.1  span 0 1  samples 256 32  lattice 128 16 2 }
-"""
+TUBE = Path(__file__).resolve().parents[1] / "tests" / "assets" / "tube.obj"
+TERRAINS = {
+    "gap": (("solid left { box { corner1 <-4, 0, -1> corner2 <-0.75, 1.5, 1> } }\n"
+             "solid right { box { corner1 <0.75, 0, -1> corner2 <4, 1.5, 1> } }\n"), 1.5),
+    "stairs": (("solid stairs { stairs { steps 4 width 2 depth 0.8 rise 0.3 } "
+               "translate <-1.6, 0, -1> }\n"), 0.0),
+    "bump": ("solid bump { sphere { center <0, -1.2, 0> radius 1.6 } }\n", 0.0),
+    "table": ("solid table { box { corner1 <-4, 0, -1> corner2 <0.8, 1, 1> } }\n", 1.0),
+    "sphere": ("solid ball { sphere { center <0, 0, 0> radius 1.5 } }\n", 0.0),
+}
 
 
-def _scene():
-    statements = parse_text(GAP, "bench.place")
-    return resolve(SceneFile(Path("bench.place"), statements, ()))
+def _scene_text(terrain: str, elevation: float, springs_keys: str) -> str:
+    e = math.radians(elevation)
+    eye = (0.0, 1.0 + 9.0 * math.sin(e), -9.0 * math.cos(e))
+    return (f"image {{ width 160 height 120 }}\n"
+            f"camera {{ location <{eye[0]:.4f}, {eye[1]:.4f}, {eye[2]:.4f}> look_at <0, 0.8, 0> angle 50 }}\n"
+            "light { location <-10, 20, -10> }\nsolid floor { plane { size 40 } }\n"
+            f"{TERRAINS[terrain][0]}model tube {{ mesh \"{TUBE}\" }}\n"
+            "path across { fractions <0.2, 0.5> <0.8, 0.5> }\n"
+            f"place tube along across {{ span 0 1 {springs_keys} }}\n")
 
 
-def _net(scene):
-    """The fitted 128 x 16 contact net and its directions, exactly as the stage builds them."""
-    captured = {}
-    original = stage.relax
-
-    def spy(ctrl, dirs, raycaster, settings):
-        captured.update(ctrl=ctrl, dirs=dirs, raycaster=raycaster)
-        return original(ctrl, dirs, raycaster, settings)
-
-    stage.relax = spy
-    try:
-        placement = scene.placements[0]
-        springs = {**placement.settings, "springs": {"direction": "ray"}}
-        from dataclasses import replace
-
-        stage.place_one(scene.camera, Raycaster([s.mesh for s in scene.solids]),
-                        replace(placement, settings=springs), Collector())
-    finally:
-        stage.relax = original
-    return captured["ctrl"], captured["dirs"], captured["raycaster"]
+def _compile(text: str, where: Path):
+    where.mkdir(parents=True, exist_ok=True)
+    path = where / "s.place"
+    path.write_text(text)
+    scene = resolve(SceneFile(path, parse_text(text, str(path)), (path,)))
+    return compile_scene(scene, where / "out", "s.place")
 
 
 def _yardstick(nu: int, nv: int) -> float:
-    """Seconds for a sparse direct solve of a 2D Laplacian equilibrium of the same grid."""
     lap = sp.kronsum(sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(nv, nv)),
                      sp.diags([1.0, -2.0, 1.0], [-1, 0, 1], shape=(nu, nu))).tocsc()
-    rhs = np.ones(nu * nv)
     start = time.perf_counter()
-    for _ in range(5):
-        spsolve(lap - 1e-3 * sp.identity(nu * nv, format="csc"), rhs)
-    return (time.perf_counter() - start) / 5
+    splu(lap - 1e-3 * sp.identity(nu * nv, format="csc")).solve(np.ones(nu * nv))
+    return time.perf_counter() - start
+
+
+def scale(tmp: Path) -> None:
+    """relax() alone on the gap's nets, 128 x 16 and 512 x 64 (all masses free and the default
+    neighbourhood)."""
+    from scenec.place import stage
+
+    print(f"{'net':>8} {'neighbourhood':>13} {'seconds':>8} {'x yard':>7} {'iters':>6} {'failed'}")
+    for nu, nv in ((128, 16), (512, 64)):
+        captured = {}
+        original = stage.relax_placement
+
+        def spy(ctrl, *args, captured=captured, original=original, **kw):
+            captured["ctrl"] = ctrl
+            return original(ctrl, *args, **kw)
+
+        stage.relax_placement = spy
+        try:
+            keys = f"lattice {nu} {nv} 2 samples {2 * nu} {2 * nv} springs {{ stiffness 20 }}"
+            text = _scene_text("gap", 35, keys)
+            result = _compile(text, tmp / f"scale{nu}")
+        finally:
+            stage.relax_placement = original
+        camera = result.placed[0].placement  # noqa: F841  (keeps the compile alive for the raycaster)
+        ctrl = captured["ctrl"]
+        scene = resolve(SceneFile(tmp / f"scale{nu}" / "s.place", parse_text(text, "s.place"), ()))
+        from scenec.raycast import Raycaster
+
+        raycaster = Raycaster([s.mesh for s in scene.solids])
+        dirs = scene.camera.toward_eye(ctrl.reshape(-1, 3)).reshape(ctrl.shape)
+        yard = _yardstick(nu, nv)
+        for neighbourhood in (4, 1000):
+            settings = springs.SpringSettings(stiffness=20.0, neighborhood=neighbourhood)
+            start = time.perf_counter()
+            _, report = springs.relax(ctrl, dirs, raycaster, settings, 0.4)
+            seconds = time.perf_counter() - start
+            print(f"{nu:>4}x{nv:<3} {neighbourhood:>13} {seconds:>8.3f} {seconds / yard:>7.1f} "
+                  f"{report['iterations']:>6} {report['failed']}")
+
+
+def sweep(tmp: Path) -> None:
+    print(f"\n{'terrain':>7} {'elev':>4} {'stiff':>6} {'bend':>5} {'belly':>6} {'support':>7} "
+          f"{'median gap':>10} {'secs':>5} failed")
+    for terrain, (_, support) in TERRAINS.items():
+        for elevation in (15, 35, 60):
+            for k in (0, 5, 20, 100):
+                for kb in (0, 2):
+                    keys = f"springs {{ stiffness {k} bending {kb} }}"
+                    where = tmp / f"{terrain}{elevation}{k}{kb}"
+                    result = _compile(_scene_text(terrain, elevation, keys), where)
+                    placed = result.placed[0]
+                    report = placed.report
+                    v = placed.mesh.vertices
+                    middle = np.abs(v[:, 0]) < 0.2
+                    belly = float(v[middle, 1].min()) if middle.any() else np.nan
+                    print(f"{terrain:>7} {elevation:>4} {k:>6g} {kb:>5g} {belly:>6.3f} {support:>7.2f} "
+                          f"{report['contact']['median_gap']:>10.4f} "
+                          f"{report['seconds'].get('springs', 0):>5.2f} "
+                          f"{report['springs']['failed']}")
 
 
 def main() -> None:
-    scene = _scene()
-    ctrl, dirs, raycaster = _net(scene)
-    nu, nv, _ = ctrl.shape
-    yard = _yardstick(nu, nv)
-    gap = (np.abs(ctrl[..., 0]) < 0.2)
-    print(f"contact net {nu} x {nv}; yardstick (sparse solve of the same grid) {yard * 1e3:.1f} ms")
-    print(f"{'stiffness':>10} {'bending':>8} {'seconds':>8} {'x yard':>7} {'steps':>6} {'conv':>5} "
-          f"{'bottom over gap':>16}")
-    for k, kb in ((0.5, 0), (2, 0), (8, 0), (32, 0), (128, 0), (200, 0.01), (1e4, 1e3)):
-        settings = SpringSettings(stiffness=k, bending=kb)
-        relax(ctrl, dirs, raycaster, settings)  # warm caches
-        start = time.perf_counter()
-        out, stats = relax(ctrl, dirs, raycaster, settings)
-        seconds = time.perf_counter() - start
-        print(f"{k:>10g} {kb:>8g} {seconds:>8.3f} {seconds / yard:>7.1f} {stats['steps']:>6} "
-              f"{str(stats['converged']):>5} {out[..., 1][gap].min():>16.3f}")
+    with tempfile.TemporaryDirectory() as name:
+        tmp = Path(name)
+        scale(tmp)
+        if "--scale" not in sys.argv:
+            sweep(tmp)
 
 
 if __name__ == "__main__":

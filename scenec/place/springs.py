@@ -215,8 +215,11 @@ def bounded_minimum(H: sp.csr_matrix, g: np.ndarray, lo: np.ndarray, hi: np.ndar
             rhs = -(g[index] + H[index][:, held] @ s[held])
             s[index] = splu(block, permc_spec="COLAMD").solve(rhs)
         mu = H @ s + g
-        new_lo = free & (mu - c * (s - lo) > 0)
-        new_hi = free & ~new_lo & (c * (s - hi) - mu > 0)
+        # a violation or a pressure below rounding does not move a mass between the sets, or the
+        # iteration can cycle on masses that only just touch
+        tol_mu = 1e-9 * (np.abs(g).max() + 1e-300)
+        new_lo = free & (mu - c * (s - lo) > tol_mu)
+        new_hi = free & ~new_lo & (c * (s - hi) - mu > tol_mu)
         if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
             return s, iteration, True
         key = np.packbits(np.concatenate([new_lo, new_hi])).tobytes()

@@ -73,9 +73,13 @@ def _ours(folder: Path) -> bool:
 
 def _write_into(folder: Path, files: Mapping[str, str | bytes]) -> None:
     for name, data in sorted(files.items()):
-        fd = os.open(folder / name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        _write_file(folder / name, data)
+
+
+def _write_file(path: Path, data: str | bytes) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    with os.fdopen(fd, "wb") as f:
+        f.write(data.encode("utf-8") if isinstance(data, str) else data)
 
 
 def write_set(outdir: Path, files: Mapping[Path, str | bytes]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -143,3 +144,35 @@ def test_keys_lists_every_block_with_defaults(capsys):
     assert any(line.split()[:1] == ["look_at"] and "default <0, 0, 0>" in line
                for line in out.splitlines())
     assert any(line.split()[:1] == ["bending"] and "default 0" in line for line in out.splitlines())
+
+
+def test_bytes_do_not_depend_on_how_the_scene_path_is_typed(scene, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(scene.parent)
+    outs = [tmp_path / "a", tmp_path / "b"]
+    assert run_cli(capsys, "compile", scene.resolve(), "-o", outs[0])[0] == 0
+    assert run_cli(capsys, "compile", scene.name, "-o", outs[1])[0] == 0
+    for name in ("cube.pov", "floor.inc", "cube.inc"):
+        a, b = ((o / name).read_bytes() for o in outs)
+        assert a == b and str(tmp_path).encode() not in a
+
+
+@pytest.mark.parametrize(("args", "reason"), [
+    (["compile", "-o", "FILE"], "is a file, not a folder"),
+    (["render", "-o", "DIR"], "it is a folder"),
+    (["compile", "-o", "RO/out"], "read-only"),
+])
+def test_output_paths_are_checked_before_any_work(scene, capsys, tmp_path, monkeypatch, args, reason):
+    if os.geteuid() == 0 and "RO" in args[-1]:
+        pytest.skip("root writes into read-only folders")
+    (tmp_path / "FILE").write_text("x")
+    (tmp_path / "DIR").mkdir()
+    (tmp_path / "RO").mkdir(mode=0o500)
+    monkeypatch.setattr("scenec.lang.resolve.load_scene", lambda *a: pytest.fail("did the work"))
+    argv = [args[0], scene, args[1], tmp_path / args[2]]
+    code, _, err = run_cli(capsys, *argv)
+    assert code == 1 and reason in err and str(tmp_path / args[2]) in err, err
+
+
+def test_povray_options_get_a_hint(scene, capsys):
+    code, _, err = run_cli(capsys, "render", scene, "+W800")
+    assert code == 2 and "--width" in err

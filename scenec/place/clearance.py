@@ -29,6 +29,7 @@ from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
 from ..spline.surface import surface_eval
 
+_KEEP = 0.3  # weight of the samples that do not dip: they should not move
 _DAMPING = 1e-6  # lambda relative to the largest diagonal of B^T B: a tie-breaker, not a smoother
 
 
@@ -49,13 +50,20 @@ def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[in
 
 
 def _lifts(B: csr_matrix, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Damped least-squares lifts of the control points that the dipping samples touch."""
-    Br = B[rows]
-    cols = np.unique(Br.indices)
-    Br = Br[:, cols]
-    normal = (Br.T @ Br).tocsc()
+    """Lifts of the control points that the dipping samples `rows` touch: least squares on the
+    dipping samples (to their targets) and on every other sample those control points move
+    (to no move, weighted by _KEEP), so the surface rises where it dips and stays put around."""
+    cols = np.unique(B[rows].indices)
+    moved = np.flatnonzero(np.asarray(B[:, cols].sum(axis=1)).ravel() > 0)
+    weight = np.full(len(moved), _KEEP)
+    goal = np.zeros(len(moved))
+    where = np.searchsorted(moved, rows)
+    weight[where], goal[where] = 1.0, target
+    Br = B[moved][:, cols]
+    weighted = Br.multiply(weight[:, None]).tocsr()
+    normal = (weighted.T @ weighted).tocsc()
     damping = _DAMPING * float(normal.diagonal().max())
-    solution = spsolve(normal + damping * identity(len(cols), format="csc"), Br.T @ target)
+    solution = spsolve(normal + damping * identity(len(cols), format="csc"), weighted.T @ (weight * goal))
     lift = np.zeros(B.shape[1])
     lift[cols] = np.atleast_1d(solution)
     return lift

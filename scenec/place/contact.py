@@ -43,6 +43,7 @@ from .sketch import OffsetError, Sketch
 UP = np.array([0.0, 1.0, 0.0])  # scene coordinates are POV-Ray's: y up
 _ROUTE_OVERSAMPLING = 4  # centre rays per u-sample, so hidden stretches are found and resampled
 _SMOOTHING = 4.0  # the route's frame is smoothed over this many half-widths or heights
+_CREASE_DENSITY = 4.0  # extra samples (and so knots) per unit length near a crease
 _JUMP = 6.0  # a route step this many times the pixel step's world length crosses hidden terrain
 
 
@@ -178,17 +179,41 @@ def _bridge_hidden(raycaster: Raycaster, camera: Camera, points: np.ndarray, val
     return merged, merged_values, inserted
 
 
-def _resample(points: np.ndarray, values: list[np.ndarray], n: int):
-    """The route by its arc length: (n,) parameters 0..1, points (n, 3) and each value at them."""
+def _resample(points: np.ndarray, values: list[np.ndarray], n: int, density: np.ndarray | None = None):
+    """The route by its arc length: (n,) arc-length parameters 0..1, points (n, 3) and each
+    value at them. Samples are equally spaced, or spaced inversely to `density` (m,) > 0."""
     steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(steps)])
     if arc[-1] <= 0:
         raise MissError([(0.0, 1.0)], len(points), len(points))
-    target = np.linspace(0.0, arc[-1], n)
+    if density is None:
+        target = np.linspace(0.0, arc[-1], n)
+    else:
+        weight = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * steps)])
+        target = np.interp(np.linspace(0.0, weight[-1], n), weight, arc)
     out = np.stack([np.interp(target, arc, points[:, k]) for k in range(3)], axis=1)
     resampled = [np.stack([np.interp(target, arc, val[:, k]) for k in range(val.shape[1])], axis=1)
                  for val in values]
     return target / arc[-1], out, resampled, float(arc[-1])
+
+
+def _crease_density(points: np.ndarray, hidden: np.ndarray, spread: float) -> np.ndarray:
+    """(m,) sample density along a route (m, 3): 1, and up to 1 + _CREASE_DENSITY within about
+    `spread` of a crease (the route turns by more than surface.SHARP_TURN between neighbouring
+    samples) or of a hidden stretch's ends, where the contact surface needs its knots."""
+    from .surface import SHARP_TURN
+
+    steps = np.diff(points, axis=0)
+    length = np.linalg.norm(steps, axis=1)
+    unit = steps / np.where(length > 0, length, 1.0)[:, None]
+    turn = np.einsum("ij,ij->i", unit[1:], unit[:-1]) < np.cos(np.radians(SHARP_TURN))
+    crease = np.concatenate([[False], turn, [False]])
+    crease |= np.diff(np.concatenate([[False], hidden]).astype(np.int8)) != 0
+    arc = np.concatenate([[0.0], np.cumsum(length)])
+    if not crease.any():
+        return np.ones(len(points))
+    distance = np.abs(arc[:, None] - arc[crease][None, :]).min(axis=1)
+    return 1.0 + _CREASE_DENSITY * np.exp(-0.5 * (distance / spread) ** 2)
 
 
 def _smooth(values: np.ndarray, window: int) -> np.ndarray:
@@ -215,12 +240,26 @@ def _frame(camera: Camera, points: np.ndarray, normals: np.ndarray, window: int,
     normal = _unit(_smooth_nan(normals, window))
     unknown = np.linalg.norm(normal, axis=1) == 0
     normal[unknown] = UP
+    return tangent, *_across(camera, points, tangent, normal)
+
+
+def _across(camera: Camera, points: np.ndarray, tangent: np.ndarray,
+            normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unit normal and across direction b = T x n, both (n, 3), orthogonal to T. Where the
+    route runs along its normal (up a wall the camera saw as a slope, down a sheer drop) T x n
+    says nothing: b there is carried over from the neighbours along the route."""
     across = np.cross(tangent, normal)
-    weak = np.linalg.norm(across, axis=1) < 0.2  # the route runs along its normal (a sheer drop)
-    if weak.any():
-        across[weak] = np.cross(tangent[weak], camera.toward_eye(points[weak]))
+    weak = np.linalg.norm(across, axis=1) < 0.3
+    if weak.all():
+        across = np.cross(tangent, camera.toward_eye(points))
+    elif weak.any():
+        index = np.arange(len(points))
+        across = _unit(across)
+        for k in range(3):  # the three components, not a loop over the route
+            across[weak, k] = np.interp(index[weak], index[~weak], across[~weak, k])
+        across -= np.einsum("ij,ij->i", across, tangent)[:, None] * tangent
     across = _unit(across)
-    return tangent, _unit(np.cross(across, tangent)), across
+    return _unit(np.cross(across, tangent)), across
 
 
 def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tuple[str, float],
@@ -252,19 +291,28 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     route, _ = _drop(raycaster, route - wobble[:, None] * across, normal,
                      reach=np.abs(wobble) + 2.0 * d)
     frame = np.column_stack([normal, across, carried[:, 3:]])
-    u, points, (frame,), length = _resample(route, [frame], nu)
+    density = _crease_density(route, hidden, 0.5 * max(d, height))
+    u, points, (frame,), length = _resample(route, [frame], nu, density)
     normal, across, route_u, missed_u = frame[:, :3], frame[:, 3:6], frame[:, 6], frame[:, 7] > 0.5
     window_u = max(1, int(round(window_t * nu / len(route))) | 1)
     tangent = _unit(_smooth(np.gradient(points, axis=0), window_u))
-    across = _unit(np.cross(tangent, normal))
-    normal = _unit(np.cross(across, tangent))
+    normal, across = _across(camera, points, tangent, normal)
     # v runs the way the sketch's normal N points in the image, as the paper's strip does
     ahead, _ = camera.project(points + 1e-3 * d * across)
     here, _ = camera.project(points)
     _, sketch_normal, _ = sketch.evaluate(route_u)
     if np.nansum(np.einsum("ij,ij->i", ahead - here, sketch_normal)) < 0:
         across = -across
-    _check_offset(camera, points, tangent, across, u, d, length, kind)
+    # Eq. 4's cusps: an error where the sketch bends in the image more tightly than the strip is
+    # wide (the paper's check) and the strip on the terrain folds there too; a sketch that only
+    # looks sharp where it crosses a stair nose seen from the side folds nothing
+    uniform = np.linspace(0.0, 1.0, nu)
+    order = np.argsort(route_u, kind="stable")
+    half_px_route = d * pixels_per_world_unit(camera, points)
+    try:
+        sketch.check_offset(uniform, np.interp(uniform, route_u[order], half_px_route[order]))
+    except OffsetError:
+        _check_offset(camera, points, normal, u, d, length, kind)
     v = np.linspace(0.0, 1.0, nv)
     offsets = (2.0 * v - 1.0) * d
     strip = points[:, None, :] + offsets[None, :, None] * across[:, None, :]
@@ -280,17 +328,35 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
                        ~ok.reshape(shape2), d, half_px)
 
 
-def _check_offset(camera: Camera, points: np.ndarray, tangent: np.ndarray, across: np.ndarray,
-                  u: np.ndarray, d: float, length: float, kind: str) -> None:
+def _check_offset(camera: Camera, points: np.ndarray, normal: np.ndarray, u: np.ndarray, d: float,
+                  length: float, kind: str) -> None:
     """Raise OffsetError where the strip's sides P +- d b fold over (Eq. 4's cusps, on the
-    terrain): the route turns sideways with a radius under d."""
-    ds = length / max(len(points) - 1, 1)
-    bend = np.abs(np.einsum("ij,ij->i", np.gradient(tangent, axis=0), across)) / ds
+    terrain): the route turns sideways, in the terrain's tangent plane, with a radius under d.
+
+    The strip lies on the terrain, not in the image, so the check is there too: a sketch that
+    bends sharply in the image where it crosses a stair nose seen from the side does not fold
+    the strip. The turn is measured between the route's directions a half-width before and after
+    each sample, both projected on the tangent plane there, so that going over a crease (a
+    stair nose, a cliff's edge) does not read as a sideways turn."""
+    n = len(points)
+    ds = length / max(n - 1, 1)
+    k = max(1, int(round(d / ds)))
+    if n <= 2 * k:
+        return
+    tangent = _unit(np.gradient(points, axis=0))
+    before, after = tangent[: n - 2 * k], tangent[2 * k:]
+    middle = normal[k: n - k]
+    before = before - np.einsum("ij,ij->i", before, middle)[:, None] * middle
+    after = after - np.einsum("ij,ij->i", after, middle)[:, None] * middle
+    turn = np.abs(np.arctan2(np.einsum("ij,ij->i", np.cross(before, after), middle),
+                             np.einsum("ij,ij->i", before, after)))
+    bend = turn / (2 * k * ds)
     worst = int(np.argmax(bend))
     if bend[worst] * d >= 1.0:
-        pixel, _ = camera.project(points[worst][None])
-        scale = float(pixels_per_world_unit(camera, points[worst][None])[0]) if kind == "px" else 1.0
-        raise OffsetError(float(u[worst]), pixel[0], scale / bend[worst], scale * d,
+        at = points[k + worst][None]
+        pixel, _ = camera.project(at)
+        scale = float(pixels_per_world_unit(camera, at)[0]) if kind == "px" else 1.0
+        raise OffsetError(float(u[k + worst]), pixel[0], scale / bend[worst], scale * d,
                           unit="px" if kind == "px" else "world")
 
 

@@ -383,6 +383,21 @@ def is_big(name: str) -> bool:
     return any(word in name for word in _BIG)
 
 
+_NUMBER_LITERAL = re.compile(rb"(?<![A-Za-z0-9_.])[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+
+
+def has_big_numbers(text: bytes, above: float = 999.0) -> bool:
+    """Whether any number in the scene exceeds `above`: no example scene has one, so such a
+    case may ask for sizes above the defaults (the issue's 10 s goal is for default sizes)."""
+    for m in _NUMBER_LITERAL.finditer(text):
+        try:
+            if abs(float(m.group(0))) > above:
+                return True
+        except ValueError:
+            continue
+    return False
+
+
 def absurd_cases(command: str = "compile") -> list[Case]:
     """The issue's hand-written absurd values, each in a small scene that is otherwise fine."""
     return [Case(f"absurd-{name}", absurd_text(name).encode(), command, big=is_big(name))
@@ -395,7 +410,7 @@ def grammar_cases(seed: int, n: int, command: str = "check") -> Iterator[Case]:
     rng = random.Random(seed)
     for i in range(n):
         text = random_scene(rng, absurd=rng.choice((0.0, 0.05, 0.2, 0.5)))
-        yield Case(f"grammar-{seed}-{i}", text.encode(), command)
+        yield Case(f"grammar-{seed}-{i}", text.encode(), command, big=has_big_numbers(text.encode()))
 
 
 def mutation_cases(seed: int, n: int, command: str = "check") -> Iterator[Case]:
@@ -409,7 +424,7 @@ def mutation_cases(seed: int, n: int, command: str = "check") -> Iterator[Case]:
                 data = mutate_bytes(rng, data)
         else:
             data = mutate_tokens(rng, data.decode(), rng.randint(1, 3)).encode()
-        yield Case(f"mutation-{seed}-{i}-{stem}", data, command)
+        yield Case(f"mutation-{seed}-{i}-{stem}", data, command, big=has_big_numbers(data))
 
 
 def special_cases() -> list[Case]:

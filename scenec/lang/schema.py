@@ -12,6 +12,7 @@ from typing import Any
 
 from ..geometry import shapes
 from ..keys import REQUIRED, Key
+from . import limits
 from .errors import Collector, did_you_mean
 from .parse import Item, Value
 
@@ -257,24 +258,26 @@ def shape_keys(spec: shapes.ShapeSpec) -> dict[str, Key]:
 
 # ---- the blocks ---------------------------------------------------------------------------
 
+_FAR = limits.MAX_COORDINATE
+
 IMAGE = {
     "width": Key("int", 640, 1, 16384, "image width in pixels"),
     "height": Key("int", 480, 1, 16384, "image height in pixels"),
 }
 CAMERA = {
-    "location": Key("vec3", REQUIRED, doc="where the eye is"),
-    "look_at": Key("vec3", (0.0, 0.0, 0.0), doc="the point at the image centre"),
+    "location": Key("vec3", REQUIRED, -_FAR, _FAR, doc="where the eye is"),
+    "look_at": Key("vec3", (0.0, 0.0, 0.0), -_FAR, _FAR, doc="the point at the image centre"),
     "angle": Key("float", 60.0, 0.001, 179.0, "horizontal field of view, degrees"),
-    "sky": Key("vec3", (0.0, 1.0, 0.0), doc="which way is up in the image"),
+    "sky": Key("vec3", (0.0, 1.0, 0.0), -_FAR, _FAR, doc="which way is up in the image"),
     "orthographic": Key("flag", False, doc="parallel projection with the same image area at look_at"),
     "perspective": Key("flag", False, doc="the default projection"),
 }
 LIGHT = {
-    "location": Key("vec3", REQUIRED, doc="point light position"),
-    "color": Key("vec3", (1.0, 1.0, 1.0), 0.0, doc="light colour (may exceed 1)"),
+    "location": Key("vec3", REQUIRED, -_FAR, _FAR, doc="point light position"),
+    "color": Key("vec3", (1.0, 1.0, 1.0), 0.0, 1e3, doc="light colour (may exceed 1)"),
     "shadowless": Key("flag", False, doc="casts no shadows"),
 }
-FINISH = {name: Key("float", None, 0.0, doc=f"POV-Ray finish `{name}`")
+FINISH = {name: Key("float", None, 0.0, 1e6, doc=f"POV-Ray finish `{name}`")
           for name in ("ambient", "diffuse", "specular", "roughness", "phong", "phong_size",
                        "reflection", "brilliance", "metallic", "emission")}
 APPEARANCE = {

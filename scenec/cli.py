@@ -215,9 +215,7 @@ class OutputError(Exception):
 def _writable_folder(folder: Path, what: str) -> None:
     """Raise OutputError unless `folder` is (or can be made as) a writable folder."""
     probe = folder
-    while not probe.exists():
-        if probe.is_symlink():
-            raise OutputError(f"{what} `{folder}`: `{probe}` is a broken link")
+    while not probe.exists():  # a broken link is fine: a compile replaces the link
         if probe.parent == probe:
             break
         probe = probe.parent

@@ -281,8 +281,9 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     d = float(np.median(amount / pixels_per_world_unit(camera, route))) if kind == "px" else float(amount)
     spacing = length / (len(route) - 1)
     window = max(1, int(round(_SMOOTHING * max(d, height) / spacing)) | 1)
-    window_t = max(1, int(round(2.0 * d / spacing)) | 1)
-    tangent, normal, across = _frame(camera, route, carried[:, :3], window, window_t)
+    # the frame's across direction follows the route's heading over the same window as the
+    # normal: a staircase is a slope whose across direction does not turn at every riser
+    tangent, normal, across = _frame(camera, route, carried[:, :3], window, window)
     # the sideways jumps of a route seen obliquely over hidden risers are not the user's: the
     # route is straightened across, near hidden stretches only, so sketched bends stay put
     hidden = ~np.isfinite(carried[:, 0])
@@ -290,13 +291,13 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     wobble = near_hidden[:, 0] * np.einsum("ij,ij->i", route - _smooth(route, window), across)
     route, _ = _drop(raycaster, route - wobble[:, None] * across, normal,
                      reach=np.abs(wobble) + 2.0 * d)
-    frame = np.column_stack([normal, across, carried[:, 3:]])
+    frame = np.column_stack([normal, across, carried[:, 3:], near_hidden[:, 0]])
     density = _crease_density(route, hidden, 0.5 * max(d, height))
     u, points, (frame,), length = _resample(route, [frame], nu, density)
     normal, across, route_u, missed_u = frame[:, :3], frame[:, 3:6], frame[:, 6], frame[:, 7] > 0.5
-    window_u = max(1, int(round(window_t * nu / len(route))) | 1)
-    tangent = _unit(_smooth(np.gradient(points, axis=0), window_u))
-    normal, across = _across(camera, points, tangent, normal)
+    seen = frame[:, 8] == 0  # far from any hidden stretch
+    across = _unit(across - np.einsum("ij,ij->i", across, normal)[:, None] * normal)
+    normal = _unit(normal)
     # v runs the way the sketch's normal N points in the image, as the paper's strip does
     ahead, _ = camera.project(points + 1e-3 * d * across)
     here, _ = camera.project(points)
@@ -312,7 +313,7 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     try:
         sketch.check_offset(uniform, np.interp(uniform, route_u[order], half_px_route[order]))
     except OffsetError:
-        _check_offset(camera, points, normal, u, d, length, kind)
+        _check_offset(camera, points, normal, seen, u, d, length, kind)
     v = np.linspace(0.0, 1.0, nv)
     offsets = (2.0 * v - 1.0) * d
     strip = points[:, None, :] + offsets[None, :, None] * across[:, None, :]
@@ -328,8 +329,8 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
                        ~ok.reshape(shape2), d, half_px)
 
 
-def _check_offset(camera: Camera, points: np.ndarray, normal: np.ndarray, u: np.ndarray, d: float,
-                  length: float, kind: str) -> None:
+def _check_offset(camera: Camera, points: np.ndarray, normal: np.ndarray, seen: np.ndarray,
+                  u: np.ndarray, d: float, length: float, kind: str) -> None:
     """Raise OffsetError where the strip's sides P +- d b fold over (Eq. 4's cusps, on the
     terrain): the route turns sideways, in the terrain's tangent plane, with a radius under d.
 
@@ -337,7 +338,8 @@ def _check_offset(camera: Camera, points: np.ndarray, normal: np.ndarray, u: np.
     bends sharply in the image where it crosses a stair nose seen from the side does not fold
     the strip. The turn is measured between the route's directions a half-width before and after
     each sample, both projected on the tangent plane there, so that going over a crease (a
-    stair nose, a cliff's edge) does not read as a sideways turn."""
+    stair nose, a cliff's edge) does not read as a sideways turn. Only the stretches the camera
+    sees (`seen`, (n,) bool) are checked: across a hidden one the route is a guess."""
     n = len(points)
     ds = length / max(n - 1, 1)
     k = max(1, int(round(d / ds)))
@@ -350,7 +352,7 @@ def _check_offset(camera: Camera, points: np.ndarray, normal: np.ndarray, u: np.
     after = after - np.einsum("ij,ij->i", after, middle)[:, None] * middle
     turn = np.abs(np.arctan2(np.einsum("ij,ij->i", np.cross(before, after), middle),
                              np.einsum("ij,ij->i", before, after)))
-    bend = turn / (2 * k * ds)
+    bend = np.where(seen[k: n - k], turn / (2 * k * ds), 0.0)  # a hidden stretch's turn is a guess
     worst = int(np.argmax(bend))
     if bend[worst] * d >= 1.0:
         at = points[k + worst][None]

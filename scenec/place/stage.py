@@ -23,9 +23,10 @@ from .checks import extrude_shear, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points
 from .contact import ContactGrid, MissError, drape
 from .deform import deform, model_to_uvw
+from .folds import check_folds, fold_warnings
 from .sketch import OffsetError, Sketch
 from .springs import relax_placement
-from .surface import fit_contact_surface
+from .surface import fit_contact_surface, round_concave
 from .volume import build_volume
 
 Progress = Callable[[str], None]
@@ -80,89 +81,144 @@ def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, f
             float(max(0.0, -np.median(bound))))
 
 
+class _Run:
+    """One placement's bookkeeping: seconds per stage, and warnings printed and reported."""
+
+    def __init__(self, placement: ir.Placement, out: Collector):
+        self.placement, self.out = placement, out
+        self.timings: dict[str, float] = {}
+        self.warnings: list[dict] = []
+        self._clock = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.timings[name] = round(now - self._clock, 4)
+        self._clock = now
+
+    def warn(self, key: str | None, message: str, hint: str = "") -> None:
+        """A located warning at the `place` line's key (or the line itself), also in report.json."""
+        loc = self.placement.setting_locs.get(key, self.placement.loc) if key else self.placement.loc
+        self.out.warn(loc, f"place `{self.placement.name}`: {message}", hint)
+        self.warnings.append({"message": message, "hint": hint})
+
+
+def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sketch: Sketch,
+             half_width: tuple[str, float], height: float) -> ContactGrid:
+    s = placement.settings
+    try:
+        return drape(camera, raycaster, sketch, half_width, height, s["samples"], s["on_miss"])
+    except OffsetError as exc:
+        loc = placement.setting_locs.get("width", placement.loc)
+        raise SceneError([Diagnostic(loc, str(exc), "use a smaller `width`, or sketch a gentler "
+                                     "bend there")]) from None
+    except MissError as exc:
+        hint = "move the path onto the terrain" + ("" if s["on_miss"] != "error" else
+                                                    ", or set `on_miss floor` or `on_miss extend`")
+        raise SceneError([Diagnostic(placement.loc, f"path `{placement.path.name}`: {exc}",
+                                     hint)]) from None
+
+
+def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, half_width, height):
+    """§3.2's relaxation of the contact surface (springs.py), when the placement asks for it."""
+    s = run.placement.settings
+    ctrl, report, warnings = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
+                                             s["springs"], s["volume"], height,
+                                             world_width=half_width[0] == "world")
+    for message, hint in warnings:
+        run.warn("springs", message, hint)
+    return ctrl, report
+
+
+def _span(run: _Run, ctrl, knots_u, knots_v, pu, pv, length: float) -> tuple[float, float]:
+    """Where the model lies along u: the `span` key, or its own length from the start."""
+    s = run.placement.settings
+    if s["span"] is not None:
+        return tuple(s["span"])
+    u, arc = _arc_length_u(ctrl, knots_u, knots_v, pu, pv)
+    if length > arc[-1]:
+        run.warn(None, f"model `{run.placement.model.name}` ({length:.3g} long) is longer than the "
+                 f"path on the terrain ({arc[-1]:.3g}); it is squeezed to fit",
+                 "sketch a longer path, or set `span 0 1` to say so")
+        return (0.0, 1.0)
+    return (0.0, float(np.interp(length, arc, u)))
+
+
+def _refine(run: _Run, volume: Trivariate, model: Mesh, uvw: np.ndarray):
+    """§4.2's certified refinement (refine/), when the placement asks for it."""
+    from .refine import refine
+
+    model, uvw, report = refine(volume, model, uvw, run.placement.settings["refine"])
+    if not report.get("converged", True):
+        run.warn("refine", "refinement stopped at its round or triangle cap with "
+                 f"{report.get('edges_over_tolerance', '?')} edges over the tolerance",
+                 "raise `tolerance`, or give the model more triangles to start with")
+    return model, uvw, report
+
+
+def _volume_warnings(run: _Run, record: dict) -> None:
+    if record.get("offset_limited") or record.get("offset_smoothed"):
+        u0, u1 = record.get("offset_limited_u") or (0.0, 1.0)
+        run.warn("height", f"volume offset: normals smoothed at {record.get('offset_smoothed', 0)} and "
+                 f"the height lowered to {record['offset_min_height']:.3g} at {record['offset_limited']} "
+                 f"control points (u {u0:.2f}..{u1:.2f}) so the volume does not fold",
+                 "lower `height`, or sketch the path over gentler terrain")
+
+
 def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
               out: Collector) -> Placed:
+    """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2)."""
     s = placement.settings
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[name] = round(now - clock, 4)
-        clock = now
-
+    run = _Run(placement, out)
     model = placement.model.mesh
     triangles_in = len(model.faces)
     low, high = model.bounds
     extent = high - low
     half_width = s["width"] or ("world", float(max(extent[2], 1e-6)) / 2.0)
     height = s["height"] or float(max(extent[1], 1e-6))
-    at = placement.setting_locs
     sketch = Sketch.through(placement.path.pixels)
-    lap("sketch")
-    try:
-        grid = drape(camera, raycaster, sketch, half_width, height, s["samples"], s["on_miss"])
-    except OffsetError as exc:
-        raise SceneError([Diagnostic(at.get("width", placement.loc), str(exc),
-                                     "use a smaller `width`, or sketch a gentler bend there")]) from None
-    except MissError as exc:
-        raise SceneError([Diagnostic(placement.loc, f"path `{placement.path.name}`: {exc}",
-                                     "move the path onto the terrain, or set `on_miss floor` "
-                                     "or `on_miss extend`")]) from None
-    lap("contact")
+    run.lap("sketch")
+    grid = _contact(camera, raycaster, placement, sketch, half_width, height)
+    run.lap("contact")
     nu, nv, nw = _lattice_shape(s)
     degree = s["degree"]
     pu, pv = min(degree, nu - 1), min(degree, nv - 1)
-    # §3.1: chord length along u on the middle row, arc length along v (surface_grid_params)
-    ctrl, knots_u, knots_v, sharp = fit_contact_surface(grid.points, nu, nv, pu, pv)
-    lap("surface")
+    ctrl, knots_u, knots_v, _ = fit_contact_surface(grid.points, nu, nv, pu, pv)
+    run.lap("surface")
     springs_report = None
     if s["springs"] is not None:
-        ctrl, springs_report, springs_warnings = relax_placement(
-            ctrl, knots_u, knots_v, pu, pv, camera, raycaster, s["springs"], s["volume"], height,
-            world_width=half_width[0] == "world")
-        for message, hint in springs_warnings:
-            out.warn(at.get("springs", placement.loc), message, hint)
-        lap("springs")
+        ctrl, springs_report = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
+                                        half_width, height)
+        run.lap("springs")
     outward = outward_at_control_points(grid.u, grid.normals, knots_u, pu, nv)
+    rounded = 0
+    if s["volume"] == "offset":  # Eq. 6 folds where S bends concavely more tightly than h
+        ctrl, rounded = round_concave(ctrl, outward, height)
     ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward, raycaster,
                                                     s["clearance"] * height)
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
-    lap("clearance")
+    run.lap("clearance")
+    volume_record: dict = {}
     volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s["volume"], nw,
-                          outward=outward)
-    lap("volume")
+                          record=volume_record, outward=outward)
+    _volume_warnings(run, volume_record)
+    run.lap("volume")
     # x -> u, z -> v, y -> w keeps the model unmirrored when (F_u x F_v) . F_w < 0
     _, jac = volume.evaluate_with_jacobian(np.array([[0.5, 0.5, 0.0]]))
     flip_v = bool(np.dot(np.cross(jac[0, :, 0], jac[0, :, 1]), jac[0, :, 2]) > 0)
-    if s["span"] is not None:
-        span = tuple(s["span"])
-    else:
-        u, arc = _arc_length_u(ctrl, knots_u, knots_v, pu, pv)
-        length = float(extent[0])
-        if length > arc[-1]:
-            out.warn(placement.loc, f"model `{placement.model.name}` ({length:.3g} long) is "
-                     f"longer than the path on the terrain ({arc[-1]:.3g}); it is squeezed to fit",
-                     "sketch a longer path, or set `span 0 1` to say so")
-            span = (0.0, 1.0)
-        else:
-            span = (0.0, float(np.interp(length, arc, u)))
+    span = _span(run, ctrl, knots_u, knots_v, pu, pv, float(extent[0]))
     uvw, A = model_to_uvw(model, span, flip_v)
+    run.lap("map")
     refine_report = None
     if s["refine"] is not None:
-        from .refine import refine
-
-        lap("map")
-        model, uvw, refine_report = refine(volume, model, uvw, s["refine"])
-        if not refine_report.get("converged", True):
-            out.warn(at.get("refine", placement.loc), "refinement stopped at its round or triangle "
-                     f"cap with {refine_report.get('edges_over_tolerance', '?')} edges over the tolerance",
-                     "raise `tolerance`, or give the model more triangles to start with")
-        lap("refine")
+        model, uvw, refine_report = _refine(run, volume, model, uvw)
+        run.lap("refine")
     mesh = deform(volume, model, uvw, A)
-    lap("deform")
+    run.lap("deform")
+    folds = check_folds(volume, span, camera, model_uvw=uvw)
+    for message, hint in fold_warnings(folds, s["volume"]):
+        run.warn("height", message, hint)
+    run.lap("folds")
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
     skin, findings = skin_contact(mesh, uvw, grid.u, grid.normals, raycaster, camera, height)
     shear = None
@@ -170,8 +226,8 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         shear, sheared = extrude_shear(volume, grid.u, grid.normals, span, camera)
         findings += [sheared] if sheared else []
     for finding in findings:
-        out.warn(placement.loc, f"place `{placement.name}`: {finding.text()}", finding.hint)
-    lap("probe")
+        run.warn(None, finding.text(), finding.hint)
+    run.lap("probe")
     report = {
         "model": placement.model.name, "path": placement.path.name,
         "line": placement.loc.line if placement.loc else None,
@@ -186,11 +242,13 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         "contact": {"largest_gap": gap, "median_gap": median_gap,
                     "largest_penetration": probe_penetration,
                     "surface_penetration": penetration, "control_points_lifted": lifted,
+                    "control_points_rounded": rounded,
                     "skin": skin, "extrude_shear_degrees": shear},
-        "warnings": [f.as_dict() for f in findings],
+        "folds": folds.as_dict(), "volume_limits": volume_record,
         "springs": springs_report,
         "refine": refine_report,
-        "seconds": timings,
+        "warnings": run.warnings,
+        "seconds": run.timings,
     }
     return Placed(placement, mesh, volume, uvw, sketch, grid, span, report)
 

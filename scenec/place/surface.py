@@ -61,3 +61,41 @@ def fit_contact_surface(points: np.ndarray, nu: int, nv: int, pu: int, pv: int):
     schoenberg = schoenberg.reshape(nv, nu, 3).transpose(1, 0, 2)
     blended = weight[:, None, None] * schoenberg + (1.0 - weight[:, None, None]) * ctrl
     return blended, knots_u, knots_v, weight
+
+
+def round_concave(ctrl: np.ndarray, outward: np.ndarray, radius: float,
+                  rounds: int = 200) -> tuple[np.ndarray, int]:
+    """Fill the contact surface's concave bends tighter than `radius` (an F2 volume of height h
+    folds where S's concave radius of curvature is under h, Eq. 6), by raising control points.
+
+    ctrl, outward: (nu, nv, 3) the net and each point's outward (terrain) normal. A point whose
+    control polygon bends toward the outward side (concave: the foot of a riser, the floor of a
+    gap) with a curvature 8 ((P[i-1] + P[i+1]) / 2 - P[i]) . n / (|P[i-1] - P[i]| + |P[i+1] - P[i]|)^2
+    over 1 / radius moves half-way to the middle of its neighbours' chord, along u and along v,
+    round after round, so the corner becomes an arc the volume's height fits in; convex bends (a
+    stair nose) keep their shape. Returns the net and the number of points raised."""
+    ctrl = ctrl.copy()
+    raised = np.zeros(ctrl.shape[:2], dtype=bool)
+    for _ in range(rounds):  # relaxation rounds, each over the whole net at once
+        move = np.zeros_like(ctrl)
+        for axis in (0, 1):
+            if ctrl.shape[axis] < 3:
+                continue
+            p = np.moveaxis(ctrl, axis, 0)
+            n = np.moveaxis(outward, axis, 0)[1:-1]
+            before, here, after = p[:-2], p[1:-1], p[2:]
+            toward = 0.5 * (before + after) - here
+            rise = np.einsum("...k,...k->...", toward, n)
+            spread = np.linalg.norm(before - here, axis=-1) + np.linalg.norm(after - here, axis=-1)
+            tight = (rise > 0) & (8.0 * rise > spread ** 2 / radius)
+            step = np.zeros_like(p)
+            step[1:-1] = np.where(tight[..., None], 0.5 * toward, 0.0)
+            step = np.moveaxis(step, 0, axis)
+            move = np.where((np.linalg.norm(step, axis=-1) > np.linalg.norm(move, axis=-1))[..., None],
+                            step, move)
+        moving = np.linalg.norm(move, axis=-1) > 1e-9 * max(radius, 1.0)
+        if not moving.any():
+            break
+        raised |= moving
+        ctrl += move
+    return ctrl, int(raised.sum())

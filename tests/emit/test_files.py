@@ -2,7 +2,7 @@
 leaves the old complete set or the new complete set in `build/NAME`, never a mix, no temporary
 file in it, and no `povray` running; two compiles into one folder end with one complete set.
 
-The default run kills a few times; the `slow` tests kill 50 times each.
+The default run kills a few times; the `slow` tests (SCENEC_SLOW=1) kill 50 times each.
 """
 
 from __future__ import annotations
@@ -91,6 +91,7 @@ def test_kills_during_compile_leave_one_complete_set(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("SCENEC_SLOW"), reason="set SCENEC_SLOW=1 to run")
 def test_many_kills_during_compile(tmp_path):
     _kill_compiles(tmp_path, kills=50, seed=2)
 
@@ -171,6 +172,7 @@ def test_kills_during_render_leave_no_povray_and_no_temp(tmp_path):
 
 @pytest.mark.povray
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("SCENEC_SLOW"), reason="set SCENEC_SLOW=1 to run")
 def test_many_kills_during_render(tmp_path):
     _kill_renders(tmp_path, kills=50, seed=4)
 

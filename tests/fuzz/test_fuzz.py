@@ -2,12 +2,13 @@
 
 Each case runs through `scenec.cli.main` in one guarded worker process (runner.py) and must end
 with exit 0 or 1, no traceback, every error line located `file:line:col`, under 10 s and 1 GB,
-and no library warning. `./run fuzz N` runs N cases and prints the table; the `slow` test here
+and no library warning. `./run fuzz N` runs N cases and prints the table; the `slow` test here (SCENEC_SLOW=1)
 runs more of them.
 """
 
 from __future__ import annotations
 
+import os
 import re
 
 import pytest
@@ -58,6 +59,7 @@ def test_fast_slice():
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("SCENEC_SLOW"), reason="set SCENEC_SLOW=1 to run")
 def test_big_slice():
     cases = list(grammar_cases(101, 1500)) + list(mutation_cases(102, 1500))
     cases += [Case(c.name, c.text, "compile") for c in list(grammar_cases(103, 200))]

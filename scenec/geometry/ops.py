@@ -10,9 +10,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from scenec.geometry.mesh import Mesh
 
@@ -112,6 +109,10 @@ def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     Returns (index, first): (n,) int64 new index of every old vertex, and (k,) int64 the old
     index of each group's first member (its representative), in order of first appearance.
     """
+    from scipy.sparse import coo_matrix  # imported here: scipy.spatial costs ~0.2-0.5 s to import
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
     n = len(vertices)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))

@@ -16,7 +16,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from scenec.geometry import ops
 from scenec.geometry.mesh import Mesh
@@ -272,6 +271,8 @@ def _build_dodecahedron(p: dict) -> Mesh:
     ring = np.array([[0.0, a / g, b * g] for a in (-1, 1) for b in (-1, 1)])
     points = np.concatenate([cube, ring, np.roll(ring, 1, axis=1), np.roll(ring, 2, axis=1)])
     points *= p["radius"] / 3.0**0.5
+    from scipy.spatial import ConvexHull  # imported here: only the dodecahedron needs scipy.spatial
+
     faces = ConvexHull(points).simplices.astype(np.int64)
     cross = ops.face_cross(points, faces)
     inward = np.einsum("ij,ij->i", cross, points[faces].mean(axis=1)) < 0

@@ -176,3 +176,9 @@ def test_output_paths_are_checked_before_any_work(scene, capsys, tmp_path, monke
 def test_povray_options_get_a_hint(scene, capsys):
     code, _, err = run_cli(capsys, "render", scene, "+W800")
     assert code == 2 and "--width" in err
+
+
+def test_missing_scene_file_names_it_without_the_include_hint(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "check", tmp_path / "nope.place")
+    assert code == 1 and "no such file" in err and "nope.place" in err
+    assert "include" not in err

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 import re
 from dataclasses import dataclass, field
@@ -335,19 +336,39 @@ def parse_recovering(text: str, file: str = "<string>"
     statements: list[Statement] = []
     errors: list[Diagnostic] = []
     broken: set[str] = set()
-    for start, end in statement_spans(text):
-        chunk = text[start:end]
-        cb = _Builder(file, lines, *_line_col(text, start))
+
+    def piece(a: int, b: int, alone: bool) -> bool:
+        """Parse text[a:b]; on an error, report it (when `alone`) and return False."""
+        cb = _Builder(file, lines, *_line_col(text, a))
         try:
-            statements.extend(_flatten(cb, _parser().parse(chunk)))
+            statements.extend(_flatten(cb, _parser().parse(text[a:b])))
         except lark.exceptions.LarkError as exc:
-            errors.extend(_syntax_error(cb, chunk, exc).diagnostics)
-            head = re.match(r"\s*([A-Za-z_]\w*)(?:\s+([A-Za-z_]\w*))?", chunk)
-            if head:
-                broken.update(g for g in head.groups() if g)
+            if alone:
+                errors.extend(_syntax_error(cb, text[a:b], exc).diagnostics)
+                head = re.match(r"\s*([A-Za-z_]\w*)(?:\s+([A-Za-z_]\w*))?", text[a:b])
+                broken.update(g for g in (head.groups() if head else ()) if g)
+            return False
         errors.extend(cb.errors)
-        if len(errors) >= MAX_DIAGNOSTICS:
+        return True
+
+    spans = statement_spans(text)
+    starts = [a for a, _ in spans]
+    i = 0
+    # Parse the rest of the file in one go; at an error, the statements before the failing one
+    # are parsed together and the failing one alone, so a file costs O(errors) parses.
+    while i < len(spans) and len(errors) < MAX_DIAGNOSTICS:
+        try:
+            _parser().parse(text[starts[i]:])
+            piece(starts[i], len(text), True)
             break
+        except lark.exceptions.LarkError as exc:
+            at = starts[i] + _error_offset(exc, len(text) - starts[i])
+        j = max(i, bisect.bisect_right(starts, at) - 1)
+        if j > i and not piece(starts[i], starts[j], False):
+            for k in range(i, j):
+                piece(*spans[k], True)
+        piece(*spans[j], True)
+        i = j + 1
     return tuple(statements), errors, frozenset(broken)
 
 
@@ -359,6 +380,15 @@ def _flatten(b: _Builder, tree: Tree):
                                                                     b.tok_loc(tok)))
         else:
             yield b.statement(node)
+
+
+def _error_offset(exc: lark.exceptions.LarkError, end: int) -> int:
+    """Where in the parsed text lark stopped (its end for an unexpected end of file)."""
+    if isinstance(exc, lark.exceptions.UnexpectedCharacters):
+        return exc.pos_in_stream
+    tok = getattr(exc, "token", None)
+    start = getattr(tok, "start_pos", None)
+    return start if isinstance(start, int) else end
 
 
 def decode(data: bytes, file: str) -> str:

@@ -96,8 +96,11 @@ def write_set(outdir: Path, files: Mapping[Path, str | bytes]) -> None:
             raise ValueError(f"{path} is not directly inside {outdir}")
         names[Path(path).name] = data
     outdir.parent.mkdir(parents=True, exist_ok=True)
-    if outdir.is_dir() and not outdir.is_symlink() and not _ours(outdir):
-        write_all(files)
+    real = Path(os.path.abspath(outdir))
+    here = Path.cwd()
+    if (outdir.is_dir() and not outdir.is_symlink()
+            and (not _ours(outdir) or real == here or real in here.parents)):
+        write_all(files)  # a folder with other things, or the one we stand in: file by file
         return
     store = sets_folder(outdir)
     store.mkdir(exist_ok=True)

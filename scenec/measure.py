@@ -304,10 +304,13 @@ def measure(model_vertices: np.ndarray, model_faces: np.ndarray, placed_vertices
             ffd: dict | None = None, tube: bool = False, samples: int = 20000) -> dict:
     """Every metric of one placement (see the module docstring); `tube` adds the ring metrics.
 
-    model_vertices (n, 3), model_faces (m, 3), placed_vertices (n, 3) in the same order,
-    placed_faces (m, 3) (the emitted winding), ffd the `--export-ffd` arrays or None.
+    model_vertices (n, 3), model_faces (m, 3), placed_vertices (n', 3) whose first n are the
+    model's in the same order (refinement appends the vertices it adds), placed_faces (m', 3)
+    (the emitted winding), ffd the `--export-ffd` arrays or None. The per-vertex metrics (ring
+    radius, length, stretch) use the model's own vertices; the skin metrics use the whole mesh.
     """
     placed = trimesh.Trimesh(placed_vertices, placed_faces, process=False)
+    all_placed, placed_vertices = placed_vertices, placed_vertices[: len(model_vertices)]
     out: dict = {}
     bottom = ring_bottoms(model_vertices, height) if tube else (None, None)
     out.update(rest(model_vertices, placed, terrains, height, *bottom))
@@ -319,6 +322,6 @@ def measure(model_vertices: np.ndarray, model_faces: np.ndarray, placed_vertices
     out.update(edge_stretch(model_vertices, placed_vertices, model_faces))
     if ffd is not None:
         out.update(folds(ffd, model_vertices))
-    out["piercing"] = int(len(piercing_edges(placed_vertices, placed_faces)))
+    out["piercing"] = int(len(piercing_edges(all_placed, placed_faces)))
     out["piercing_model"] = int(len(piercing_edges(model_vertices, model_faces)))
     return out

@@ -6,7 +6,7 @@ from .. import ir
 from ..lang import schema
 from ..lang.errors import Collector
 from ..lang.parse import Statement
-from ..lang.schema import REQUIRED, Key
+from ..lang.schema import Key
 
 PLACE = {
     "width": Key("length", None, 0.0, 1e6, doc="half-width d across the path: world units at the hit "
@@ -40,10 +40,11 @@ SPRINGS = {
                      "normal as the paper does for `volume offset`"),
 }
 REFINE = {
-    "tolerance": Key("float", REQUIRED, 1e-6, 1e6, doc="largest certified distance of a deformed edge "
-                     "from its straight chord, world units"),
-    "method": Key("enum", "maxerror", choices=("maxerror", "midpoint"),
-                  doc="split at the farthest Bezier control point (§4.2) or at the midpoint [10]"),
+    "tolerance": Key("float", None, 1e-6, 1e6, doc="largest certified distance of a deformed edge "
+                     "from its straight chord, world units (default: 1% of the height)"),
+    "method": Key("enum", "maxerror", choices=("maxerror", "midpoint", "off"),
+                  doc="split at the farthest Bezier control point (§4.2), at the midpoint [10], "
+                  "or not at all; every placement is refined unless `refine { method off }`"),
     "faces": Key("bool", False, doc="also bound and refine the interior of faces"),
 }
 

@@ -143,11 +143,18 @@ def _span(run: _Run, ctrl, knots_u, knots_v, pu, pv, length: float) -> tuple[flo
     return (0.0, float(np.interp(length, arc, u)))
 
 
-def _refine(run: _Run, volume: Trivariate, model: Mesh, uvw: np.ndarray):
-    """§4.2's certified refinement (refine/), when the placement asks for it."""
+DEFAULT_REFINE_TOLERANCE = 0.01  # of the height: every placement is refined this finely by default
+
+
+def _refine(run: _Run, volume: Trivariate, model: Mesh, uvw: np.ndarray, height: float):
+    """§4.2's certified refinement (refine/): a model's long triangles bend with the volume
+    (a box car over a bump cuts into it otherwise), to `tolerance` or 1% of the height."""
     from .refine import refine
 
-    model, uvw, report = refine(volume, model, uvw, run.placement.settings["refine"])
+    keys = dict(run.placement.settings["refine"] or {"method": "maxerror", "faces": False})
+    if keys.get("tolerance") is None:
+        keys["tolerance"] = DEFAULT_REFINE_TOLERANCE * height
+    model, uvw, report = refine(volume, model, uvw, keys)
     if not report.get("converged", True):
         run.warn("refine", "refinement stopped at its round or triangle cap with "
                  f"{report.get('edges_over_tolerance', '?')} edges over the tolerance",
@@ -210,8 +217,8 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     uvw, A = model_to_uvw(model, span, flip_v)
     run.lap("map")
     refine_report = None
-    if s["refine"] is not None:
-        model, uvw, refine_report = _refine(run, volume, model, uvw)
+    if (s["refine"] or {}).get("method") != "off":
+        model, uvw, refine_report = _refine(run, volume, model, uvw, height)
         run.lap("refine")
     mesh = deform(volume, model, uvw, A)
     run.lap("deform")

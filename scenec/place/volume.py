@@ -42,7 +42,10 @@ def lift_directions(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     """(nu, nv, 3) unit V_ij per control point: toward the eye (F1) or the normal (F2).
 
     F2's normals are turned to the side of `outward` (nu, nv, 3), the terrain's outside under
-    each control point (contact.py: the camera does not see all of it), or toward the eye."""
+    each control point (contact.py: the camera does not see all of it), or toward the eye. With
+    `outward` (the placement stage's case) F2 lifts every column of control points across the
+    strip along their mean normal: the model bends with the terrain along the path and keeps its
+    cross-section across it, where the paper's per-point normals would fan it out or squeeze it."""
     toward_eye = camera.toward_eye(ctrl)
     if kind == "extrude":
         return toward_eye
@@ -54,6 +57,11 @@ def lift_directions(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     normals[flip] *= -1
     degenerate = np.linalg.norm(normals, axis=-1) == 0
     normals[degenerate] = side[degenerate]
+    if outward is not None:
+        # one lift per column across the strip: offsets along each point's own normal fan out
+        # over a ridge and crowd in a trough, so a tube's round cross-section would not stay round
+        mean = normals.mean(axis=1, keepdims=True)
+        normals = np.broadcast_to(mean / np.linalg.norm(mean, axis=-1, keepdims=True), normals.shape).copy()
     return normals
 
 

@@ -137,17 +137,20 @@ def test_offset_folds_at_the_jar_foot_unless_limited(jar_scene, monkeypatch):
 def test_build_volume_records_the_limit(jar_scene, monkeypatch):
     records = []
 
-    def recording(*args, **kwargs):
+    def recording(*args, record=None, **kwargs):
         records.append({})
         return volume.build_volume(*args, **kwargs, record=records[-1])
     monkeypatch.setattr(stage, "build_volume", recording)
     stage.run_placements(jar_scene())
     stage.run_placements(jar_scene("volume extrude"))
     offset, extrude = records
+    # the jar's foot is untangled by smoothing the normals there; the height is lowered only
+    # where smoothing is not enough, and never below half of it
     assert offset["offset_smoothed"] > 0
-    assert offset["offset_limited"] > 0 and 0.3 - 1e-9 <= offset["offset_min_height"] < 0.6  # floor 0.5 h
-    u0, u1 = offset["offset_limited_u"]
-    assert 0.0 < u0 < u1 < 1.0
+    assert 0.3 - 1e-9 <= offset["offset_min_height"] <= 0.6
+    if offset["offset_limited"]:
+        u0, u1 = offset["offset_limited_u"]
+        assert 0.0 < u0 < u1 < 1.0
     assert extrude == {"offset_smoothed": 0, "offset_limited": 0, "offset_min_height": 0.6,
                        "offset_limited_u": None}
 

@@ -194,7 +194,7 @@ SUBSET = [
            "axis -8.5%, 366 folded vertices, 223 piercing edges"),
     _xfail("stairs_a/side/tube/offset", "rest median 6.2 / p95 74, ring radius error mean 26 / max 129, "
            "axis -10.5%, 461 folded vertices, 328 piercing edges"),
-    _xfail("bump/e35/car/offset", "penetration 39 (7.9% of the skin inside the bump), axis -7.8%"),
+    "bump/e35/car/offset",  # issue 9's car over a bump, seen front-left: the far side is hidden
     _xfail("jar/e35/tube/offset", "penetration 15, ring radius error max 43, axis +7.4%, "
            "15 folded vertices, 33 piercing edges"),
     _xfail("rug_edge/e35/snake/offset", "penetration 21-34 into the rug, rest median 10, radius error "

@@ -27,9 +27,8 @@ from scipy.sparse.linalg import spsolve
 
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
-from ..spline.surface import surface_eval
 
-_KEEP = 0.3  # weight of the samples that do not dip: they should not move
+_KEEP = 0.3  # weight of the samples that do not dip (halved each round): they should not move
 _DAMPING = 1e-6  # lambda relative to the largest diagonal of B^T B: a tie-breaker, not a smoother
 
 
@@ -49,21 +48,19 @@ def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[in
     return count_u, count_v
 
 
-def _lifts(B: csr_matrix, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
+def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, keep: float) -> np.ndarray:
     """Lifts of the control points that the dipping samples `rows` touch: least squares on the
     dipping samples (to their targets) and on every other sample those control points move
-    (to no move, weighted by _KEEP), so the surface rises where it dips and stays put around."""
-    cols = np.unique(B[rows].indices)
-    moved = np.flatnonzero(np.asarray(B[:, cols].sum(axis=1)).ravel() > 0)
-    weight = np.full(len(moved), _KEEP)
-    goal = np.zeros(len(moved))
-    where = np.searchsorted(moved, rows)
-    weight[where], goal[where] = 1.0, target
-    Br = B[moved][:, cols]
-    weighted = Br.multiply(weight[:, None]).tocsr()
-    normal = (weighted.T @ weighted).tocsc()
+    (to no move, weighted by `keep`), so the surface rises where it dips and stays put around.
+
+    gram: B^T B (CSC), computed once: the normal matrix is keep^2 B^T B + (1 - keep^2) B_r^T B_r
+    over the touched columns, so only the dipping rows B_r are multiplied each round."""
+    Br = B[rows]
+    cols = np.unique(Br.indices)
+    Br = Br[:, cols]
+    normal = (keep**2 * gram[cols][:, cols] + (1.0 - keep**2) * (Br.T @ Br)).tocsc()
     damping = _DAMPING * float(normal.diagonal().max())
-    solution = spsolve(normal + damping * identity(len(cols), format="csc"), weighted.T @ (weight * goal))
+    solution = spsolve(normal + damping * identity(len(cols), format="csc"), Br.T @ target)
     lift = np.zeros(B.shape[1])
     lift[cols] = np.atleast_1d(solution)
     return lift
@@ -83,14 +80,14 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     v = np.linspace(0.0, 1.0, count_v)
     Bu, Bv = basis_matrix(knots_u, pu, u), basis_matrix(knots_v, pv, v)
     B = kron(csr_matrix(Bu), csr_matrix(Bv), format="csr")  # row a * len(v) + b, column i * nv + j
-    uu, vv = np.meshgrid(u, v, indexing="ij")
-    directions = _unit(surface_eval(outward, knots_u, knots_v, pu, pv, uu.ravel(), vv.ravel()))
+    gram = (B.T @ B).tocsr()
+    directions = _unit(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
     flat_out = outward.reshape(-1, 3)
     raised = np.zeros(nu * nv, dtype=bool)
     best = (np.inf, ctrl, raised)
     stalled = 0
-    for _ in range(max_rounds):  # rounds of lifting, not a loop over points
-        points = surface_eval(ctrl, knots_u, knots_v, pu, pv, uu.ravel(), vv.ravel())
+    for round_ in range(max_rounds):  # rounds of lifting, not a loop over points
+        points = B @ ctrl.reshape(-1, 3)
         depth = raycaster.offset_bounds(points, directions)  # > 0: inside
         penetration = float(max(0.0, np.nanmax(np.where(np.isfinite(depth), depth, 0.0))))
         if penetration < best[0]:
@@ -101,7 +98,8 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
         if penetration <= tolerance or stalled >= 3:
             break
         rows = np.flatnonzero(depth > 0)
-        lift = np.clip(_lifts(B, rows, depth[rows] + 0.5 * tolerance), 0.0, 2.0 * penetration)
+        keep = _KEEP * 0.5**round_  # the last few dips: lift them, whatever it costs around
+        lift = np.clip(_lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, keep), 0.0, 2.0 * penetration)
         raised |= lift > 1e-12
         ctrl = ctrl + (lift[:, None] * flat_out).reshape(nu, nv, 3)
     penetration, ctrl, raised = best

@@ -131,10 +131,42 @@ def rest(model_vertices: np.ndarray, placed: trimesh.Trimesh, terrains: list[Ter
     inside = inside_depth(points, terrains) > 0
     supported = (drop <= height) | (along <= height) | inside
     distance = np.where(inside, 0.0, _nearest(terrains, points))
-    d = np.abs(distance - expected)[supported] / height * 100.0
+    flat = flat_support(terrains, points, height)
+    d = np.abs(distance - expected)[supported & flat] / height * 100.0
     return {"rest_median": float(np.median(d)) if d.size else float("nan"),
             "rest_p95": float(np.percentile(d, 95)) if d.size else float("nan"),
-            "rest_points": int(d.size), "unsupported": int((~supported).sum())}
+            "rest_points": int(d.size), "unsupported": int((~supported).sum()),
+            "not_flat": int((supported & ~flat).sum())}
+
+
+def flat_support(terrains: list[Terrain], points: np.ndarray, height: float,
+                 tolerance: float = 0.02) -> np.ndarray:
+    """(n,) bool: the terrain nearest each point is flat within h around it (the issue's "flat
+    supports"): probes dropped onto the terrain at four points h away in its tangent plane land
+    within `tolerance` h of that plane. Next to a crease (a riser's foot, a bump's edge) a model
+    of height h cannot lie flat, and its rest is not measured there."""
+    best = np.full(len(points), np.inf)
+    foot = np.zeros_like(points)
+    normal = np.zeros_like(points)
+    for t in terrains:
+        if not len(points):
+            break
+        closest, distance, triangle = trimesh.proximity.closest_point(t.mesh, points)
+        nearer = distance < best
+        best[nearer], foot[nearer] = distance[nearer], closest[nearer]
+        normal[nearer] = t.mesh.face_normals[triangle[nearer]]
+    normal *= np.where(np.einsum("ij,ij->i", points - foot, normal) < 0, -1.0, 1.0)[:, None]
+    helper = np.where(np.abs(normal[:, 1:2]) < 0.9, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
+    first = np.cross(normal, helper)
+    first /= np.maximum(np.linalg.norm(first, axis=1, keepdims=True), 1e-300)
+    second = np.cross(normal, first)
+    flat = np.ones(len(points), dtype=bool)
+    for offset in (first, -first, second, -second):  # four probes, each over all points at once
+        start = foot + height * offset + height * normal
+        hit = _first_hit(terrains, start, -normal)
+        off_plane = np.abs(hit - height)
+        flat &= np.isfinite(hit) & (off_plane <= tolerance * height)
+    return flat
 
 
 def penetration(placed: trimesh.Trimesh, terrains: list[Terrain], height: float,

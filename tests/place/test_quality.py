@@ -65,7 +65,17 @@ def test_tube_past_an_edge_is_unsupported(tube):
     table = trimesh.creation.box(bounds=[[-5, -1, -2], [3, 0, 2]])
     terrains = [m.terrain(table.vertices, table.faces)]
     r = m.rest(vertices, trimesh.Trimesh(vertices, faces, process=False), terrains, H)
-    assert r["rest_points"] == 31 and r["unsupported"] == 30  # rings at x <= 3 of x = 0, 0.1, ... 6
+    # rings at x <= 3 of x = 0, 0.1, ... 6 are supported; those within h of the edge are not on
+    # flat support (the rest targets are for flat supports) and are counted apart
+    assert r["rest_points"] + r["not_flat"] == 31 and r["unsupported"] == 30
+    assert 3 <= r["not_flat"] <= 5
+
+
+def test_flat_support_is_the_plane_h_around():
+    table = trimesh.creation.box(bounds=[[-5, -1, -2], [3, 0, 2]])
+    terrains = [m.terrain(table.vertices, table.faces)]
+    points = np.array([[1.0, 0.01, 0.0], [2.8, 0.01, 0.0], [0.0, 0.01, 1.9], [2.0, 0.01, 0.0]])
+    assert m.flat_support(terrains, points, H).tolist() == [True, False, False, True]
 
 
 @pytest.mark.parametrize("solid", ["plane", "box"])

@@ -17,7 +17,6 @@ from ..camera import Camera
 from ..geometry.mesh import Mesh
 from ..lang.errors import Collector, Diagnostic, SceneError
 from ..raycast import Raycaster
-from ..spline.surface import surface_eval
 from ..spline.trivariate import Trivariate
 from .checks import extrude_shear, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points
@@ -54,9 +53,12 @@ def _lattice_shape(settings: dict) -> tuple[int, int, int]:
     return max(p + 1, min(nu_s // 2, 64)), max(p + 1, min(nv_s // 2, 8)), 2
 
 
-def _arc_length_u(ctrl, knots_u, knots_v, pu, pv, n: int = 1025) -> tuple[np.ndarray, np.ndarray]:
+def _arc_length_u(volume: Trivariate, n: int = 1025) -> tuple[np.ndarray, np.ndarray]:
+    """(u (n,), arc length (n,)) along the volume's middle line F(u, 1/2, 1/2): the model's own
+    length is kept at its mid-height, its neutral axis (a tube wrapped round a jar keeps its
+    axis's length; its belly on the jar is shorter, its back longer)."""
     u = np.linspace(0.0, 1.0, n)
-    pts = surface_eval(ctrl, knots_u, knots_v, pu, pv, u, np.full(n, 0.5))
+    pts = volume.evaluate(np.stack([u, np.full(n, 0.5), np.full(n, 0.5)], axis=1))
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     return u, s
 
@@ -129,12 +131,12 @@ def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, half_
     return ctrl, report
 
 
-def _span(run: _Run, ctrl, knots_u, knots_v, pu, pv, length: float) -> tuple[float, float]:
+def _span(run: _Run, volume: Trivariate, length: float) -> tuple[float, float]:
     """Where the model lies along u: the `span` key, or its own length from the start."""
     s = run.placement.settings
     if s["span"] is not None:
         return tuple(s["span"])
-    u, arc = _arc_length_u(ctrl, knots_u, knots_v, pu, pv)
+    u, arc = _arc_length_u(volume)
     if length > arc[-1]:
         run.warn(None, f"model `{run.placement.model.name}` ({length:.3g} long) is longer than the "
                  f"path on the terrain ({arc[-1]:.3g}); it is squeezed to fit",
@@ -213,7 +215,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     # x -> u, z -> v, y -> w keeps the model unmirrored when (F_u x F_v) . F_w < 0
     _, jac = volume.evaluate_with_jacobian(np.array([[0.5, 0.5, 0.0]]))
     flip_v = bool(np.dot(np.cross(jac[0, :, 0], jac[0, :, 1]), jac[0, :, 2]) > 0)
-    span = _span(run, ctrl, knots_u, knots_v, pu, pv, float(extent[0]))
+    span = _span(run, volume, float(extent[0]))
     uvw, A = model_to_uvw(model, span, flip_v)
     run.lap("map")
     refine_report = None

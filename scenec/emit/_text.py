@@ -213,23 +213,34 @@ def _int_rows(values, n_cols):
     return buf[:pos]
 
 
-def float_rows(array: np.ndarray) -> str:
+def float_rows_bytes(array: np.ndarray) -> memoryview:
     """Rows of a finite (n, k) float array as `  <a,b,c>` lines joined by `,\\n`, each number as
-    `%.9g` writes it. ValueError for non-finite values."""
+    `%.9g` writes it, as ASCII bytes (a view of the compiled layout's buffer, not copied).
+    ValueError for non-finite values."""
     array = np.asarray(array, dtype=np.float64)
     if array.size == 0:
-        return ""
+        return memoryview(b"")
     flat = np.ascontiguousarray(array).ravel()
     if not np.isfinite(flat).all():
         raise ValueError("float_rows needs finite values")
     D, X = _digits(flat)
-    return str(memoryview(_float_rows(np.signbit(flat), D, X, array.shape[1])), "ascii")
+    return memoryview(_float_rows(np.signbit(flat), D, X, array.shape[1]))
+
+
+def int_rows_bytes(array: np.ndarray) -> memoryview:
+    """Rows of an (n, k) integer array as `  <i,j,k>` lines joined by `,\\n` (`%d`), as bytes."""
+    array = np.asarray(array)
+    if array.size == 0:
+        return memoryview(b"")
+    flat = np.ascontiguousarray(array, dtype=np.int64).ravel()
+    return memoryview(_int_rows(flat, array.shape[1]))
+
+
+def float_rows(array: np.ndarray) -> str:
+    """float_rows_bytes as text."""
+    return str(float_rows_bytes(array), "ascii")
 
 
 def int_rows(array: np.ndarray) -> str:
-    """Rows of an (n, k) integer array as `  <i,j,k>` lines joined by `,\\n` (`%d`)."""
-    array = np.asarray(array)
-    if array.size == 0:
-        return ""
-    flat = np.ascontiguousarray(array, dtype=np.int64).ravel()
-    return str(memoryview(_int_rows(flat, array.shape[1])), "ascii")
+    """int_rows_bytes as text."""
+    return str(int_rows_bytes(array), "ascii")

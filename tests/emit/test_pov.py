@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 import scenec
-from scenec.emit.pov import EmitObject, drop_degenerate_faces, mesh2_include, texture_text
+from scenec.emit.pov import (
+    EmitObject,
+    drop_degenerate_faces,
+    identifier,
+    mesh2_include,
+    mesh2_include_bytes,
+    texture_text,
+)
 from scenec.geometry.mesh import Mesh
 from scenec.ir import Appearance
 
@@ -45,6 +52,37 @@ def test_mesh2_layout():
     assert normals == "0,0,1"  # unit length on output
     assert "  <0.100000001,0.100000001,0.100000001>" not in text  # %.9g of 0.1 is 0.1
     assert "  <0.1,0.1,0.1>" in text
+
+
+def _python_rows(array, fmt: str) -> str:
+    line = "  <" + ",".join([fmt] * array.shape[1]) + ">"
+    return (",\n".join([line] * len(array))) % tuple(array.ravel().tolist())
+
+
+def test_include_bytes_match_python_formatting():
+    """The bytes path against the text the writer built before it: Python's `%` for every row,
+    one f-string, UTF-8 (a non-ASCII origin and scene name included)."""
+    rng = np.random.default_rng(11)
+    v = rng.normal(size=(300, 3)) * 10.0 ** rng.integers(-6, 7, size=(300, 1))
+    mesh = Mesh(v, rng.integers(0, 300, size=(500, 3)), rng.normal(size=(300, 3)))
+    obj = EmitObject("snäke", mesh, Appearance(), "model `snäke` from ü.place:4")
+    faces = drop_degenerate_faces(mesh)
+    normals = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)
+    ident = identifier(obj.name)
+    guard = f"scenec_inc_{ident[len('scenec_'):]}"
+    n, m = len(v), len(faces)
+    expected = (
+        f"// scenec {scenec.__version__}: {obj.origin}\n"
+        f"// {m} triangles, {n} vertices. Generated from ü.place; do not edit.\n"
+        f"#ifndef ({guard})\n#declare {guard} = 1;\n#local scenec_saved_version = version;\n"
+        f"#version 3.7;\n#declare {ident} = mesh2 {{\n"
+        f"  vertex_vectors {{\n  {n},\n{_python_rows(v, '%.9g')}\n  }}\n"
+        f"  normal_vectors {{\n  {n},\n{_python_rows(normals, '%.9g')}\n  }}\n"
+        f"  face_indices {{\n  {m},\n{_python_rows(faces, '%d')}\n  }}\n"
+        "}\n#version scenec_saved_version;\n#end\n"
+    ).encode()
+    assert mesh2_include_bytes(obj, "ü.place") == expected
+    assert mesh2_include(obj, "ü.place") == expected.decode("utf-8")
 
 
 def test_non_finite_vertices_are_refused():

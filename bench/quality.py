@@ -289,7 +289,7 @@ def marks(r: dict) -> dict[str, bool | None]:
 def table(rows: list[tuple[str, dict]]) -> str:
     width = max([len(n) for n, _ in rows] + [10])
     lines = [f"{'cell':<{width}} " + " ".join(f"{h:>{len(fmt.format(0)) + 1}}" for _, h, fmt, _ in COLUMNS)
-             + "  verdict"]
+             + "  verdict  warnings"]
     for name, r in rows:
         if "error" in r:
             lines.append(f"{name:<{width}} ERROR {r['error']}")
@@ -300,9 +300,18 @@ def table(rows: list[tuple[str, dict]]) -> str:
             value = r.get(key)
             text = "-" if value is None else fmt.format(value)
             cols.append(text.rjust(len(fmt.format(0))) + ("*" if m[key] is False else " "))
-        verdict = "FAIL" if any(v is False for v in m.values()) else "PASS"
-        lines.append(f"{name:<{width}} " + " ".join(cols) + f"  {verdict}")
+        lines.append(f"{name:<{width}} " + " ".join(cols) + f"  {verdict(r)}  {r.get('warnings', 0)}")
     return "\n".join(lines)
+
+
+def verdict(r: dict) -> str:
+    """PASS; FAIL, with a located warning saying so; SILENT: a quality target missed (seconds
+    aside: the machine's load decides those) and not one warning printed: what issue 9 forbids."""
+    m = marks(r)
+    if not any(v is False for v in m.values()):
+        return "PASS"
+    quality = any(v is False for k, v in m.items() if k != "seconds")
+    return "SILENT" if quality and not r.get("warnings") else "FAIL"
 
 
 def contact_sheets(rows: list[tuple[str, dict]], folder: Path) -> list[Path]:
@@ -361,6 +370,9 @@ def main(argv: list[str] | None = None) -> int:
         print(table(rows))
         failing = sum(1 for _, r in rows if "error" in r or any(v is False for v in marks(r).values()))
         print(f"{len(rows) - failing} of {len(rows)} cells meet every target")
+        silent = [n for n, r in rows if "error" not in r and verdict(r) == "SILENT"]
+        named = (": " + ", ".join(silent)) if silent else ""
+        print(f"{len(silent)} cells miss a target without a warning{named}")
         if args.render:
             for sheet in contact_sheets(rows, args.render):
                 print(f"wrote {sheet}")

@@ -447,6 +447,8 @@ def _read(path: Path, display: str, at: Loc | None) -> str:
         raise SceneError.at(at, f"`{display}` is a folder, not a scene file") from None
     except OSError as exc:
         raise SceneError.at(at, f"cannot read `{display}`: {exc.strerror or exc}") from None
+    except ValueError:  # a NUL character in the name
+        raise SceneError.at(at, "the file name contains a NUL character") from None
     return decode(data, display)
 
 

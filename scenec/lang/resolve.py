@@ -193,6 +193,27 @@ class _Resolver:
             return False
         return True
 
+    def _sizes_in_range(self, spec: shapes.ShapeSpec, params: dict, items, loc: Loc) -> bool:
+        """Every number of a shape within the coordinate limit, and every positive size (a
+        parameter that must not be negative) at least limits.MIN_EXTENT: builders that weld,
+        hull or drop degenerate triangles fail or stall on sizes POV-Ray cannot draw anyway."""
+        at = {item.key: item.loc for item in items}
+        ok = True
+        for name, key in spec.params.items():
+            value = params.get(name)
+            if key.kind not in ("float", "vec2", "vec3", "vec2s", "vecs") or value is None:
+                continue
+            flat = np.abs(np.asarray(value, dtype=np.float64).ravel())
+            if flat.size and flat.max() > limits.MAX_COORDINATE:
+                self.out.error(at.get(name, loc), f"`{name}` is beyond the coordinate limit "
+                               f"{limits.MAX_COORDINATE:g}")
+                ok = False
+            elif key.kind == "float" and key.min == 0 and 0 < value < limits.MIN_EXTENT:
+                self.out.error(at.get(name, loc), f"`{name}` {value:g} is below the smallest "
+                               f"size, {limits.MIN_EXTENT:g}", "use a larger size and `scale` it")
+                ok = False
+        return ok
+
     def _affordable(self, kind: str, shape_kind: str, params: dict, loc: Loc) -> bool:
         """Estimate the shape's triangles and bytes before building it (limits.py)."""
         triangles = limits.shape_triangles(shape_kind, params)
@@ -230,13 +251,18 @@ class _Resolver:
         n_errors = len(self.out.errors)
         params = schema.read_block(f"`{shape.kind}`", shape.items, schema.shape_keys(spec),
                                    self.out, shape.loc)
-        if len(self.out.errors) > n_errors or not self._affordable(kind, shape.kind, params, shape.loc):
+        if (len(self.out.errors) > n_errors or not self._sizes_in_range(spec, params, shape.items, shape.loc)
+                or not self._affordable(kind, shape.kind, params, shape.loc)):
             return None
         try:
             with np.errstate(all="ignore"):
                 return spec.build(params)
         except ValueError as exc:
             self.out.error(shape.loc, f"cannot build `{shape.kind}`: {exc}")
+            return None
+        except Exception as exc:  # noqa: BLE001 - e.g. Qhull on degenerate sizes: still the scene's
+            self.out.error(shape.loc, f"cannot build `{shape.kind}` with these sizes "
+                           f"({type(exc).__name__})", "check its sizes")
             return None
 
     def _transforms(self, items: tuple[Item, ...]):

@@ -454,6 +454,8 @@ def _read(path: Path, display: str, at: Loc | None) -> str:
 
 def _parse_recursive(path: Path, display: str, at: Loc | None, stack: tuple[Path, ...],
                      reading: _Reading):
+    if "\0" in str(path):
+        raise SceneError.at(at, "the file name contains a NUL character")
     real = path.resolve()
     if real in stack:
         raise SceneError.at(at, f"`{display}` includes itself", "remove the include cycle")

@@ -12,6 +12,9 @@ import time
 import numpy as np
 
 from scenec.emit._text import float_rows, int_rows
+from scenec.emit.pov import EmitObject, mesh2_include_bytes
+from scenec.geometry.mesh import Mesh
+from scenec.ir import Appearance
 
 
 def python_rows(array: np.ndarray, fmt: str) -> str:
@@ -45,5 +48,37 @@ def main(max_triangles: int = 1_000_000) -> None:
         print(f"{m:>10,} {m / best[0] / 1e6:>13.2f} {m / best[1] / 1e6:>9.2f} {best[1] / best[0]:>6.1f}")
 
 
+def include_rows(sizes=(1_000_000, 4_000_000), repeats: int = 2) -> None:
+    """The whole NAME.inc as written (mesh2_include_bytes: checks, degenerate faces, normals,
+    rows, one join) against the str path it replaced (text rows in one f-string, then encoded)."""
+    from scenec.emit.pov import drop_degenerate_faces
+
+    def text_path(obj: EmitObject) -> bytes:
+        mesh = obj.mesh
+        faces = drop_degenerate_faces(mesh)
+        normals = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)
+        return (f"head\n{float_rows(mesh.vertices)}\n{float_rows(normals)}\n{int_rows(faces)}\n"
+                .encode())
+
+    rng = np.random.default_rng(1)
+    print(f"\n{'include':>10} {'bytes M tri/s':>14} {'str+encode':>11} {'ratio':>6}"
+          "  goal >= 2 M/s, linear to 4M")
+    for m in sizes:
+        n = m // 2
+        vertices = rng.normal(size=(n, 3))
+        mesh = Mesh(vertices, rng.integers(0, n, size=(m, 3)), vertices)
+        obj = EmitObject("tube", mesh, Appearance(), "bench")
+        best = []
+        for fn in (mesh2_include_bytes, lambda o, _: text_path(o)):
+            times = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                fn(obj, "bench.place")
+                times.append(time.perf_counter() - start)
+            best.append(min(times))
+        print(f"{m:>10,} {m / best[0] / 1e6:>14.2f} {m / best[1] / 1e6:>11.2f} {best[1] / best[0]:>6.2f}")
+
+
 if __name__ == "__main__":
     main(*(int(x) for x in sys.argv[1:2]))
+    include_rows()

@@ -63,13 +63,15 @@ def _where(camera: Camera, u: np.ndarray, points: np.ndarray, bad: np.ndarray,
 
 
 def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: np.ndarray,
-                 raycaster: Raycaster, camera: Camera, height: float) -> tuple[dict, list[Finding]]:
+                 raycaster: Raycaster, camera: Camera, height: float,
+                 near_crease: np.ndarray | None = None) -> tuple[dict, list[Finding]]:
     """Penetration and rest of the emitted mesh (vertices (n, 3) with their uvw (n, 3), faces
     (m, 3)) against the terrain; returns report.json's figures and the findings past limits.
 
     Samples are the vertices and the face centroids (a long triangle cuts into the terrain
     between its corners); the rest is measured on the bottom skin (w <= 2%) where the terrain
-    below is within half the height."""
+    below is within half the height and flat: not within a height of a crease, where a model
+    cannot lie flat (near_crease: (k, 2) u-intervals to leave out)."""
     faces = mesh.faces
     corners = mesh.vertices[faces]
     centroids = corners.mean(axis=1)
@@ -86,6 +88,8 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
     area_inside = float(area[face_inside].sum() / total_area) if total_area > 0 else 0.0
     deepest = float(max(0.0, depth.max())) if depth.size else 0.0
     bottom = (sample_uvw[:, 2] <= _BOTTOM) & ~inside
+    for u0, u1 in (near_crease if near_crease is not None else ()):  # a few creases, not points
+        bottom &= ~((u >= u0) & (u <= u1))
     gap = -depth[bottom]
     supported = gap <= _SUPPORT * height
     rest = gap[supported]

@@ -259,7 +259,11 @@ def _across(camera: Camera, points: np.ndarray, tangent: np.ndarray,
             across[weak, k] = np.interp(index[weak], index[~weak], across[~weak, k])
         across -= np.einsum("ij,ij->i", across, tangent)[:, None] * tangent
     across = _unit(across)
-    return _unit(np.cross(across, tangent)), across
+    frame_normal = _unit(np.cross(across, tangent))
+    flip = np.einsum("ij,ij->i", frame_normal, normal) < 0  # keep the terrain's outside
+    frame_normal[flip] *= -1.0
+    across[flip] *= -1.0
+    return frame_normal, across
 
 
 def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tuple[str, float],
@@ -275,8 +279,10 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     carried = np.column_stack([normals, u_img, missed])
     route, carried, inserted = _bridge_hidden(raycaster, camera, route, carried,
                                               sketch.length / (dense - 1))
-    carried[inserted, :3] = np.nan  # hidden: the terrain normal is not seen there
+    carried[inserted, :3] = UP  # hidden: dropped from above, so the terrain there faces up
+    carried = np.column_stack([carried, inserted])
     _, route, (carried,), length = _resample_nan(route, carried, len(route))
+    hidden = carried[:, 5] > 0.5
     kind, amount = half_width
     d = float(np.median(amount / pixels_per_world_unit(camera, route))) if kind == "px" else float(amount)
     spacing = length / (len(route) - 1)
@@ -286,12 +292,12 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     tangent, normal, across = _frame(camera, route, carried[:, :3], window, window)
     # the sideways jumps of a route seen obliquely over hidden risers are not the user's: the
     # route is straightened across, near hidden stretches only, so sketched bends stay put
-    hidden = ~np.isfinite(carried[:, 0])
     near_hidden = _smooth((_smooth(hidden[:, None].astype(float), window) > 0).astype(float), window)
     wobble = near_hidden[:, 0] * np.einsum("ij,ij->i", route - _smooth(route, window), across)
-    route, _ = _drop(raycaster, route - wobble[:, None] * across, normal,
-                     reach=np.abs(wobble) + 2.0 * d)
-    frame = np.column_stack([normal, across, carried[:, 3:], near_hidden[:, 0]])
+    straight, landed = _drop(raycaster, route - wobble[:, None] * across, normal,
+                             reach=np.abs(wobble) + 2.0 * d)
+    route = np.where(landed[:, None], straight, route)  # no terrain there: keep the hit
+    frame = np.column_stack([normal, across, carried[:, 3:5], near_hidden[:, 0]])
     density = _crease_density(route, hidden, 0.5 * max(d, height))
     u, points, (frame,), length = _resample(route, [frame], nu, density)
     normal, across, route_u, missed_u = frame[:, :3], frame[:, 3:6], frame[:, 6], frame[:, 7] > 0.5

@@ -25,7 +25,7 @@ from .deform import deform, model_to_uvw
 from .folds import check_folds, fold_warnings
 from .sketch import OffsetError, Sketch
 from .springs import relax_placement
-from .surface import fit_contact_surface, round_concave
+from .surface import crease_intervals, fit_contact_surface, round_concave
 from .volume import build_volume
 
 Progress = Callable[[str], None]
@@ -165,11 +165,13 @@ def _refine(run: _Run, volume: Trivariate, model: Mesh, uvw: np.ndarray, height:
 
 
 def _volume_warnings(run: _Run, record: dict) -> None:
-    if record.get("offset_limited") or record.get("offset_smoothed"):
+    """F2's fold limit (volume.py): smoothing its normals is reported; lowering its height,
+    which squashes the model there, is also a warning."""
+    if record.get("offset_limited"):
         u0, u1 = record.get("offset_limited_u") or (0.0, 1.0)
-        run.warn("height", f"volume offset: normals smoothed at {record.get('offset_smoothed', 0)} and "
-                 f"the height lowered to {record['offset_min_height']:.3g} at {record['offset_limited']} "
-                 f"control points (u {u0:.2f}..{u1:.2f}) so the volume does not fold",
+        run.warn("height", f"volume offset: the height is lowered to {record['offset_min_height']:.3g} at "
+                 f"{record['offset_limited']} control points (u {u0:.2f}..{u1:.2f}) so the volume "
+                 "does not fold; the model is squashed there",
                  "lower `height`, or sketch the path over gentler terrain")
 
 
@@ -229,7 +231,8 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         run.warn("height", message, hint)
     run.lap("folds")
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
-    skin, findings = skin_contact(mesh, uvw, grid.u, grid.normals, raycaster, camera, height)
+    skin, findings = skin_contact(mesh, uvw, grid.u, grid.normals, raycaster, camera, height,
+                                  near_crease=crease_intervals(grid.points, grid.u, height))
     shear = None
     if s["volume"] == "extrude":
         shear, sheared = extrude_shear(volume, grid.u, grid.normals, span, camera)

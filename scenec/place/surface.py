@@ -33,6 +33,18 @@ def sharp_samples(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[False], turn, [False]])
 
 
+def crease_intervals(points: np.ndarray, u: np.ndarray, reach: float) -> np.ndarray:
+    """(k, 2) u-intervals within `reach` (world, along the grid's middle row) of a crease of the
+    (mu, mv, 3) contact grid sampled at u (mu,): where a model of that height cannot lie flat."""
+    sharp = sharp_samples(points)
+    if not sharp.any():
+        return np.zeros((0, 2))
+    middle = points[:, points.shape[1] // 2]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(middle, axis=0), axis=1))])
+    at = arc[sharp]
+    return np.stack([np.interp(at - reach, arc, u), np.interp(at + reach, arc, u)], axis=1)
+
+
 def _greville_rows(points: np.ndarray, params_u: np.ndarray, g: np.ndarray) -> np.ndarray:
     """(n, mv, 3) the grid's columns sampled at parameters g (n,) by linear interpolation."""
     mu, mv, d = points.shape

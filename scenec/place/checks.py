@@ -23,6 +23,9 @@ AREA_INSIDE = 0.001  # of the skin's area inside the terrain
 REST_MEDIAN, REST_P95 = 0.02, 0.10  # of the height: the bottom's gap where the terrain supports it
 SHEAR_DEGREES = 20.0  # F1's lift direction this far from the terrain normal distorts the model
 _BOTTOM = 0.02  # of the height: the model's bottom skin
+_INSIDE = 1e-3  # of the height: a skin point deeper than this is inside the terrain
+_INNER = np.array([[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6],
+                   [1 / 6, 1 / 6, 2 / 3]])
 _SUPPORT = 0.5  # of the height: a gap wider than this is not support (a hole, a table's edge)
 
 
@@ -74,18 +77,21 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
     cannot lie flat (near_crease: (k, 2) u-intervals to leave out)."""
     faces = mesh.faces
     corners = mesh.vertices[faces]
-    centroids = corners.mean(axis=1)
     area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]),
                                 axis=1)
-    points = np.concatenate([mesh.vertices, centroids])
-    sample_uvw = np.concatenate([uvw, uvw[faces].mean(axis=1)])
+    # four points inside each face, each standing for a quarter of its area (the centroid and
+    # three towards the corners), besides the vertices
+    inner = np.einsum("sk,fkd->fsd", _INNER, corners).reshape(-1, 3)
+    points = np.concatenate([mesh.vertices, inner])
+    sample_uvw = np.concatenate([uvw, np.einsum("sk,fkd->fsd", _INNER, uvw[faces]).reshape(-1, 3)])
     u = sample_uvw[:, 0]
     bound = raycaster.offset_bounds(points, _outward(grid_u, grid_normals, u))
     depth = np.where(np.isfinite(bound), bound, -np.inf)
-    inside = depth > 1e-9 * max(height, 1.0)
+    inside = depth > _INSIDE * height  # as deep as this counts as inside, not a rounding hair
     face_inside = inside[len(mesh.vertices):]
     total_area = float(area.sum())
-    area_inside = float(area[face_inside].sum() / total_area) if total_area > 0 else 0.0
+    area_inside = float((np.repeat(area / len(_INNER), len(_INNER)) * face_inside).sum() / total_area) \
+        if total_area > 0 else 0.0
     deepest = float(max(0.0, depth.max())) if depth.size else 0.0
     bottom = (sample_uvw[:, 2] <= _BOTTOM) & ~inside
     for u0, u1 in (near_crease if near_crease is not None else ()):  # a few creases, not points

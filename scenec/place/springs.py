@@ -13,33 +13,36 @@ faces the camera (for parallel rays it is the Laplacian of the depth, whose free
 is a screen-parallel plane; for converging rays it also shrinks toward the eye), so a stiff net
 flies off as a wedge, and no gravity weak enough to let it bridge holds it down. Here:
 
-  stiffness  a plate: (D / w) sum |second difference of p|^2 / a^4 along u and along v, zero
-             for any plane in any orientation, so the sheet prefers to be straight, never to
-             face the camera. D / w = k^4 h^3 / 8 (h the placement's height, w the weight per
-             area): with `stiffness k` a free end k * h long droops by h (a cantilever droops
+  stiffness  a plate, D / w = k^4 h^3 / 8 (h the placement's height, w the weight per area):
+             with `stiffness k` a free end k * h long droops by h (a cantilever droops
              w l^4 / (8 D)); a gap of width g sags about g^4 / (9.6 k^4 h^3); 0 follows the
-             terrain.
-  bending    resistance to changes of curvature: (kb^6 h^5) sum |third difference of p|^2 / a^6,
-             so the curvature varies over no less than about kb * h and a sheet draped over a
-             step nose rounds it (no kink, no dent in the skin).
+             terrain. Its curvature is read from how far each mass lies off the chord of its
+             neighbours along its own line (springs_energy.py): zero for every straight sheet
+             however its masses are spaced, and no gain in flying toward the eye.
+  bending    resistance to changes of curvature, B / w = kb^6 h^5: the curvature varies over no
+             less than about kb * h, so a sheet draped over a step nose rounds it.
   gravity    the weight along world -y, each mass's height y = P_y + s V_y: sum max(V_y, 0) s.
 
-All three terms are quadratic or linear in s, so the rest state is the minimum of a convex
-quadratic energy E(s) = s^T H s / 2 + g^T s under the bounds lo <= s <= hi (the terrain below
-along the line, from Embree probes, `Raycaster.offset_bounds`; hi a cap of the strip's length).
-It is found directly, with no time steps: a primal-dual active-set method (Hintermüller, Ito and
-Kunisch 2002, a semismooth Newton method) whose every iteration is one sparse LU solve
-(scipy's `splu`) of H on the masses off their bounds; it ends when the active set repeats.
+The terrain is kept out at samples of the surface S itself (Greville abscissae and midpoints,
+surface_samples), not at the control points, which lie off the surface: a bound on a control
+point inside a solid would push a stiff sheet up with it.
+
+The rest state is found directly, with no time steps: Levenberg-Marquardt passes on the energy,
+each one convex quadratic model minimised under the linear terrain constraints by an
+interior-point method (springs_solve.py, one banded Cholesky factor per iteration; the active-set
+method it replaces cycled on perspective nets). A pass whose step does not lower the energy is
+retried with more damping; the first pass may raise it, to lift a surface that dips into the
+terrain out of it.
 
 Locality (the paper's test): at each mass, the angle between consecutive cross products of the
 vectors to its four neighbours; a mass where it exceeds `threshold` degrees is a candidate, the
 masses within `neighborhood` index steps of a candidate are free and the others stay put (a
-clamped edge for the free region). Rounds repeat with the candidates of the relaxed shape until
-the free set stops growing.
+clamped edge for the free region). The free set grows with the candidates of the relaxed shape
+between passes until it stops growing.
 
 After relaxing, `check` tests the invariants (finite, off the cap, resting on a support, never
-above the highest support); when one fails the unrelaxed net is kept and the failures are
-reported, so the stage can warn.
+above the highest terrain under it, solver converged); when one fails the unrelaxed net is kept
+and the failures are reported, so the stage can warn.
 """
 
 from __future__ import annotations
@@ -49,14 +52,18 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.ndimage import maximum_filter
-from scipy.sparse.linalg import splu
 
 from ..camera import Camera
 from ..raycast import Raycaster
+from ..spline.basis import basis_matrix
+from ..spline.knots import greville
+from .springs_energy import SheetEnergy, areas
+from .springs_solve import interior_minimum
 
-# the largest stiffness or bending used: beyond it the sheet is straight to rounding anyway, and
-# 1e309 (inf) must not reach the solver
-_LARGEST = 1e4
+# Levenberg-Marquardt passes (each an interior-point solve) before the relaxation gives up
+_PASSES = 200
+# interior-point iterations in one pass: it takes a few dozen, more means it stalls
+_PER_SOLVE = 150
 
 
 @dataclass(frozen=True)
@@ -68,110 +75,7 @@ class SpringSettings:
     bending: float = 0.0
     neighborhood: int = 4
     threshold: float = 10.0  # degrees
-    steps: int = 200  # cap on active-set iterations over all rounds
-
-
-def _footprint(ctrl: np.ndarray, dirs: np.ndarray, axis: int) -> np.ndarray:
-    """Spacing of consecutive masses along `axis` across their lines (the component of
-    P_next - P perpendicular to the mean direction): (nu - 1, nv) or (nu, nv - 1) world units.
-    It does not change as masses move along their lines (exactly for parallel lines), so it is
-    the parameter of the sheet's second differences; a net fitted over a cliff packs several
-    masses onto one line of sight, and with uniform differences they would read as a kink."""
-    d = np.diff(ctrl, axis=axis)
-    mean = dirs[:-1] + dirs[1:] if axis == 0 else dirs[:, :-1] + dirs[:, 1:]
-    mean /= np.linalg.norm(mean, axis=-1, keepdims=True)
-    across = d - np.einsum("ijk,ijk->ij", d, mean)[..., None] * mean
-    h = np.linalg.norm(across, axis=-1)
-    typical = float(h.mean()) if h.size else 1.0
-    return np.maximum(h, 0.05 * max(typical, 1e-12))
-
-
-def _line_operators(h: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray, np.ndarray]:
-    """Second and third differences along lines of nodes with spacings h (lines, m - 1).
-
-    Returns D2 (lines * (m - 2), lines * m), D3 (lines * (m - 3), lines * m), the footprint
-    length of each D2 row (lines * (m - 2),) and of each D3 row: the non-uniform differences
-    2 / (h1 + h2) ((p3 - p2) / h2 - (p2 - p1) / h1) and (D2_next - D2) / ((h1 + 2 h2 + h3) / 4)."""
-    lines, m1 = h.shape
-    m = m1 + 1
-    node = np.arange(lines * m).reshape(lines, m)
-    h1, h2 = h[:, :-1], h[:, 1:]
-    mid = 0.5 * (h1 + h2)
-    vals = np.stack([1 / (h1 * mid), -(1 / h1 + 1 / h2) / mid, 1 / (h2 * mid)], axis=-1)
-    cols = np.stack([node[:, :-2], node[:, 1:-1], node[:, 2:]], axis=-1)
-    rows = np.broadcast_to(np.arange(lines * (m - 2)).reshape(lines, m - 2, 1), cols.shape)
-    D2 = sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(lines * (m - 2), lines * m))
-    if m < 4:
-        return D2, sp.csr_matrix((0, lines * m)), mid.ravel(), np.zeros(0)
-    step = 0.5 * (mid[:, :-1] + mid[:, 1:])
-    r = np.arange(lines * (m - 2)).reshape(lines, m - 2)
-    first = sp.csr_matrix((np.stack([-1 / step, 1 / step], -1).ravel(),
-                           (np.repeat(np.arange(lines * (m - 3)), 2),
-                            np.stack([r[:, :-1], r[:, 1:]], -1).ravel())),
-                          shape=(lines * (m - 3), lines * (m - 2)))
-    return D2, (first @ D2).tocsr(), mid.ravel(), step.ravel()
-
-
-def _operators(ctrl: np.ndarray, dirs: np.ndarray, plate: float, smooth: float
-               ) -> tuple[list[tuple[sp.csr_matrix, np.ndarray]], np.ndarray]:
-    """[(D, row weights)] over the flattened net (index i * nv + j), and the footprint area of
-    every mass (nu * nv,): the plate and smoothing terms along u and along v, each row weighted
-    by its coefficient times the area its difference stands for (a quadrature of the integral)."""
-    nu, nv, _ = ctrl.shape
-    index = np.arange(nu * nv).reshape(nu, nv)
-    extent = []
-    out = []
-    for axis, size in ((0, nu), (1, nv)):  # the two lattice directions
-        if size < 2:
-            extent.append(np.ones((nu, nv)))
-            continue
-        h = _footprint(ctrl, dirs, axis)
-        lines_h = h.T if axis == 0 else h  # (lines, size - 1)
-        node_len = np.zeros((lines_h.shape[0], size))
-        node_len[:, :-1] += 0.5 * lines_h
-        node_len[:, 1:] += 0.5 * lines_h
-        extent.append(node_len.T if axis == 0 else node_len)
-        if size < 3:
-            continue
-        D2, D3, len2, len3 = _line_operators(lines_h)
-        order = (index.T if axis == 0 else index).ravel()  # line-major node -> flat index
-        perm = sp.csr_matrix((np.ones(nu * nv), (order, np.arange(nu * nv))), shape=(nu * nv,) * 2)
-        out.append(((D2 @ perm.T).tocsr(), plate * len2, axis))
-        if D3.shape[0]:
-            out.append(((D3 @ perm.T).tocsr(), smooth * len3, axis))
-    area = (extent[0] * extent[1]).ravel()
-    other = [float(e.mean()) for e in extent]
-    # a row along u stands for the width of its line across v, and the other way round
-    return [(D, w * other[1 - axis]) for D, w, axis in out], area
-
-
-def energy(ctrl: np.ndarray, dirs: np.ndarray, stiffness: float, bending: float, height: float
-           ) -> tuple[sp.csr_matrix, np.ndarray]:
-    """(H, g): E(s) = s^T H s / 2 + g^T s + const over the flattened offsets s (n,), per unit
-    weight of the sheet.
-
-    ctrl, dirs: (nu, nv, 3) P_ij and unit V_ij. Each term |D p|^2 / 2 with p = P + diag(V) s
-    contributes sum_c J_c^T W J_c (J_c = D diag(V_c), W its row weights) to H and
-    sum_c J_c^T W D P_c to g; gravity adds each mass's footprint area times max(V_y, 0)."""
-    nu, nv, _ = ctrl.shape
-    n = nu * nv
-    k = min(float(stiffness), _LARGEST)
-    kb = min(float(bending), _LARGEST)
-    plate = k**4 * height**3 / 8.0
-    smooth = kb**6 * height**5
-    P, V = ctrl.reshape(n, 3), dirs.reshape(n, 3)
-    terms, area = _operators(ctrl, dirs, plate, smooth)
-    H = sp.csr_matrix((n, n))
-    g = area * np.maximum(V[:, 1], 0.0)
-    for D, w in terms:
-        if not np.any(w > 0):
-            continue
-        W = sp.diags(w)
-        for c in range(3):  # the three coordinates
-            J = D @ sp.diags(V[:, c])
-            H = H + J.T @ W @ J
-            g = g + J.T @ (w * (D @ P[:, c]))
-    return H.tocsr(), g
+    steps: int = 3000  # cap on interior-point iterations over all passes
 
 
 def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:
@@ -194,105 +98,131 @@ def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:
     return worst > threshold_deg
 
 
-def bounded_minimum(H: sp.csr_matrix, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                    free: np.ndarray, s: np.ndarray, max_iter: int) -> tuple[np.ndarray, int, bool]:
-    """min s^T H s / 2 + g^T s over lo <= s <= hi on the `free` entries; the others keep s.
+def surface_samples(ctrl: np.ndarray, dirs: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray,
+                    pu: int, pv: int) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """(C, points, lines): where the relaxation keeps S(u, v) out of the terrain.
 
-    H (n, n) symmetric positive definite on the free entries; g, lo, hi, s (n,) float; free (n,)
-    bool. The primal-dual active-set method: with mu = H s + g (the multiplier of the active
-    bound), a mass is held at lo where mu - c (s - lo) > 0 and at hi where c (s - hi) - mu > 0,
-    c = diag(H); the others solve H_II s_I = -(g_I + H_IB s_B). Returns (s, iterations, converged)."""
-    s = s.copy()
-    c = H.diagonal()
-    at_lo, at_hi = free.copy(), np.zeros_like(free)  # start on the terrain
-    seen: set[bytes] = set()
-    for iteration in range(1, max_iter + 1):  # active-set iterations, a handful
-        s = np.where(free & at_lo, lo, np.where(free & at_hi, hi, s))
-        inner = free & ~at_lo & ~at_hi
-        if inner.any():
-            index, held = np.flatnonzero(inner), np.flatnonzero(~inner)
-            block = H[index][:, index].tocsc()
-            rhs = -(g[index] + H[index][:, held] @ s[held])
-            s[index] = splu(block, permc_spec="COLAMD").solve(rhs)
-        mu = H @ s + g
-        # a violation or a pressure below rounding does not move a mass between the sets, or the
-        # iteration can cycle on masses that only just touch
-        tol_mu = 1e-9 * (np.abs(g).max() + 1e-300)
-        new_lo = free & (mu - c * (s - lo) > tol_mu)
-        new_hi = free & ~new_lo & (c * (s - hi) - mu > tol_mu)
-        if np.array_equal(new_lo, at_lo) and np.array_equal(new_hi, at_hi):
-            return s, iteration, True
-        key = np.packbits(np.concatenate([new_lo, new_hi])).tobytes()
-        if key in seen:  # a cycle: keep the best of what it visits
-            return np.clip(s, lo, hi), iteration, False
-        seen.add(key)
-        at_lo, at_hi = new_lo, new_hi
-    return np.clip(s, lo, hi), max_iter, False
+    The samples are the Greville abscissae and the midpoints between them along u and along v
+    (so they crowd where the contact stage crowded the knots), m = (2 nu - 1)(2 nv - 1) of them.
+    points, lines: (m, 3) S(u_k, v_k) and the unit blend of the V_ij around it; C (m, nu * nv)
+    the offset of sample k along its line per unit offset of P_ij along V_ij, N_i(u_k) N_j(v_k)
+    (V_ij . V_k), so that moving the masses by s moves sample k by about (C s)_k along V_k."""
+    nu, nv, _ = ctrl.shape
+
+    def along(knots: np.ndarray, degree: int, count: int) -> sp.csr_matrix:
+        g = greville(knots, degree) if count > 1 else np.array([0.5])
+        params = np.sort(np.concatenate([g, 0.5 * (g[1:] + g[:-1])]))
+        return sp.csr_matrix(basis_matrix(knots, degree, params))
+
+    C0 = sp.kron(along(knots_u, pu, nu), along(knots_v, pv, nv), format="coo")
+    P, V = ctrl.reshape(-1, 3), dirs.reshape(-1, 3)
+    points = C0 @ P
+    lines = C0 @ V
+    lines /= np.linalg.norm(lines, axis=1, keepdims=True)
+    data = C0.data * np.einsum("ij,ij->i", lines[C0.row], V[C0.col])
+    C = sp.csr_matrix((data, (C0.row, C0.col)), shape=C0.shape)
+    return C, points, lines
 
 
-def check(ctrl: np.ndarray, relaxed: np.ndarray, s: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-          free: np.ndarray, converged: bool, tol: float, rise: float) -> tuple[list[str], list[str]]:
-    """(held, failed): names of the invariants the relaxed net keeps and breaks.
+def check(points: np.ndarray, lines: np.ndarray, C: sp.csr_matrix, s: np.ndarray, lo: np.ndarray,
+          cap: float, converged: bool, height: float) -> tuple[list[str], list[str], dict]:
+    """(held, failed, measures): the invariants the relaxed net keeps and breaks, on the samples.
 
-    ctrl, relaxed (nu, nv, 3); s, lo, hi, free (nu, nv); tol: world units of contact; rise: how far
-    (world units) a mass may rise above the highest mass resting on the terrain (a plate lifts a
-    little behind an edge it hangs over; the issue allows 2% of the height)."""
-    contact = free & (s - lo <= tol)
-    tests = {"finite": bool(np.isfinite(relaxed).all())}
-    tests["stays near the terrain"] = tests["finite"] and bool((s[free] < hi[free] - tol).all())
-    tests["rests on a support"] = not free.any() or bool(contact.any() or (~free).any())
-    if contact.any() or (~free).any():
-        support = relaxed[..., 1][contact | ~free].max()
-        tests["never above its highest support"] = bool((relaxed[..., 1][free] <= support + rise).all())
-    else:
-        tests["never above its highest support"] = False
+    points, lines (m, 3), C (m, n), lo (m,) as from surface_samples and the terrain; s (n,) the
+    offsets. A sample is resting where its gap to the terrain along its line is under 1% of h; the
+    sheet must rest somewhere, and no sample may end more than 2% of h higher than the highest
+    terrain under the sheet (or than the unrelaxed surface, where its fit already overshoots a
+    step nose): issue 10's "the whole model never floats above its supports". A sheet that flies
+    toward the camera fails it; one that bridges over lower ground does not."""
+    offset = C @ s
+    moved = points + offset[:, None] * lines
+    supported = np.isfinite(lo)
+    gap = np.where(supported, offset - lo, np.inf)
+    resting = gap <= 1e-2 * height
+    tests = {"finite": bool(np.isfinite(s).all())}
+    tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
+    tests["rests on a support"] = bool(resting.any())
+    terrain = points[supported, 1] + lo[supported] * lines[supported, 1]
+    highest = max(float(terrain.max()) if supported.any() else -np.inf, float(points[:, 1].max()))
+    above = float(moved[:, 1].max() - highest)
+    tests["never above its highest support"] = bool(above <= 0.02 * height)
     tests["solver converged"] = converged
     held = [name for name, ok in tests.items() if ok]
-    return held, [name for name, ok in tests.items() if not ok]
+    measures = {"sinking": float(max(-gap[supported].min(), 0.0)) if supported.any() else 0.0,
+                "above_support": above,
+                "resting_samples": int(resting.sum())}
+    return held, [name for name, ok in tests.items() if not ok], measures
 
 
 def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: SpringSettings,
-          height: float) -> tuple[np.ndarray, dict]:
+          height: float, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
+          eye: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
     """The relaxed control net and a report; the unrelaxed net where an invariant fails.
 
-    ctrl: (nu, nv, 3) control points P_ij; dirs: (nu, nv, 3) unit directions V_ij; height: the
-    placement's h, the unit of stiffness and bending. The report has iterations, rounds,
-    converged (all invariants held), candidates, moved (masses off their start), held and
-    failed (lists of invariant names)."""
+    ctrl: (nu, nv, 3) control points P_ij of S; dirs: (nu, nv, 3) unit directions V_ij; knots and
+    degrees of S; height: the placement's h, the unit of stiffness and bending; eye: (3,) the
+    camera's location when the lines are its rays, else None (SheetEnergy). The report has
+    iterations, rounds, converged (all invariants held), candidates, moved (masses off their
+    start), held and failed (lists of invariant names), sinking and above_support (world units)."""
     nu, nv, _ = ctrl.shape
     length = max(float(np.linalg.norm(np.diff(ctrl, axis=0), axis=-1).sum(axis=0).max()) if nu > 1 else 1.0,
                  1e-9)
-    H, g = energy(ctrl, dirs, settings.stiffness, settings.bending, height)
-    diagonal = H.diagonal()
-    # a mass whose line is level carries no weight and, far from the others, no stiffness
-    H = (H + sp.diags(1e-12 * max(float(diagonal.max()), 1.0) + 1e-9 * (diagonal == 0))).tocsr()
-    bound = raycaster.offset_bounds(ctrl.reshape(-1, 3), dirs.reshape(-1, 3)).reshape(nu, nv)
-    # nothing below along the line (past the terrain's edge): a mass may not fall past its start
-    lo = np.where(np.isfinite(bound), bound, 0.0)
-    start = np.maximum(lo, 0.0)
-    hi = start + length
-    s = start.ravel().copy()
+    C, points, lines = surface_samples(ctrl, dirs, knots_u, knots_v, pu, pv)
+    lo = raycaster.offset_bounds(points, lines)
+    s = np.zeros(nu * nv)
+    weight = float(areas(ctrl) @ np.maximum(dirs.reshape(-1, 3)[:, 1], 0.0))
     candidates = _candidates(ctrl, settings.threshold)
     free = maximum_filter(candidates, size=2 * settings.neighborhood + 1, mode="constant")
     iterations = rounds = 0
-    solved = True
-    while free.any() and iterations < settings.steps:  # rounds: the free set only grows
+    solved = not free.any()
+    sheet = SheetEnergy(ctrl, dirs, settings.stiffness, settings.bending, height, eye)
+    before = sheet.value(s)
+    inside = bool((lo[np.isfinite(lo)] > 1e-6 * height).any())
+    damping = 1e-3  # Levenberg-Marquardt: a multiple of diag(H) added to the model's Hessian
+    while free.any() and iterations < settings.steps and rounds < _PASSES:
+        # passes: a Levenberg-Marquardt step of the energy (the Gauss-Newton model, damped, solved
+        # under the terrain's constraints), and the free set grown with the candidates of the
+        # relaxed shape; done when neither changes
         rounds += 1
-        s, used, solved = bounded_minimum(H, g, lo.ravel(), hi.ravel(), free.ravel(), s,
-                                          settings.steps - iterations)
+        H, g = sheet.model(s)
+        diag = H.diagonal()
+        prox = damping * (diag + 1e-12 * max(float(diag.max()), 1e-300))
+        moved, used, ok = interior_minimum(H + sp.diags(prox), g - prox * s, C, lo, free.ravel(), s,
+                                           length, height, weight,
+                                           min(_PER_SOLVE, settings.steps - iterations))
         iterations += used
+        if not ok:
+            break
+        step = moved - s
+        predicted = -float(step @ (H @ (0.5 * step + s)) + g @ step)
+        after = sheet.value(moved)
+        gain = (before - after) / predicted if predicted > 0 else -1.0
+        change = float(np.abs(step).max())
+        # the unrelaxed surface may dip into the terrain; the first step lifts it out whatever
+        # it costs, later ones start on feasible nets and must lower the energy
+        gain = 1.0 if rounds == 1 and inside else gain
+        if gain < 0.25:  # the model overshot the energy: damp more, try again
+            damping *= 8.0
+            solved = change <= 1e-6 * height
+            if solved or damping > 1e12:
+                break
+            continue
+        if gain > 0.75:
+            damping = max(damping / 8.0, 1e-9)
+        s, before = moved, after
         relaxed = ctrl + s.reshape(nu, nv)[..., None] * dirs
         grown = free | maximum_filter(_candidates(relaxed, settings.threshold),
                                       size=2 * settings.neighborhood + 1, mode="constant")
-        if not solved or np.array_equal(grown, free):
+        solved = change <= 1e-3 * height and damping < 1.0 and np.array_equal(grown, free)
+        if solved:
             break
         free = grown
+    held, failed, measures = check(points, lines, C, s, lo, length, solved, height)
     s = s.reshape(nu, nv)
     relaxed = ctrl + s[..., None] * dirs
-    held, failed = check(ctrl, relaxed, s, lo, hi, free, solved, 1e-6 * length + 1e-9, 0.02 * height)
     report = {"iterations": iterations, "rounds": rounds, "converged": not failed,
-              "candidates": int(candidates.sum()), "moved": int((np.abs(s - start) > 1e-9 * length).sum()),
-              "held": held, "failed": failed}
+              "candidates": int(candidates.sum()), "moved": int((np.abs(s) > 1e-9 * length).sum()),
+              "held": held, "failed": failed, **measures}
     return (ctrl if failed else relaxed), report
 
 
@@ -333,7 +263,8 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     # each mass moves along its camera ray (F1's V) unless asked for F2's normal
     kind = "offset" if along == "normal" and volume == "offset" else "extrude"
     dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
-    relaxed, report = relax(ctrl, dirs, raycaster, settings, height)
+    eye = None if camera.orthographic or kind != "extrude" else np.asarray(camera.location, dtype=float)
+    relaxed, report = relax(ctrl, dirs, raycaster, settings, height, knots_u, knots_v, pu, pv, eye)
     if world_width and not report["failed"]:
         relaxed = keep_world_width(ctrl, relaxed, camera)
     warnings = []

@@ -1,5 +1,6 @@
-"""Springs (§3.2, issue 10): the sheet's energy against closed forms, the bounded solver against
-scipy's L-BFGS-B, bridging by stiffness, the invariants and the fallback, the width rescale."""
+"""Springs (§3.2, issue 10): the sheet's energy against closed forms (a parabola's curvature,
+straight sheets free however spaced and wherever along the rays), the interior-point solver against
+scipy's SLSQP, bridging by stiffness, the invariants and the fallback, the width rescale."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import scipy.sparse as sp
 from scipy.optimize import minimize
 
 from scenec.camera import Camera
-from scenec.place.springs import bounded_minimum, energy, keep_world_width
+from scenec.place.springs import keep_world_width
+from scenec.place.springs_energy import SheetEnergy
+from scenec.place.springs_solve import interior_minimum
 from tests.place.test_placement import _compile
 
 GAP = """
@@ -37,58 +40,93 @@ def _place(tmp_path, settings: str):
     return _compile(text, tmp_path)
 
 
-def test_plate_energy_matches_the_integral_of_a_parabola():
-    """E(s) of a net bent into y = c x^2 (straight across v) is the plate's integral
-    D/w / 2 * int |p''|^2 dA = D/w / 2 * (2c)^2 * area plus the weight int y dA, D/w = k^4 h^3 / 8."""
-    nu, nv, length, width, c, k, h = 41, 5, 4.0, 1.0, 0.05, 3.0, 0.2
+def _flat_net(nu: int, nv: int, length: float, width: float) -> tuple[np.ndarray, np.ndarray]:
     x, z = np.meshgrid(np.linspace(0, length, nu), np.linspace(0, width, nv), indexing="ij")
+    return x, z
+
+
+def test_plate_energy_matches_the_integral_of_a_parabola():
+    """Vertical lines (parallel), the net bent into y = c x^2: E is the small-deflection plate's
+    (D/w)/2 int (y'')^2 dA = (D/w)/2 (2c)^2 A over the interior rows, plus the weight int y dA,
+    D/w = k^4 h^3 / 8."""
+    nu, nv, length, width, c, k, h = 81, 5, 4.0, 1.0, 0.05, 3.0, 0.2
+    x, z = _flat_net(nu, nv, length, width)
     ctrl = np.stack([x, np.zeros_like(x), z], axis=-1)
     dirs = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
-    H, g = energy(ctrl, dirs, k, 0.0, h)
+    sheet = SheetEnergy(ctrl, dirs, k, 0.0, h, None)
     s = (c * x**2).ravel()
-    plate = k**4 * h**3 / 8
-    # interior rows only carry second differences: (length - 2 a) of the length, a quadrature
     a = length / (nu - 1)
+    plate = k**4 * h**3 / 8
+    # interior rows only carry curvature: (length - a) of the length, a quadrature
     expected_bend = 0.5 * plate * (2 * c) ** 2 * (length - a) * width
-    assert 0.5 * s @ (H @ s) == pytest.approx(expected_bend, rel=0.03)
     expected_weight = np.trapezoid(np.trapezoid(c * x**2, z[0], axis=1), x[:, 0])
-    assert g @ s == pytest.approx(expected_weight, rel=1e-9)
-    # a plane in any orientation costs no bending
-    tilt = (0.3 * x + 0.7 * z).ravel()
-    assert abs(tilt @ (H @ tilt)) < 1e-9 * (s @ (H @ s))
+    bend = sheet.value(s) - sheet.gravity @ s
+    assert bend == pytest.approx(expected_bend, rel=0.03)
+    assert sheet.gravity @ s == pytest.approx(expected_weight, rel=1e-9)
+
+
+def test_a_straight_sheet_costs_nothing_seen_in_perspective_however_spaced():
+    """Masses on camera rays at uneven spacings: any plane that cuts the rays (tilted, moved toward
+    the eye, scaled about it) has zero bending energy, a bent one does not; at the plane the
+    Gauss-Newton model's gradient is the weight alone."""
+    rng = np.random.default_rng(3)
+    nu, nv = 20, 5
+    x = np.cumsum(rng.uniform(0.1, 0.4, nu))
+    z = np.linspace(-0.3, 0.3, nv)
+    X, Z = np.meshgrid(x - x.mean(), z, indexing="ij")
+    ctrl = np.stack([X, np.zeros_like(X), Z + 4.0], axis=-1)  # the floor y = 0, ahead of the eye
+    eye = np.array([0.3, 3.0, -2.0])
+    dirs = eye - ctrl
+    t0 = np.linalg.norm(dirs, axis=-1)
+    dirs /= t0[..., None]
+    sheet = SheetEnergy(ctrl, dirs, 5.0, 2.0, 0.1, eye)
+    normal, offset = np.array([0.2, 1.0, -0.4]), 0.7  # the plane normal . p = offset
+    along = np.einsum("ijk,k->ij", dirs, normal)
+    s = ((offset - ctrl @ normal) / along).ravel()  # where each ray meets the plane
+    moved = ctrl + s.reshape(nu, nv)[..., None] * dirs
+    assert np.allclose(moved @ normal, offset)
+    bend = lambda s: sheet.value(s) - sheet.gravity @ s  # noqa: E731
+    bent = s + 0.05 * np.sin(np.arange(nu * nv) / 3.0)
+    assert abs(bend(s)) < 1e-12 * bend(bent) and bend(bent) > 0
+    H, g = sheet.model(s)
+    assert np.abs(H @ s + g - sheet.gravity).max() < 1e-6 * np.abs(sheet.gravity).max()
 
 
 def test_bending_term_is_blind_to_parabolas_and_sees_cubics():
+    """Bending resists changes of curvature: y'' constant (a parabola, small deflection) costs
+    nothing, a cubic does."""
     nu, nv = 30, 4
-    x, z = np.meshgrid(np.linspace(0, 3, nu), np.linspace(0, 1, nv), indexing="ij")
+    x, z = _flat_net(nu, nv, 3.0, 1.0)
     ctrl = np.stack([x, np.zeros_like(x), z], axis=-1)
     dirs = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
-    H, _ = energy(ctrl, dirs, 0.0, 2.0, 0.1)
-    quad, cubic = (x**2).ravel(), (x**3).ravel()
-    assert abs(quad @ (H @ quad)) < 1e-8 * (cubic @ (H @ cubic)) and cubic @ (H @ cubic) > 0
+    sheet = SheetEnergy(ctrl, dirs, 0.0, 2.0, 0.1, None)
+    bend = lambda s: sheet.value(s) - sheet.gravity @ s  # noqa: E731
+    quad, cubic = 0.01 * (x**2).ravel(), 0.01 * (x**3).ravel()
+    assert abs(bend(quad)) < 1e-8 * bend(cubic) and bend(cubic) > 0
 
 
-def test_bounded_minimum_agrees_with_lbfgsb():
-    """The active-set solver against scipy's L-BFGS-B on the same bound-constrained energy."""
-    rng = np.random.default_rng(5)
-    nu, nv = 12, 4
-    x, z = np.meshgrid(np.linspace(0, 3, nu), np.linspace(0, 0.5, nv), indexing="ij")
-    ctrl = np.stack([x, np.where(np.abs(x - 1.5) < 0.6, 0.0, 1.0), z], axis=-1)
-    dirs = rng.normal([0.0, 1.0, 0.3], 0.05, (nu, nv, 3))
-    dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
-    H, g = energy(ctrl, dirs, 4.0, 1.0, 0.25)
-    H = (H + 1e-9 * sp.identity(nu * nv)).tocsr()
-    lo = -rng.uniform(0, 0.2, nu * nv)
-    hi = lo + 2.0
-    free = np.ones(nu * nv, bool)
-    ours, iterations, converged = bounded_minimum(H, g, lo, hi, free, lo.copy(), 100)
-    assert converged and iterations < 30
-    f = lambda s: (0.5 * s @ (H @ s) + g @ s, H @ s + g)  # noqa: E731
-    ref = minimize(f, np.clip(np.zeros_like(lo), lo, hi), jac=True, method="L-BFGS-B",
-                   bounds=list(zip(lo, hi, strict=True)), options={"maxiter": 20000, "ftol": 1e-15,
-                                                                     "gtol": 1e-12})
-    assert f(ours)[0] <= ref.fun + 1e-7 * abs(ref.fun)
-    assert np.abs(ours - ref.x).max() < 2e-3
+def test_interior_minimum_agrees_with_slsqp():
+    """The interior-point solver against scipy's SLSQP on a beam over samples of random terrain."""
+    rng = np.random.default_rng(1)
+    n, m = 40, 120
+    D2 = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n)).tocsr()
+    H = (50 * D2.T @ D2).tocsr()
+    g = np.full(n, 0.1)
+    C = sp.csr_matrix(rng.uniform(0, 1, (m, n)) * (rng.uniform(size=(m, n)) < 0.05))
+    lo = np.where((rng.uniform(size=m) < 0.5) & (np.diff(C.indptr) > 0), rng.normal(size=m) - 1, -np.inf)
+    ours, iterations, converged = interior_minimum(H, g, C, lo, np.ones(n, bool), np.zeros(n), 10.0,
+                                                   1.0, float(g.sum()), 200)
+    assert converged and iterations < 60
+    keep = np.isfinite(lo)
+    ref = minimize(lambda x: 0.5 * x @ (H @ x) + g @ x, np.zeros(n), jac=lambda x: H @ x + g,
+                   constraints=[{"type": "ineq", "fun": lambda x: C[keep] @ x - lo[keep],
+                                 "jac": lambda x: C[keep].toarray()}],
+                   bounds=[(-10, 10)] * n, method="SLSQP", options={"maxiter": 1000, "ftol": 1e-14})
+    assert ref.success
+    f = lambda x: 0.5 * x @ (H @ x) + g @ x  # noqa: E731
+    assert f(ours) <= ref.fun + 1e-4 * abs(ref.fun)
+    assert (C[keep] @ ours - lo[keep]).min() > -1e-8
+    assert np.abs(ours - ref.x).max() < 1e-3
 
 
 def test_without_springs_the_rug_follows_the_terrain_into_the_gap(tmp_path):

@@ -34,7 +34,7 @@ SPRINGS = {
                    "about bending * h, so step noses are rounded, not kinked"),
     "neighborhood": Key("int", 4, 0, 1000, "masses around each candidate that may move (§3.2)"),
     "threshold": Key("float", 10.0, 0.0, 180.0, "angle test of §3.2 in degrees"),
-    "steps": Key("int", 200, 1, 100_000, "cap on the solver's active-set iterations"),
+    "steps": Key("int", 3000, 1, 100_000, "cap on the solver's interior-point iterations, all passes"),
     "direction": Key("enum", "ray", choices=("ray", "normal"),
                      doc="each mass moves along its camera ray (default), or along the surface "
                      "normal as the paper does for `volume offset`"),

@@ -149,3 +149,43 @@ def extrude_shear(volume, grid_u: np.ndarray, grid_normals: np.ndarray, span: tu
         "the terrain's normal: it is sheared and leans toward the camera",
         "use `volume offset` (the default), which stands the model up along the terrain's normal",
         u0, u1, px)
+
+
+CROSS_MEAN, CROSS_MAX = 0.03, 0.15  # the model's cross-section: mean and largest distortion
+
+
+def cross_section(volume, uvw: np.ndarray, A: np.ndarray, scale_y: float, scale_z: float,
+                  camera: Camera) -> tuple[dict, Finding | None]:
+    """How much the deformation distorts the model's cross-section (its y-z plane): at every
+    vertex (uvw (n, 3); A (3, 3) = d(uvw)/d(model)), the world images of the model's y and z axes
+    against the lengths the `height` and `width` ask for (scale_y, scale_z), the cosine of the
+    angle between them, and how far the section tilts against the image of the x axis (1 - cos
+    of the tilt). A ring of a tube stays round and square to its axis exactly when all are 0; the
+    largest is its radius error to first order."""
+    points, jac = volume.evaluate_with_jacobian(uvw)
+    total = jac @ A
+    along, up, across = _unit(total[:, :, 0]), total[:, :, 1], total[:, :, 2]
+    length_up, length_across = np.linalg.norm(up, axis=1), np.linalg.norm(across, axis=1)
+    up_unit, across_unit = _unit(up), _unit(across)
+
+    def cos(a, b):
+        return np.abs(np.einsum("ij,ij->i", a, b))
+
+    def tilt(c):  # a ring tilted by theta (sin theta = c) against its axis: radius error 1 - cos theta
+        return 1.0 - np.sqrt(np.clip(1.0 - c * c, 0.0, 1.0))
+
+    # lengths against the asked ones, the section's squareness, and its tilt against the length
+    distortion = np.maximum.reduce([np.abs(length_up / scale_y - 1.0), np.abs(length_across / scale_z - 1.0),
+                                    cos(up_unit, across_unit), tilt(cos(along, up_unit)),
+                                    tilt(cos(along, across_unit))])
+    figures = {"mean": float(distortion.mean()), "max": float(distortion.max())} if len(uvw) else {}
+    if not len(uvw) or (figures["mean"] <= CROSS_MEAN and figures["max"] <= CROSS_MAX):
+        return figures, None
+    bad = distortion > CROSS_MAX
+    bad = bad if bad.any() else distortion > CROSS_MEAN
+    u0, u1, px = _where(camera, uvw[:, 0], points, bad, int(np.argmax(distortion)))
+    return figures, Finding(
+        f"the model's cross-section is distorted by {100 * figures['max']:.0f}% at most "
+        f"({100 * figures['mean']:.1f}% on average): its width and height there are not the ones "
+        "asked for", "the terrain bends across or under the model more tightly than it can follow: "
+        "lower `height`, narrow `width`, or sketch the path over gentler terrain", u0, u1, px)

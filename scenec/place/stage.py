@@ -18,7 +18,7 @@ from ..geometry.mesh import Mesh
 from ..lang.errors import Collector, Diagnostic, SceneError
 from ..raycast import Raycaster
 from ..spline.trivariate import Trivariate
-from .checks import extrude_shear, skin_contact
+from .checks import cross_section, extrude_shear, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points
 from .contact import ContactGrid, MissError, drape
 from .deform import deform, model_to_uvw
@@ -233,6 +233,9 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
     skin, findings = skin_contact(mesh, uvw, grid.u, grid.normals, raycaster, camera, height,
                                   near_crease=crease_intervals(grid.points, grid.u, height))
+    section, distorted = cross_section(volume, uvw, A, height / max(extent[1], 1e-12),
+                                       2.0 * grid.half_width / max(extent[2], 1e-12), camera)
+    findings += [distorted] if distorted else []
     shear = None
     if s["volume"] == "extrude":
         shear, sheared = extrude_shear(volume, grid.u, grid.normals, span, camera)
@@ -256,6 +259,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
                     "surface_penetration": penetration, "control_points_lifted": lifted,
                     "control_points_rounded": rounded,
                     "skin": skin, "extrude_shear_degrees": shear},
+        "cross_section": section,
         "folds": folds.as_dict(), "volume_limits": volume_record,
         "springs": springs_report,
         "refine": refine_report,

@@ -73,9 +73,9 @@ def scale(tmp: Path) -> None:
         captured = {}
         original = stage.relax_placement
 
-        def spy(ctrl, *args, captured=captured, original=original, **kw):
-            captured["ctrl"] = ctrl
-            return original(ctrl, *args, **kw)
+        def spy(ctrl, knots_u, knots_v, pu, pv, *args, captured=captured, original=original, **kw):
+            captured.update(ctrl=ctrl, knots=(knots_u, knots_v, pu, pv))
+            return original(ctrl, knots_u, knots_v, pu, pv, *args, **kw)
 
         stage.relax_placement = spy
         try:
@@ -91,11 +91,12 @@ def scale(tmp: Path) -> None:
 
         raycaster = Raycaster([s.mesh for s in scene.solids])
         dirs = scene.camera.toward_eye(ctrl.reshape(-1, 3)).reshape(ctrl.shape)
+        eye = np.asarray(scene.camera.location, dtype=float)
         yard = _yardstick(nu, nv)
         for neighbourhood in (4, 1000):
             settings = springs.SpringSettings(stiffness=20.0, neighborhood=neighbourhood)
             start = time.perf_counter()
-            _, report = springs.relax(ctrl, dirs, raycaster, settings, 0.4)
+            _, report = springs.relax(ctrl, dirs, raycaster, settings, 0.4, *captured["knots"], eye)
             seconds = time.perf_counter() - start
             print(f"{nu:>4}x{nv:<3} {neighbourhood:>13} {seconds:>8.3f} {seconds / yard:>7.1f} "
                   f"{report['iterations']:>6} {report['failed']}")

@@ -53,14 +53,26 @@ def _lattice_shape(settings: dict) -> tuple[int, int, int]:
     return max(p + 1, min(nu_s // 2, 64)), max(p + 1, min(nv_s // 2, 8)), 2
 
 
-def _arc_length_u(volume: Trivariate, n: int = 1025) -> tuple[np.ndarray, np.ndarray]:
-    """(u (n,), arc length (n,)) along the volume's middle line F(u, 1/2, 1/2): the model's own
-    length is kept at its mid-height, its neutral axis (a tube wrapped round a jar keeps its
-    axis's length; its belly on the jar is shorter, its back longer)."""
+def _arc_length_u(volume: Trivariate, w: float, n: int = 1025) -> tuple[np.ndarray, np.ndarray]:
+    """(u (n,), arc length (n,)) along the volume's line F(u, 1/2, w)."""
     u = np.linspace(0.0, 1.0, n)
-    pts = volume.evaluate(np.stack([u, np.full(n, 0.5), np.full(n, 0.5)], axis=1))
+    pts = volume.evaluate(np.stack([u, np.full(n, 0.5), np.full(n, w)], axis=1))
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     return u, s
+
+
+def _neutral_height(model: Mesh) -> float:
+    """The model's area-weighted centroid height as a fraction of its height: where its length
+    is kept when it bends (a tube wrapped round a jar keeps its axis's length; its belly on the
+    jar is shorter, its back longer)."""
+    corners = model.vertices[model.faces]
+    edges = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    area = 0.5 * np.linalg.norm(edges, axis=1)
+    low, high = model.bounds
+    if not area.sum() or high[1] <= low[1]:
+        return 0.5
+    centroid_y = float((area * corners[:, :, 1].mean(axis=1)).sum() / area.sum())
+    return float(np.clip((centroid_y - low[1]) / (high[1] - low[1]), 0.0, 1.0))
 
 
 def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, float],
@@ -132,11 +144,12 @@ def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, half_
 
 
 def _span(run: _Run, volume: Trivariate, length: float) -> tuple[float, float]:
-    """Where the model lies along u: the `span` key, or its own length from the start."""
+    """Where the model lies along u: the `span` key, or its own length from the start, measured
+    at its neutral height."""
     s = run.placement.settings
     if s["span"] is not None:
         return tuple(s["span"])
-    u, arc = _arc_length_u(volume)
+    u, arc = _arc_length_u(volume, _neutral_height(run.placement.model.mesh))
     if length > arc[-1]:
         run.warn(None, f"model `{run.placement.model.name}` ({length:.3g} long) is longer than the "
                  f"path on the terrain ({arc[-1]:.3g}); it is squeezed to fit",

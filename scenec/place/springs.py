@@ -61,7 +61,7 @@ from .springs_energy import SheetEnergy, areas
 from .springs_solve import interior_minimum
 
 # Levenberg-Marquardt passes (each an interior-point solve) before the relaxation gives up
-_PASSES = 200
+_PASSES = 30
 # interior-point iterations in one pass: it takes a few dozen, more means it stalls
 _PER_SOLVE = 150
 

@@ -173,6 +173,10 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
     weight = float(areas(ctrl) @ np.maximum(dirs.reshape(-1, 3)[:, 1], 0.0))
     candidates = _candidates(ctrl, settings.threshold)
     free = maximum_filter(candidates, size=2 * settings.neighborhood + 1, mode="constant")
+    if settings.stiffness <= 0 and settings.bending <= 0:
+        # no stiffness: the sheet follows the terrain, which the unrelaxed net already does (and
+        # with the weight alone the problem is a linear program whose free masses run to the caps)
+        free = np.zeros_like(free)
     iterations = rounds = 0
     solved = not free.any()
     sheet = SheetEnergy(ctrl, dirs, settings.stiffness, settings.bending, height, eye)

@@ -171,7 +171,13 @@ def _bridge_hidden(raycaster: Raycaster, camera: Camera, points: np.ndarray, val
     start = np.concatenate([[0], np.cumsum(counts)[:-1]])
     fraction = (np.arange(counts.sum()) - np.repeat(start, counts) + 1) / np.repeat(counts + 1, counts)
     segment = points[index] + fraction[:, None] * (points[index + 1] - points[index])
-    dropped, ok = _drop(raycaster, segment, np.broadcast_to(UP, segment.shape), reach=np.inf)
+    # dropped from above the segment (as high as the stretch is long), onto the first surface
+    # there: over a bump's far side, and over an overhang rather than into the gap under it
+    reach = steps[index]
+    down = np.broadcast_to(-UP, segment.shape)
+    hits = raycaster.first_hits(segment + reach[:, None] * UP, down)
+    ok = hits.hit & (hits.t <= 2.0 * reach)
+    dropped = hits.points
     order = np.argsort(np.concatenate([np.arange(len(points)), index + 0.5]), kind="stable")
     merged = np.concatenate([points, np.where(ok[:, None], dropped, segment)])[order]
     merged_values = np.concatenate([values, values[index]])[order]

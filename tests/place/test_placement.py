@@ -212,3 +212,41 @@ def test_contact_layer_is_the_fitted_surface_through_the_hits(tmp_path):
     at_hits = volume.evaluate(np.column_stack([uu.ravel(), vv.ravel(), np.zeros(uu.size)]))
     assert np.abs(at_hits[:, 1]).max() < 1e-9  # on the plane y = 0
     assert np.linalg.norm(at_hits - hits.reshape(-1, 3), axis=1).max() < 0.05
+
+
+SIDE_STAIRS = """
+image  { width 320 height 240 }
+camera { location <1.5, 5.5, -4.6>  look_at <1.5, 0.6, 0>  angle 55 }
+light  { location <-10, 14, -8> }
+solid floor { plane { size 60 } }
+solid stairs { stairs { steps 4  width 2.4  depth 1.0  rise 0.4 } }
+model tube { snake { length 6  radius 0.1 } }
+path up { fractions <0.0438, 0.5735> <0.1646, 0.5735> <0.3601, 0.5255> <0.5000, 0.4733>
+                    <0.6529, 0.4163> <0.8366, 0.3537> }
+"""
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9, not met yet: 2 h past a stair nose the contact "
+                   "surface is 3% of h above the tread (the clearance lift at the nose spreads)")
+@pytest.mark.parametrize("volume", ["extrude", "offset"])
+def test_contact_surface_follows_treads_without_ringing(tmp_path, volume):
+    """Paper §6's sharp features, issue 9: stairs seen from the side, so the camera's hit depth
+    jumps at every riser. Over each tread, away from its nose and the riser behind it by the
+    model's height, the contact surface F(u, 1/2, 0) neither rings above the tread by more than 1%
+    of the height nor dips below it by more than the clearance (1%). The tread heights are the
+    staircase's own (rise 0.4 per step of depth 1), not the pipeline's."""
+    result = _compile(SIDE_STAIRS + f"place tube along up {{ width 0.1  height 0.2  volume {volume} }}\n",
+                      tmp_path)
+    placed = result.placed[0]
+    u = np.linspace(*placed.span, 2000)
+    bottom = placed.volume.evaluate(np.stack([u, np.full_like(u, 0.5), np.zeros_like(u)], axis=1))
+    x, y = bottom[:, 0], bottom[:, 1]
+    h = 0.2
+    step = np.floor(x)  # tread k spans x in [k, k + 1] at height 0.4 (k + 1); the floor is x < 0
+    margin = 1.5 * h  # the nose's lift (clearance) and the riser's rounding (offset) reach this far
+    inside = (x - step > margin) & (step + 1 - x > margin) & (step >= 0) & (step <= 3)
+    tread = 0.4 * (step + 1)
+    assert inside.sum() > 30
+    offset = y[inside] - tread[inside]
+    assert offset.max() <= 0.01 * h + 1e-9, (offset.max(), x[inside][np.argmax(offset)])
+    assert offset.min() >= -0.01 * h - 1e-9, offset.min()

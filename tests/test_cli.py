@@ -88,9 +88,11 @@ def test_scene_error_keeps_previous_output(scene, capsys, tmp_path):
     assert {p: p.read_bytes() for p in files_under(out)} == before
 
 
-def test_internal_error_is_one_line_and_exit_70(scene, capsys, monkeypatch):
+def test_internal_error_is_one_line_and_exit_70(scene, capsys, monkeypatch, tmp_path):
     def boom(*args, **kwargs):
         raise RuntimeError("kaboom")
+
+    monkeypatch.chdir(tmp_path)  # the default output folder build/ is relative: keep it out of the tree
 
     monkeypatch.setattr("scenec.compile.compile_scene", boom)
     code, _, err = run_cli(capsys, "compile", scene)
@@ -104,6 +106,7 @@ def test_internal_error_is_one_line_and_exit_70(scene, capsys, monkeypatch):
 
 def test_missing_povray_exits_3(scene, capsys, monkeypatch, tmp_path):
     monkeypatch.setattr("shutil.which", lambda name: None)
+    monkeypatch.chdir(tmp_path)  # the default output folder build/ is relative: keep it out of the tree
     code, _, err = run_cli(capsys, "render", scene, "-o", tmp_path / "x.png")
     assert code == 3 and "povray" in err and "apt-get install -y povray" in err
     assert not (tmp_path / "x.png").exists()

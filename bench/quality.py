@@ -244,7 +244,7 @@ def run_cell(cell: Cell, folder: Path) -> dict:
     model = placed.placement.model.mesh
     terrains = [terrain(s.mesh.vertices, s.mesh.faces) for s in scene.solids]
     terrains += [terrain(p.mesh.vertices, p.mesh.faces) for p in result.placed[:-1]
-                 if p.placement.settings["solid"]]
+                 if p.placement.settings.solid]
     ffd = dict(np.load(folder / "out" / f"{placed.placement.name}.ffd.npz"))
     extent = np.ptp(model.vertices, axis=0)
     height = float(placed.report["height"])

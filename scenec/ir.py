@@ -75,7 +75,7 @@ class Placement:
     name: str
     model: Model
     path: Path2D
-    settings: dict[str, Any]
+    settings: Any  # place.settings.PlaceSettings (the placement stage owns its keys)
     appearance: Appearance
     loc: Loc
     setting_locs: dict[str, Loc] = field(default_factory=dict)

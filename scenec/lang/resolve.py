@@ -21,6 +21,7 @@ from ..geometry.transform import (
     translate_matrix,
 )
 from . import limits, schema
+from .appearance import appearance_of
 from .errors import Collector, Loc, did_you_mean
 from .parse import Item, SceneFile, Statement, parse_file
 
@@ -49,28 +50,6 @@ def resolve(sf: SceneFile, overrides: Overrides = Overrides()) -> ir.Scene:
 _SINGLE = ("image", "camera", "background")
 MAX_PATH_POINTS = 10_000
 REFINE_GROWTH = 16  # refinement may split a model's triangles this many times over (its caps)
-
-
-def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
-                  base: ir.Appearance | None = None) -> ir.Appearance:
-    """pigment, finish { } and texture of a block, over `base` (what is not given is kept)."""
-    base = base or ir.Appearance()
-    finish: dict[str, float] = {}
-    given = False
-    for item in items:
-        if item.key != "finish":
-            continue
-        if item.block is None:
-            out.error(item.loc, "`finish` takes a block", "write `finish { diffuse 0.7 specular 0.3 }`")
-        elif given:
-            out.error(item.loc, "`finish` is given twice")
-        else:
-            given = True
-            finish = schema.read_block("finish", item.block, schema.FINISH, out, item.loc)
-    return ir.Appearance(
-        values.get("pigment") or base.pigment,
-        tuple(sorted((k, v) for k, v in finish.items() if v is not None)) if given else base.finish,
-        values.get("texture") or base.texture)
 
 
 class _Resolver:
@@ -374,8 +353,9 @@ class _Resolver:
 
     def _estimate_placement(self, placement: ir.Placement) -> None:
         s = placement.settings
-        rays = s["samples"][0] * s["samples"][1]
-        triangles = len(placement.model.mesh.faces) * (REFINE_GROWTH if s["refine"] else 1)
+        rays = s.samples[0] * s.samples[1]
+        refined = (s.refine or {}).get("method") != "off"  # every placement is refined by default
+        triangles = len(placement.model.mesh.faces) * (REFINE_GROWTH if refined else 1)
         need = rays * limits.BYTES_PER_RAY + triangles * limits.BYTES_PER_MODEL_TRIANGLE
         self.estimates.append((need, placement.loc, f"placement `{placement.name}`"))
 

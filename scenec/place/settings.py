@@ -1,9 +1,14 @@
-"""The keys of a `place` block and the checked Placement they become."""
+"""The keys of a `place` block and the typed, checked settings they become (PlaceSettings), which
+the placement stage (stage.py) reads: grammar -> schema.read_block -> PlaceSettings -> place_one."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields
+from typing import Any
+
 from .. import ir
 from ..lang import schema
+from ..lang.appearance import appearance_of
 from ..lang.errors import Collector
 from ..lang.parse import Statement
 from ..lang.schema import Key
@@ -51,6 +56,32 @@ REFINE = {
 
 
 MAX_WIDTH_PX = 16384
+
+
+@dataclass(frozen=True)
+class PlaceSettings:
+    """A `place` block's settings, defaulted and checked (the PLACE keys above). `width` is
+    ("world", d) or ("px", d) or None (half the model's width); `height` None: the model's
+    height; `springs` and `refine` are their blocks' values (springs.py and refine/ read them)
+    or None when the block is absent."""
+
+    width: tuple[str, float] | None
+    height: float | None
+    volume: str
+    samples: tuple[int, int]
+    degree: int
+    lattice: tuple[int, int, int] | None
+    span: tuple[float, float] | None
+    on_miss: str
+    solid: bool
+    clearance: float
+    springs: dict[str, Any] | None = None
+    refine: dict[str, Any] | None = None
+
+    @classmethod
+    def from_values(cls, values: dict[str, Any]) -> PlaceSettings:
+        """From schema.read_block's values (appearance keys and others are left to their readers)."""
+        return cls(**{f.name: values.get(f.name) for f in fields(cls)})
 
 
 def _check_counts(values: dict, locs: dict, st: Statement, out: Collector) -> None:
@@ -111,7 +142,5 @@ def read_placement(st: Statement, name: str, model: ir.Model | None, path: ir.Pa
         return None
     appearance = model.appearance
     if any(k in locs for k in ("pigment", "texture", "finish")):
-        from ..lang.resolve import appearance_of  # one reader of appearance keys
-
         appearance = appearance_of(values, st.items, out, base=model.appearance)
-    return ir.Placement(name, model, path, values, appearance, st.loc, locs)
+    return ir.Placement(name, model, path, PlaceSettings.from_values(values), appearance, st.loc, locs)

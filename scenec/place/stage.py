@@ -23,6 +23,7 @@ from .clearance import lift_out_of_terrain, outward_at_control_points
 from .contact import ContactGrid, MissError, drape
 from .deform import deform, model_to_uvw
 from .folds import check_folds, fold_warnings
+from .settings import PlaceSettings
 from .sketch import OffsetError, Sketch
 from .springs import relax_placement
 from .surface import crease_intervals, fit_contact_surface, round_concave
@@ -45,11 +46,11 @@ class Placed:
     report: dict = field(default_factory=dict)
 
 
-def _lattice_shape(settings: dict) -> tuple[int, int, int]:
-    if settings["lattice"] is not None:
-        return tuple(settings["lattice"])
-    nu_s, nv_s = settings["samples"]
-    p = settings["degree"]
+def _lattice_shape(settings: PlaceSettings) -> tuple[int, int, int]:
+    if settings.lattice is not None:
+        return tuple(settings.lattice)
+    nu_s, nv_s = settings.samples
+    p = settings.degree
     return max(p + 1, min(nu_s // 2, 64)), max(p + 1, min(nv_s // 2, 8)), 2
 
 
@@ -120,13 +121,13 @@ def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sket
              half_width: tuple[str, float], height: float) -> ContactGrid:
     s = placement.settings
     try:
-        return drape(camera, raycaster, sketch, half_width, height, s["samples"], s["on_miss"])
+        return drape(camera, raycaster, sketch, half_width, height, s.samples, s.on_miss)
     except OffsetError as exc:
         loc = placement.setting_locs.get("width", placement.loc)
         raise SceneError([Diagnostic(loc, str(exc), "use a smaller `width`, or sketch a gentler "
                                      "bend there")]) from None
     except MissError as exc:
-        hint = "move the path onto the terrain" + ("" if s["on_miss"] != "error" else
+        hint = "move the path onto the terrain" + ("" if s.on_miss != "error" else
                                                     ", or set `on_miss floor` or `on_miss extend`")
         raise SceneError([Diagnostic(placement.loc, f"path `{placement.path.name}`: {exc}",
                                      hint)]) from None
@@ -136,7 +137,7 @@ def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, half_
     """§3.2's relaxation of the contact surface (springs.py), when the placement asks for it."""
     s = run.placement.settings
     ctrl, report, warnings = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
-                                             s["springs"], s["volume"], height,
+                                             s.springs, s.volume, height,
                                              world_width=half_width[0] == "world")
     for message, hint in warnings:
         run.warn("springs", message, hint)
@@ -147,8 +148,8 @@ def _span(run: _Run, volume: Trivariate, length: float) -> tuple[float, float]:
     """Where the model lies along u: the `span` key, or its own length from the start, measured
     at its neutral height."""
     s = run.placement.settings
-    if s["span"] is not None:
-        return tuple(s["span"])
+    if s.span is not None:
+        return tuple(s.span)
     u, arc = _arc_length_u(volume, _neutral_height(run.placement.model.mesh))
     if length > arc[-1]:
         run.warn(None, f"model `{run.placement.model.name}` ({length:.3g} long) is longer than the "
@@ -166,7 +167,7 @@ def _refine(run: _Run, volume: Trivariate, model: Mesh, uvw: np.ndarray, height:
     (a box car over a bump cuts into it otherwise), to `tolerance` or 1% of the height."""
     from .refine import refine
 
-    keys = dict(run.placement.settings["refine"] or {"method": "maxerror", "faces": False})
+    keys = dict(run.placement.settings.refine or {"method": "maxerror", "faces": False})
     if keys.get("tolerance") is None:
         keys["tolerance"] = DEFAULT_REFINE_TOLERANCE * height
     model, uvw, report = refine(volume, model, uvw, keys)
@@ -197,33 +198,33 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     triangles_in = len(model.faces)
     low, high = model.bounds
     extent = high - low
-    half_width = s["width"] or ("world", float(max(extent[2], 1e-6)) / 2.0)
-    height = s["height"] or float(max(extent[1], 1e-6))
+    half_width = s.width or ("world", float(max(extent[2], 1e-6)) / 2.0)
+    height = s.height or float(max(extent[1], 1e-6))
     sketch = Sketch.through(placement.path.pixels)
     run.lap("sketch")
     grid = _contact(camera, raycaster, placement, sketch, half_width, height)
     run.lap("contact")
     nu, nv, nw = _lattice_shape(s)
-    degree = s["degree"]
+    degree = s.degree
     pu, pv = min(degree, nu - 1), min(degree, nv - 1)
     ctrl, knots_u, knots_v, _ = fit_contact_surface(grid.points, nu, nv, pu, pv)
     run.lap("surface")
     springs_report = None
-    if s["springs"] is not None:
+    if s.springs is not None:
         ctrl, springs_report = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
                                         half_width, height)
         run.lap("springs")
     outward = outward_at_control_points(grid.u, grid.normals, knots_u, pu, nv)
     rounded = 0
-    if s["volume"] == "offset":  # Eq. 6 folds where S bends concavely more tightly than h
+    if s.volume == "offset":  # Eq. 6 folds where S bends concavely more tightly than h
         ctrl, rounded = round_concave(ctrl, outward, height)
     ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward, raycaster,
-                                                    s["clearance"] * height)
+                                                    s.clearance * height)
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
     run.lap("clearance")
     volume_record: dict = {}
-    volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s["volume"], nw,
+    volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s.volume, nw,
                           record=volume_record, outward=outward)
     _volume_warnings(run, volume_record)
     run.lap("volume")
@@ -234,13 +235,13 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     uvw, A = model_to_uvw(model, span, flip_v)
     run.lap("map")
     refine_report = None
-    if (s["refine"] or {}).get("method") != "off":
+    if (s.refine or {}).get("method") != "off":
         model, uvw, refine_report = _refine(run, volume, model, uvw, height)
         run.lap("refine")
     mesh = deform(volume, model, uvw, A)
     run.lap("deform")
     folds = check_folds(volume, span, camera, model_uvw=uvw)
-    for message, hint in fold_warnings(folds, s["volume"]):
+    for message, hint in fold_warnings(folds, s.volume):
         run.warn("height", message, hint)
     run.lap("folds")
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
@@ -250,7 +251,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
                                        2.0 * grid.half_width / max(extent[2], 1e-12), camera)
     findings += [distorted] if distorted else []
     shear = None
-    if s["volume"] == "extrude":
+    if s.volume == "extrude":
         shear, sheared = extrude_shear(volume, grid.u, grid.normals, span, camera)
         findings += [sheared] if sheared else []
     for finding in findings:
@@ -265,7 +266,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         "span": [round(span[0], 6), round(span[1], 6)],
         "half_width_px": [round(float(grid.half_width_px.min()), 3),
                           round(float(grid.half_width_px.max()), 3)],
-        "height": height, "volume": s["volume"],
+        "height": height, "volume": s.volume,
         "triangles_in": int(triangles_in), "triangles_out": int(len(mesh.faces)),
         "contact": {"largest_gap": gap, "median_gap": median_gap,
                     "largest_penetration": probe_penetration,
@@ -292,6 +293,6 @@ def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[l
             progress(f"scenec: placing {placement.name} ({i + 1}/{len(scene.placements)})")
         placed = place_one(scene.camera, raycaster, placement, out)
         results.append(placed)
-        if placement.settings["solid"]:
+        if placement.settings.solid:
             raycaster = raycaster.with_mesh(placed.mesh)
     return results, out.warnings

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..geometry.mesh import Mesh
+from ..geometry.ops import normalize
 from ..raycast import Raycaster
 
 PENETRATION = 0.01  # of the height: deepest skin point inside the terrain
@@ -49,13 +50,9 @@ class Finding:
         return {"message": self.text(), "hint": self.hint}
 
 
-def _unit(x: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(x, axis=-1, keepdims=True)
-    return x / np.where(length > 0, length, 1.0)
-
 
 def _outward(grid_u: np.ndarray, grid_normals: np.ndarray, u: np.ndarray) -> np.ndarray:
-    return _unit(np.stack([np.interp(u, grid_u, grid_normals[:, k]) for k in range(3)], axis=1))
+    return normalize(np.stack([np.interp(u, grid_u, grid_normals[:, k]) for k in range(3)], axis=1))
 
 
 def _where(camera: Camera, u: np.ndarray, points: np.ndarray, bad: np.ndarray,
@@ -136,7 +133,7 @@ def extrude_shear(volume, grid_u: np.ndarray, grid_normals: np.ndarray, span: tu
     u = np.linspace(span[0], span[1], 65)
     uvw = np.stack([u, np.full_like(u, 0.5), np.zeros_like(u)], axis=1)
     points, jac = volume.evaluate_with_jacobian(uvw)
-    lift = _unit(jac[:, :, 2])
+    lift = normalize(jac[:, :, 2])
     normal = _outward(grid_u, grid_normals, u)
     angle = np.degrees(np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", lift, normal)), 0.0, 1.0)))
     worst = int(np.argmax(angle))
@@ -164,9 +161,9 @@ def cross_section(volume, uvw: np.ndarray, A: np.ndarray, scale_y: float, scale_
     largest is its radius error to first order."""
     points, jac = volume.evaluate_with_jacobian(uvw)
     total = jac @ A
-    along, up, across = _unit(total[:, :, 0]), total[:, :, 1], total[:, :, 2]
+    along, up, across = normalize(total[:, :, 0]), total[:, :, 1], total[:, :, 2]
     length_up, length_across = np.linalg.norm(up, axis=1), np.linalg.norm(across, axis=1)
-    up_unit, across_unit = _unit(up), _unit(across)
+    up_unit, across_unit = normalize(up), normalize(across)
 
     def cos(a, b):
         return np.abs(np.einsum("ij,ij->i", a, b))

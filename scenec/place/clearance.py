@@ -25,16 +25,13 @@ import numpy as np
 from scipy.sparse import csr_matrix, identity, kron
 from scipy.sparse.linalg import spsolve
 
+from ..geometry.ops import normalize
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
 
 _KEEP = 0.3  # weight of the samples that do not dip (halved each round): they should not move
 _DAMPING = 1e-6  # lambda relative to the largest diagonal of B^T B: a tie-breaker, not a smoother
 
-
-def _unit(x: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(x, axis=-1, keepdims=True)
-    return x / np.where(length > 0, length, 1.0)
 
 
 def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[int, int]:
@@ -81,7 +78,7 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     Bu, Bv = basis_matrix(knots_u, pu, u), basis_matrix(knots_v, pv, v)
     B = kron(csr_matrix(Bu), csr_matrix(Bv), format="csr")  # row a * len(v) + b, column i * nv + j
     gram = (B.T @ B).tocsr()
-    directions = _unit(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
+    directions = normalize(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
     flat_out = outward.reshape(-1, 3)
     raised = np.zeros(nu * nv, dtype=bool)
     best = (np.inf, ctrl, raised)
@@ -114,4 +111,4 @@ def outward_at_control_points(grid_u: np.ndarray, grid_normals: np.ndarray, knot
 
     g = greville(knots_u, pu)
     normals = np.stack([np.interp(g, grid_u, grid_normals[:, k]) for k in range(3)], axis=1)
-    return np.broadcast_to(_unit(normals)[:, None, :], (len(g), nv, 3)).copy()
+    return np.broadcast_to(normalize(normals)[:, None, :], (len(g), nv, 3)).copy()

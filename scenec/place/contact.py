@@ -37,6 +37,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from ..camera import Camera
+from ..geometry.ops import normalize
 from ..raycast import Raycaster
 from .sketch import OffsetError, Sketch
 
@@ -111,10 +112,6 @@ def _missed_ranges(u: np.ndarray, missed_u: np.ndarray) -> list[tuple[float, flo
         ranges.append((float(u[a]), float(u[b - 1])))
     return ranges
 
-
-def _unit(x: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(x, axis=-1, keepdims=True)
-    return x / np.where(length > 0, length, 1.0)
 
 
 def _centre_hits(camera: Camera, raycaster: Raycaster, sketch: Sketch, u: np.ndarray,
@@ -237,15 +234,13 @@ def _smooth_nan(values: np.ndarray, window: int) -> np.ndarray:
     return total / np.where(count > 0, count, 1.0)
 
 
-def _frame(camera: Camera, points: np.ndarray, normals: np.ndarray, window: int, window_t: int):
+def _frame(camera: Camera, points: np.ndarray, normals: np.ndarray, window: int):
     """An orthonormal frame along a route (n, 3): tangent T, normal n and across b = T x n, each
-    (n, 3), from the route's direction averaged over `window_t` samples and the terrain normals
-    (n, 3; NaN where unknown, as on a hidden stretch) over `window`, so that a staircase's
-    normal reads as a slope's while a sketched bend keeps its tangent."""
-    tangent = _unit(_smooth(np.gradient(points, axis=0), window_t))
-    normal = _unit(_smooth_nan(normals, window))
-    unknown = np.linalg.norm(normal, axis=1) == 0
-    normal[unknown] = UP
+    (n, 3), from the route's direction and the terrain normals (n, 3; NaN where unknown) both
+    averaged over `window` samples, so that a staircase reads as a slope whose across direction
+    does not turn at every riser."""
+    tangent = normalize(_smooth(np.gradient(points, axis=0), window))
+    normal = normalize(_smooth_nan(normals, window))  # unknown (no normal seen nearby): up
     return tangent, *_across(camera, points, tangent, normal)
 
 
@@ -260,12 +255,12 @@ def _across(camera: Camera, points: np.ndarray, tangent: np.ndarray,
         across = np.cross(tangent, camera.toward_eye(points))
     elif weak.any():
         index = np.arange(len(points))
-        across = _unit(across)
+        across = normalize(across)
         for k in range(3):  # the three components, not a loop over the route
             across[weak, k] = np.interp(index[weak], index[~weak], across[~weak, k])
         across -= np.einsum("ij,ij->i", across, tangent)[:, None] * tangent
-    across = _unit(across)
-    frame_normal = _unit(np.cross(across, tangent))
+    across = normalize(across)
+    frame_normal = normalize(np.cross(across, tangent))
     flip = np.einsum("ij,ij->i", frame_normal, normal) < 0  # keep the terrain's outside
     frame_normal[flip] *= -1.0
     across[flip] *= -1.0
@@ -293,9 +288,7 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     d = float(np.median(amount / pixels_per_world_unit(camera, route))) if kind == "px" else float(amount)
     spacing = length / (len(route) - 1)
     window = max(1, int(round(_SMOOTHING * max(d, height) / spacing)) | 1)
-    # the frame's across direction follows the route's heading over the same window as the
-    # normal: a staircase is a slope whose across direction does not turn at every riser
-    tangent, normal, across = _frame(camera, route, carried[:, :3], window, window)
+    _, normal, across = _frame(camera, route, carried[:, :3], window)
     # the sideways jumps of a route seen obliquely over hidden risers are not the user's: the
     # route is straightened across, near hidden stretches only, so sketched bends stay put
     near_hidden = _smooth((_smooth(hidden[:, None].astype(float), window) > 0).astype(float), window)
@@ -308,8 +301,8 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     u, points, (frame,), length = _resample(route, [frame], nu, density)
     normal, across, route_u, missed_u = frame[:, :3], frame[:, 3:6], frame[:, 6], frame[:, 7] > 0.5
     seen = frame[:, 8] == 0  # far from any hidden stretch
-    across = _unit(across - np.einsum("ij,ij->i", across, normal)[:, None] * normal)
-    normal = _unit(normal)
+    across = normalize(across - np.einsum("ij,ij->i", across, normal)[:, None] * normal)
+    normal = normalize(normal)
     # v runs the way the sketch's normal N points in the image, as the paper's strip does
     ahead, _ = camera.project(points + 1e-3 * d * across)
     here, _ = camera.project(points)
@@ -357,7 +350,7 @@ def _check_offset(camera: Camera, points: np.ndarray, normal: np.ndarray, seen: 
     k = max(1, int(round(d / ds)))
     if n <= 2 * k:
         return
-    tangent = _unit(np.gradient(points, axis=0))
+    tangent = normalize(np.gradient(points, axis=0))
     before, after = tangent[: n - 2 * k], tangent[2 * k:]
     middle = normal[k: n - k]
     before = before - np.einsum("ij,ij->i", before, middle)[:, None] * middle

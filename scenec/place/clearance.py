@@ -9,29 +9,31 @@ camera ray: part of the terrain under a model may be hidden from the camera, and
 the eye from the far side of a bump goes into the bump). S is sampled `density` times per
 control point in each direction (finer, up to 16 times, when the tolerance needs it) and every
 sample is probed along its outward line (Raycaster.offset_bounds). For the samples inside the
-terrain by delta, the lifts x solve the damped least-squares problem
+terrain by delta > tolerance / 4 (the deepest in each half knot span: its neighbours ask for
+nearly the same), the lifts x >= 0 are the smallest move of the surface that clears them:
 
-    min |B x - (delta + tolerance / 2)|^2 + lambda |x|^2,   B[s, ij] = N_i(u_s) N_j(v_s),
+    min |B x|^2   subject to   (B x)_s >= delta_s + tolerance / 2   at the dipping samples s,
+                               0 <= x <= cap,                   B[s, ij] = N_i(u_s) N_j(v_s),
 
-restricted to the samples that dip; its normal equations are sparse and banded (a sample meets
-(p + 1)(q + 1) control points), so they are solved directly (SuperLU), not iterated. Lifts are
-clipped at 0 so nothing is lowered, and rounds repeat while samples still dip, keeping the best
-net if a round makes things worse.
+a convex quadratic programme over the control points the dipping samples touch, solved by the
+interior-point method of the springs stage (springs_solve.interior_minimum: banded Cholesky,
+a few dozen iterations). A least-squares fit of the dips (the scheme before) lifted whole treads
+with a stair nose: the samples that do not dip could only be weighted, not held, and every
+round lifted the nose's neighbours further. Rounds repeat (the probes are re-shot: the terrain
+is not linear) while samples still dip, keeping the best net if a round makes things worse.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import csr_matrix, identity, kron
-from scipy.sparse.linalg import spsolve
+from scipy.sparse import csr_matrix, identity, kron, vstack
 
 from ..geometry.ops import normalize
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
+from .springs_solve import interior_minimum
 
-_KEEP = 0.3  # weight of the samples that do not dip (halved each round): they should not move
-_DAMPING = 1e-6  # lambda relative to the largest diagonal of B^T B: a tie-breaker, not a smoother
-
+_DAMPING = 1e-6  # of the largest diagonal of B^T B: a tie-breaker for the control points
 
 
 def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[int, int]:
@@ -45,22 +47,38 @@ def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[in
     return count_u, count_v
 
 
-def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, keep: float) -> np.ndarray:
-    """Lifts of the control points that the dipping samples `rows` touch: least squares on the
-    dipping samples (to their targets) and on every other sample those control points move
-    (to no move, weighted by `keep`), so the surface rises where it dips and stays put around.
+def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float,
+           tolerance: float) -> np.ndarray:
+    """(n,) lifts of the control points: the smallest move of S (|B x|^2 over all its samples)
+    that raises the dipping samples `rows` by at least `target` (m,), with 0 <= x <= cap.
 
-    gram: B^T B (CSC), computed once: the normal matrix is keep^2 B^T B + (1 - keep^2) B_r^T B_r
-    over the touched columns, so only the dipping rows B_r are multiplied each round."""
+    gram: B^T B (CSR), computed once; only the control points the dipping samples touch move."""
     Br = B[rows]
     cols = np.unique(Br.indices)
-    Br = Br[:, cols]
-    normal = (keep**2 * gram[cols][:, cols] + (1.0 - keep**2) * (Br.T @ Br)).tocsc()
-    damping = _DAMPING * float(normal.diagonal().max())
-    solution = spsolve(normal + damping * identity(len(cols), format="csc"), Br.T @ target)
+    n = len(cols)
+    H = gram[cols][:, cols]
+    H = (H + _DAMPING * float(H.diagonal().max()) * identity(n, format="csr")).tocsr()
+    constraints = vstack([Br[:, cols], identity(n, format="csr")], format="csr")
+    bound = np.concatenate([target, np.zeros(n)])
+    # the solver's unit of force: a typical control point's stiffness times the largest lift
+    force = float(H.diagonal().mean()) * cap * n
+    x, _, _ = interior_minimum(H, np.zeros(n), constraints, bound, np.ones(n, dtype=bool),
+                               np.zeros(n), cap, tolerance, force, max_iter=200)
     lift = np.zeros(B.shape[1])
-    lift[cols] = np.atleast_1d(solution)
+    lift[cols] = x
     return lift
+
+
+def _deepest_per_block(rows: np.ndarray, depth: np.ndarray, count_u: int, count_v: int,
+                       blocks_u: int, blocks_v: int) -> np.ndarray:
+    """The deepest of the dipping samples `rows` in each of blocks_u x blocks_v blocks of the
+    (count_u, count_v) sample grid (half a knot span each way): neighbouring samples give nearly
+    the same constraint, and the next round's probes catch what one sample per block missed."""
+    a, b = np.divmod(rows, count_v)
+    block = (a * blocks_u // count_u) * blocks_v + b * blocks_v // count_v
+    order = np.lexsort((-depth[rows], block))
+    first = np.concatenate([[True], np.diff(block[order]) != 0])
+    return np.sort(rows[order[first]])
 
 
 def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, outward: np.ndarray,
@@ -83,7 +101,7 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     raised = np.zeros(nu * nv, dtype=bool)
     best = (np.inf, ctrl, raised)
     stalled = 0
-    for round_ in range(max_rounds):  # rounds of lifting, not a loop over points
+    for _ in range(max_rounds):  # rounds of lifting, not a loop over points
         points = B @ ctrl.reshape(-1, 3)
         depth = raycaster.offset_bounds(points, directions)  # > 0: inside
         penetration = float(max(0.0, np.nanmax(np.where(np.isfinite(depth), depth, 0.0))))
@@ -94,9 +112,10 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
             stalled += 1  # a round that made it worse (a surface ringing over a cliff)
         if penetration <= tolerance or stalled >= 3:
             break
-        rows = np.flatnonzero(depth > 0)
-        keep = _KEEP * 0.5**round_  # the last few dips: lift them, whatever it costs around
-        lift = np.clip(_lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, keep), 0.0, 2.0 * penetration)
+        rows = _deepest_per_block(np.flatnonzero(depth > 0.25 * tolerance), depth, count_u, count_v,
+                                  2 * (nu - pu), 2 * (nv - pv))
+        cap = 2.0 * penetration
+        lift = np.clip(_lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, cap, tolerance), 0.0, cap)
         raised |= lift > 1e-12
         ctrl = ctrl + (lift[:, None] * flat_out).reshape(nu, nv, 3)
     penetration, ctrl, raised = best

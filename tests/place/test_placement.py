@@ -226,8 +226,6 @@ path up { fractions <0.0438, 0.5735> <0.1646, 0.5735> <0.3601, 0.5255> <0.5000, 
 """
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9, not met yet: 2 h past a stair nose the contact "
-                   "surface is 3% of h above the tread (the clearance lift at the nose spreads)")
 @pytest.mark.parametrize("volume", ["extrude", "offset"])
 def test_contact_surface_follows_treads_without_ringing(tmp_path, volume):
     """Paper §6's sharp features, issue 9: stairs seen from the side, so the camera's hit depth
@@ -243,8 +241,11 @@ def test_contact_surface_follows_treads_without_ringing(tmp_path, volume):
     x, y = bottom[:, 0], bottom[:, 1]
     h = 0.2
     step = np.floor(x)  # tread k spans x in [k, k + 1] at height 0.4 (k + 1); the floor is x < 0
-    margin = 1.5 * h  # the nose's lift (clearance) and the riser's rounding (offset) reach this far
-    inside = (x - step > margin) & (step + 1 - x > margin) & (step >= 0) & (step <= 3)
+    margin = 1.5 * h  # the surface rounds the nose (a C2 spline cannot turn 90 degrees) this far
+    # `volume offset` also fills the foot of the next riser to a concave radius of at least h
+    # (Eq. 6: a tighter bend folds the volume), and its control polygon reaches further than the arc
+    before_riser = 2.0 * h if volume == "offset" else margin
+    inside = (x - step > margin) & (step + 1 - x > before_riser) & (step >= 0) & (step <= 3)
     tread = 0.4 * (step + 1)
     assert inside.sum() > 30
     offset = y[inside] - tread[inside]

@@ -1,0 +1,72 @@
+"""Clearance (place/clearance.py): S is lifted out of the terrain by the smallest move, so a dip
+is cleared where it is and the surface elsewhere stays where the contact fit put it."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import NdBSpline
+
+from scenec.geometry.mesh import Mesh
+from scenec.place.clearance import lift_out_of_terrain
+from scenec.raycast import Raycaster
+from scenec.spline.knots import clamped_uniform_knots
+
+
+def _floor_mesh() -> Mesh:
+    """The plane y = 0 over [-1, 11] x [-1, 3] (two triangles), solid below."""
+    v = np.array([[-1, 0, -1], [11, 0, -1], [11, 0, 3], [-1, 0, 3]], float)
+    return Mesh(v, np.array([[0, 2, 1], [0, 3, 2]]), np.tile([0.0, 1.0, 0.0], (4, 1)))
+
+
+def _surface(ctrl, knots_u, knots_v, p):
+    """S(u, v) with scipy, independent of scenec's basis code."""
+    return NdBSpline((knots_u, knots_v), ctrl, p)
+
+
+def test_a_dip_is_cleared_where_it_is_and_nothing_else_moves():
+    """A flat 24 x 4 cubic net on the floor with one control point pushed 0.1 into it: after the
+    lift no sample of S is inside by more than the tolerance, and S is unchanged (exactly) past
+    the reach of the control points the dip touches; the dip is not overfilled either."""
+    nu, nv, p = 24, 4, 3
+    knots_u, knots_v = clamped_uniform_knots(nu, p), clamped_uniform_knots(nv, p)
+    gu, gv = np.linspace(0, 10, nu), np.linspace(0, 2, nv)
+    ctrl = np.stack(np.meshgrid(gu, np.zeros(1), gv, indexing="ij"), axis=-1)[:, 0]  # (nu, nv, 3)
+    ctrl[12, 1:3, 1] = -0.1
+    outward = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
+    tolerance = 0.002
+    lifted, raised, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, p, p, outward,
+                                                      Raycaster([_floor_mesh()]), tolerance)
+    u = np.linspace(0, 1, 801)
+    uv = np.stack(np.meshgrid(u, np.linspace(0, 1, 41), indexing="ij"), axis=-1).reshape(-1, 2)
+    y = _surface(lifted, knots_u, knots_v, p)(uv)[:, 1]
+    assert y.min() >= -tolerance and penetration <= tolerance
+    assert y.max() <= 2 * tolerance  # cleared, not filled up into a bump
+    # only the control points whose supports meet the dip (that of N_12: i = 12 - p .. 12 + p) move
+    moved = np.abs(lifted - ctrl).max(axis=(1, 2)) > 0
+    assert not moved[:12 - p].any() and not moved[12 + p + 1:].any()
+    assert 0 < raised <= (2 * p + 1) * nv
+
+
+def test_lifting_over_a_ridge_stays_local():
+    """A flat net lying on a floor with a ridge 0.05 high and 0.3 wide across it (a stair nose in
+    miniature): S rises over the ridge, and two knot spans (0.54) past its edges it lies within a
+    tenth of the tolerance of the floor. (A least-squares fit of the dips lifted 0.005 there.)"""
+    import trimesh
+
+    ridge = trimesh.creation.box(extents=[0.3, 0.05, 4.0])
+    ridge.apply_translation([5.0, 0.025, 1.0])
+    terrain = Raycaster([_floor_mesh(), Mesh(ridge.vertices, ridge.faces, ridge.vertex_normals)])
+    nu, nv, p = 40, 4, 3
+    knots_u, knots_v = clamped_uniform_knots(nu, p), clamped_uniform_knots(nv, p)
+    ctrl = np.stack(np.meshgrid(np.linspace(0, 10, nu), np.zeros(1), np.linspace(0, 2, nv),
+                                indexing="ij"), axis=-1)[:, 0]
+    tolerance = 0.002
+    lifted, _, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, p, p,
+                                                 np.tile([0.0, 1.0, 0.0], (nu, nv, 1)), terrain, tolerance)
+    u = np.linspace(0, 1, 2001)
+    line = _surface(lifted, knots_u, knots_v, p)(np.stack([u, np.full_like(u, 0.5)], axis=1))
+    assert penetration <= tolerance
+    over = np.abs(line[:, 0] - 5.0) <= 0.15
+    assert line[over, 1].min() >= 0.05 - tolerance  # on top of the ridge
+    far = np.abs(line[:, 0] - 5.0) > 0.15 + 2 * 10 / (nu - p)
+    assert np.abs(line[far, 1]).max() <= 0.1 * tolerance

@@ -21,11 +21,14 @@ Vec3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class Appearance:
-    """How an object looks. `texture` (raw POV-Ray text) replaces pigment and finish."""
+    """How an object looks. `texture` (raw POV-Ray text) replaces pigment and finish; both
+    apply to the faces without a material of their own, `finish` to every face. `smooth` is
+    the crease angle of its normals in degrees (0: flat faces)."""
 
     pigment: Vec3 = (0.8, 0.8, 0.8)
     finish: tuple[tuple[str, float], ...] = ()
     texture: str | None = None
+    smooth: float = 30.0
 
 
 @dataclass(frozen=True)

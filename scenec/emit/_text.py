@@ -244,3 +244,53 @@ def float_rows(array: np.ndarray) -> str:
 def int_rows(array: np.ndarray) -> str:
     """int_rows_bytes as text."""
     return str(int_rows_bytes(array), "ascii")
+
+
+@njit(cache=True)
+def _int_rows_tagged(values, n_cols, tags):
+    """As _int_rows, each row followed by `,TAG` where its tag is >= 0 (mesh2's texture index)."""
+    n = values.size
+    buf = np.empty(n * 21 + (n // n_cols) * 28, dtype=np.uint8)
+    pos = 0
+    c = n_cols - 1
+    for q in range(n):
+        c = 0 if c == n_cols - 1 else c + 1
+        if c == 0:
+            if q > 0:
+                buf[pos] = 44
+                buf[pos + 1] = 10
+                pos += 2
+            buf[pos] = 32
+            buf[pos + 1] = 32
+            buf[pos + 2] = 60
+            pos += 3
+        else:
+            buf[pos] = 44
+            pos += 1
+        v = values[q]
+        if v < 0:
+            buf[pos] = 45
+            pos += 1
+            v = -v
+        pos = _put_uint(buf, pos, v)
+        if c == n_cols - 1:
+            buf[pos] = 62
+            pos += 1
+            tag = tags[q // n_cols]
+            if tag >= 0:
+                buf[pos] = 44
+                pos = _put_uint(buf, pos + 1, tag)
+    return buf[:pos]
+
+
+def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray) -> memoryview:
+    """int_rows_bytes with `,TAG` after each row whose (n,) int tag is >= 0: mesh2 face_indices
+    with texture indices (`<a,b,c>,t`), rows without a tag left as they are."""
+    array = np.asarray(array)
+    if array.size == 0:
+        return memoryview(b"")
+    flat = np.ascontiguousarray(array, dtype=np.int64).ravel()
+    tags = np.ascontiguousarray(tags, dtype=np.int64).ravel()
+    if tags.shape != (len(array),):
+        raise ValueError(f"tags {tags.shape} must be one per row ({len(array)},)")
+    return memoryview(_int_rows_tagged(flat, array.shape[1], tags))

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..geometry.mesh import Mesh
+from ..geometry.mesh import Material, Mesh
 from ..ir import Appearance, Light, Scene
-from ._text import float_rows_bytes, int_rows_bytes
+from ._text import float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
 from .pov_camera import pov_camera
 
 
@@ -55,7 +55,12 @@ def _rows(array: np.ndarray, fmt: str) -> memoryview:
 
 
 def drop_degenerate_faces(mesh: Mesh) -> np.ndarray:
-    """(k, 3) int faces of `mesh` that are not degenerate as POV-Ray will see them.
+    """(k, 3) int faces of `mesh` that are not degenerate as POV-Ray will see them."""
+    return mesh.faces[drawable_faces(mesh)]
+
+
+def drawable_faces(mesh: Mesh) -> np.ndarray:
+    """(m,) bool: the faces of `mesh` that are not degenerate as POV-Ray will see them.
 
     POV-Ray stores vertices in single precision, so areas are measured on float32-rounded
     positions; a face with a repeated index or (near) zero area is dropped.
@@ -67,7 +72,7 @@ def drop_degenerate_faces(mesh: Mesh) -> np.ndarray:
     extent = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
     keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     keep &= area2 > (1e-12 * extent * extent)
-    return f[keep]
+    return keep
 
 
 def mesh2_include_bytes(obj: EmitObject, scene_file: str) -> bytes:
@@ -77,7 +82,10 @@ def mesh2_include_bytes(obj: EmitObject, scene_file: str) -> bytes:
     mesh = obj.mesh
     if not (np.isfinite(mesh.vertices).all() and np.isfinite(mesh.normals).all()):
         raise ValueError(f"mesh of {obj.name} has non-finite vertices or normals")
-    faces = drop_degenerate_faces(mesh)
+    keep = drawable_faces(mesh)
+    faces = mesh.faces[keep]
+    parts = mesh.face_parts()[keep]
+    textured = bool(mesh.materials) and bool((parts >= 0).any())
     ident = identifier(obj.name)
     guard = f"scenec_inc_{ident[len('scenec_'):]}"
     normals = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)
@@ -92,12 +100,36 @@ def mesh2_include_bytes(obj: EmitObject, scene_file: str) -> bytes:
         f"#declare {ident} = mesh2 {{\n"
         f"  vertex_vectors {{\n  {n},\n"
     )
+    textures, face_rows = b"", _rows(faces, "%d")
+    if textured:  # the parts with a material of their own; the rest take the object's texture
+        textures = (f"\n  }}\n  texture_list {{\n  {len(mesh.materials)},\n".encode()
+                    + "\n".join(f"  {material_texture(mat, obj.appearance)}"
+                                 for mat in mesh.materials).encode("utf-8"))
+        face_rows = int_rows_tagged_bytes(faces, parts)
     return b"".join([
         head.encode("utf-8"), _rows(mesh.vertices, "%.9g"),
-        f"\n  }}\n  normal_vectors {{\n  {n},\n".encode(), _rows(normals, "%.9g"),
-        f"\n  }}\n  face_indices {{\n  {m},\n".encode(), _rows(faces, "%d"),
+        f"\n  }}\n  normal_vectors {{\n  {n},\n".encode(), _rows(normals, "%.9g"), textures,
+        f"\n  }}\n  face_indices {{\n  {m},\n".encode(), face_rows,
         b"\n  }\n}\n#version scenec_saved_version;\n#end\n",
     ])
+
+
+def material_texture(material: Material, appearance: Appearance) -> str:
+    """A part's texture: its material's colour (and transmit) with the object's finish."""
+    transmit = f" transmit {_num(material.transmit)}" if material.transmit > 0 else ""
+    return (f"texture {{ pigment {{ color rgb {vec(material.color)}{transmit} }}"
+            f"{_finish_text(appearance)} }} // {_comment(material.name)}")
+
+
+def _comment(text: str) -> str:
+    """A material's name, safe on one `//` line of POV-Ray text."""
+    return re.sub(r"[^\x20-\x7e]", "?", text)[:80]
+
+
+def _finish_text(appearance: Appearance) -> str:
+    if not appearance.finish:
+        return ""
+    return " finish { " + " ".join(f"{k} {_num(v)}" for k, v in appearance.finish) + " }"
 
 
 def mesh2_include(obj: EmitObject, scene_file: str) -> str:
@@ -108,10 +140,7 @@ def mesh2_include(obj: EmitObject, scene_file: str) -> str:
 def texture_text(appearance: Appearance) -> str:
     if appearance.texture is not None:
         return f"texture {{ {appearance.texture} }}"
-    finish = ""
-    if appearance.finish:
-        finish = " finish { " + " ".join(f"{k} {_num(v)}" for k, v in appearance.finish) + " }"
-    return f"texture {{ pigment {{ color rgb {vec(appearance.pigment)} }}{finish} }}"
+    return f"texture {{ pigment {{ color rgb {vec(appearance.pigment)} }}{_finish_text(appearance)} }}"
 
 
 def light_text(light: Light) -> str:

@@ -7,13 +7,20 @@ from struct import error as struct_error
 
 import numpy as np
 
-from .mesh import Mesh
+from . import ops
+from .mesh import Material, Mesh
 
 SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 
 
-def load_mesh(path: Path) -> Mesh:
-    """Read a triangle mesh; every reason it cannot be used becomes a ValueError message."""
+def load_mesh(path: Path, smooth: float = 30.0) -> Mesh:
+    """Read a triangle mesh; every reason it cannot be used becomes a ValueError message.
+
+    Normals come from the geometry by crease angle (`ops.crease_normals`, `smooth` degrees;
+    0 or less: flat faces), not from the file. Each material of the file (an OBJ's MTL, a
+    GLB's materials) becomes one part (`Mesh.parts`); faces without one take the object's
+    pigment.
+    """
     import trimesh  # imported here: it is slow to import and only mesh scenes need it
 
     path = Path(path)
@@ -24,26 +31,49 @@ def load_mesh(path: Path) -> Mesh:
     sniff_mesh_file(path)
     try:
         with np.errstate(all="ignore"):
-            loaded = trimesh.load(path, force="mesh", process=False)
+            scene = trimesh.load_scene(path, process=False)
+            pieces = [g for g in scene.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
     except Exception as exc:  # trimesh raises many types for bad files
         raise ValueError(_in_words(path, exc)) from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+    if not pieces:
         raise ValueError("the file holds no triangles")
-    vertices = np.asarray(loaded.vertices, dtype=np.float64)
+    materials: list[Material] = []
+    chunks, parts, offset = [], [], 0
+    for piece in pieces:
+        faces = np.asarray(piece.faces, dtype=np.int64)
+        vertices = np.asarray(piece.vertices, dtype=np.float64)
+        if faces.min() < 0 or faces.max() >= len(vertices):
+            raise ValueError("a face refers to a vertex the file does not have")
+        material = _material(piece)
+        if material is not None and material not in materials:
+            materials.append(material)
+        part = materials.index(material) if material is not None else -1
+        chunks.append((vertices, faces + offset))
+        parts.append(np.full(len(faces), part, dtype=np.int64))
+        offset += len(vertices)
+    vertices = np.concatenate([c[0] for c in chunks])
+    faces = np.concatenate([c[1] for c in chunks])
     if not np.isfinite(vertices).all():
         raise ValueError("the file has vertex coordinates that are not finite numbers (nan or inf)")
-    faces = np.asarray(loaded.faces, dtype=np.int64)
-    if faces.min() < 0 or faces.max() >= len(vertices):
-        raise ValueError("a face refers to a vertex the file does not have")
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     if not (np.linalg.norm(np.cross(b - a, c - a), axis=1) > 0).any():
         raise ValueError(f"all {len(faces)} triangles are degenerate (zero area)")
-    with np.errstate(all="ignore"):
-        normals = np.array(loaded.vertex_normals, dtype=np.float64)  # a copy: repaired below
-    length = np.linalg.norm(normals, axis=1)
-    bad = ~np.isfinite(length) | (length == 0)  # vertices only degenerate faces touch
-    normals[bad] = (0.0, 1.0, 0.0)
-    return Mesh(vertices, faces, normals)
+    mesh = Mesh(vertices, faces, np.zeros_like(vertices),
+                np.concatenate(parts) if materials else None, tuple(materials))
+    return ops.flat_mesh(mesh) if smooth <= 0 else ops.crease_normals(mesh, smooth)
+
+
+def _material(piece) -> Material | None:
+    """The piece's material through trimesh (an MTL's `Kd` and `d`, a GLB's base colour
+    factor, to 1/255), or None where the file gives it none."""
+    visual = piece.visual
+    material = getattr(visual, "material", None)
+    if getattr(visual, "kind", None) != "texture" or material is None:
+        return None
+    rgba = np.asarray(material.main_color, dtype=np.float64).reshape(-1)[:4] / 255.0
+    name = str(getattr(material, "name", None) or "material")
+    return Material(name, tuple(round(float(c), 6) for c in rgba[:3]),
+                    round(float(1.0 - rgba[3]), 6) if rgba.size == 4 else 0.0)
 
 
 _MAGIC = {b"\x89PNG": "a PNG image", b"\xff\xd8\xff": "a JPEG image", b"GIF8": "a GIF image",

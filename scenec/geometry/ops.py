@@ -16,15 +16,19 @@ from scenec.geometry.mesh import Mesh
 __all__ = [
     "compact",
     "concat",
+    "corner_angles",
+    "crease_normals",
     "drop_degenerate",
     "face_cross",
     "face_normals",
     "facet_mesh",
+    "flat_mesh",
     "grid_faces",
     "normalize",
     "ring_strip",
     "smooth_normals",
     "weld",
+    "with_material",
 ]
 
 
@@ -65,13 +69,34 @@ def smooth_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def concat(meshes: Sequence[Mesh]) -> Mesh:
-    """One mesh holding all of `meshes` (indices offset; nothing merged)."""
+    """One mesh holding all of `meshes` (indices offset; nothing merged). Materials are
+    listed in order, the same material (equal values) once."""
     offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    parts = None
+    materials: list = []
+    if any(m.parts is not None for m in meshes):
+        chunks = []
+        for m in meshes:
+            index = []
+            for material in m.materials:
+                if material not in materials:
+                    materials.append(material)
+                index.append(materials.index(material))
+            lookup = np.array(index + [-1], dtype=np.int64)  # part -1 stays -1
+            chunks.append(lookup[m.face_parts()])
+        parts = np.concatenate(chunks)
     return Mesh(
         vertices=np.concatenate([m.vertices for m in meshes]),
         faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]),
         normals=np.concatenate([m.normals for m in meshes]),
+        parts=parts, materials=tuple(materials),
     )
+
+
+def with_material(mesh: Mesh, material) -> Mesh:
+    """`mesh` with every face in `material` (a geometry.mesh.Material)."""
+    return Mesh(mesh.vertices, mesh.faces, mesh.normals, np.zeros(len(mesh.faces), np.int64),
+                (material,))
 
 
 def compact(mesh: Mesh) -> Mesh:
@@ -81,7 +106,7 @@ def compact(mesh: Mesh) -> Mesh:
     if used.all():
         return mesh
     new_index = np.cumsum(used) - 1
-    return Mesh(mesh.vertices[used], new_index[mesh.faces], mesh.normals[used])
+    return mesh.with_geometry(mesh.vertices[used], new_index[mesh.faces], mesh.normals[used])
 
 
 def drop_degenerate(mesh: Mesh, eps: float = 1e-12) -> Mesh:
@@ -100,7 +125,7 @@ def drop_degenerate(mesh: Mesh, eps: float = 1e-12) -> Mesh:
     diagonal2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2))
     area = 0.5 * np.linalg.norm(face_cross(mesh.vertices, faces), axis=1)
     keep = ~repeated & (area > eps * diagonal2)
-    return compact(Mesh(mesh.vertices, faces[keep], mesh.normals))
+    return compact(mesh.with_geometry(mesh.vertices, faces[keep], mesh.normals, np.flatnonzero(keep)))
 
 
 def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -192,3 +217,83 @@ def ring_strip(
     second = np.stack([b, d, lower], axis=-1)[~col[nxt]]
     faces = np.concatenate([first.reshape(-1, 3), second.reshape(-1, 3)])
     return compact(Mesh(positions.reshape(-1, 3), faces, normalize(normals.reshape(-1, 3))))
+
+
+def flat_mesh(mesh: Mesh) -> Mesh:
+    """Every face with its own three vertices and its own normal: flat shading (`smooth flat`).
+
+    Vertex 3 i + k is corner k of face i; zero-area faces get +y (POV-Ray drops them)."""
+    corners = mesh.faces.reshape(-1)
+    normals = np.repeat(face_normals(mesh.vertices, mesh.faces), 3, axis=0)
+    faces = np.arange(corners.size, dtype=np.int64).reshape(-1, 3)
+    return mesh.with_geometry(mesh.vertices[corners], faces, normals)
+
+
+def corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m, 3) float: the interior angle of every face at each of its corners (radians)."""
+    tri = vertices[faces]
+    ab = normalize(np.roll(tri, -1, axis=1) - tri, (0.0, 0.0, 0.0))  # corner k -> k + 1
+    ac = normalize(np.roll(tri, 1, axis=1) - tri, (0.0, 0.0, 0.0))   # corner k -> k - 1
+    return np.arccos(np.clip(np.einsum("mkd,mkd->mk", ab, ac), -1.0, 1.0))
+
+
+def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
+    """Normals by crease angle (Blender's auto smooth): `mesh`'s faces shaded smoothly across
+    every edge whose dihedral angle is at most `angle` degrees, and split (vertices duplicated)
+    across sharper ones, at boundaries, at non-manifold edges and between faces wound
+    against each other. The given normals are ignored: geometry decides.
+
+    Positions within weld_tol x the bounding-box diagonal are one vertex first, so a file that
+    repeats a corner (for UVs) is still smoothed. Around each welded vertex, the face corners
+    joined through smooth edges become one output vertex whose normal is the corner-angle
+    weighted mean of those faces' normals (independent of how a face is triangulated). All
+    numpy and one connected-components pass; vertices come out in order of first use.
+    """
+    from scipy.sparse import coo_matrix  # imported here, as in weld
+    from scipy.sparse.csgraph import connected_components
+
+    faces = mesh.faces
+    m = len(faces)
+    if m == 0:
+        return mesh
+    vertices = mesh.vertices
+    diagonal = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    welded, _ = weld(vertices, weld_tol * max(diagonal, 1e-300))
+    ends = welded[faces]
+    cross = face_cross(vertices, faces)
+    area2 = np.linalg.norm(cross, axis=1)
+    unit = normalize(cross, (0.0, 0.0, 0.0))
+    # Directed edge (f, k) runs from corner k to corner k + 1 of face f.
+    start, end = ends.reshape(-1), ends[:, [1, 2, 0]].reshape(-1)
+    n = int(welded.max()) + 1
+    key = np.minimum(start, end) * n + np.maximum(start, end)
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    _, first, count = np.unique(sorted_key, return_index=True, return_counts=True)
+    pair = first[count == 2]  # manifold edges: exactly two face sides
+    e1, e2 = order[pair], order[pair + 1]
+    f1, f2 = e1 // 3, e2 // 3
+    opposite = start[e1] == end[e2]  # consistently wound neighbours
+    cos = np.einsum("ij,ij->i", unit[f1], unit[f2])
+    ok = (area2[f1] > 0) & (area2[f2] > 0)
+    smooth = opposite & ok & (cos >= np.cos(np.radians(angle)) - 1e-12) & (f1 != f2)
+    e1, e2 = e1[smooth], e2[smooth]
+    # Corner e1 (vertex a) of one side meets corner next(e2) of the other, and vice versa.
+    nxt = (e1 // 3) * 3 + (e1 % 3 + 1) % 3
+    nxt2 = (e2 // 3) * 3 + (e2 % 3 + 1) % 3
+    rows = np.concatenate([e1, nxt])
+    cols = np.concatenate([nxt2, e2])
+    graph = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(3 * m, 3 * m))
+    _, label = connected_components(graph, directed=False)
+    _, first_corner, inverse = np.unique(label, return_index=True, return_inverse=True)
+    rank = np.empty(first_corner.size, dtype=np.int64)
+    rank[np.argsort(first_corner, kind="stable")] = np.arange(first_corner.size)
+    vertex_of_corner = rank[inverse]
+    k = first_corner.size
+    weight = corner_angles(vertices, faces).reshape(-1)
+    contribution = np.repeat(unit, 3, axis=0) * weight[:, None]
+    summed = np.stack([np.bincount(vertex_of_corner, contribution[:, d], minlength=k)
+                       for d in range(3)], axis=1)
+    source = np.empty(k, dtype=np.int64)
+    source[rank] = faces.reshape(-1)[first_corner]  # each output vertex's first corner
+    return mesh.with_geometry(vertices[source], vertex_of_corner.reshape(-1, 3), normalize(summed))

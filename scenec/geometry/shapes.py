@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenec.geometry import ops
-from scenec.geometry.mesh import Mesh
+from scenec.geometry.mesh import Material, Mesh
 from scenec.keys import REQUIRED
 from scenec.keys import Key as Param  # a shape's parameter is a key of its block
 
@@ -31,9 +31,16 @@ class ShapeSpec:
 
     name: str
     params: dict[str, Param]
-    build: Callable[[dict], Mesh]
+    build: Callable[..., Mesh]
     doc: str = ""
     model: bool = False
+    creases: bool = False  # build takes the crease angle: build(params, smooth)
+
+    def make(self, params: dict, smooth: float = 30.0) -> Mesh:
+        """The shape with its exact normals; `smooth` (degrees) decides the creases of shapes
+        that have polyline outlines (a jar's profile); 0 or less: every face flat."""
+        mesh = self.build(params, smooth) if self.creases else self.build(params)
+        return ops.flat_mesh(mesh) if smooth <= 0 else mesh
 
 
 # ---- frames and transforms -----------------------------------------------------------------
@@ -67,11 +74,9 @@ def _transform(mesh: Mesh, rotation=None, offset=(0.0, 0.0, 0.0), scale=(1.0, 1.
     """
     rotation = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
     scale = np.asarray(scale, dtype=np.float64)
-    return Mesh(
-        vertices=(mesh.vertices * scale) @ rotation.T + np.asarray(offset, dtype=np.float64),
-        faces=mesh.faces,
-        normals=ops.normalize((mesh.normals / scale) @ rotation.T),
-    )
+    return mesh.with_geometry(
+        (mesh.vertices * scale) @ rotation.T + np.asarray(offset, dtype=np.float64),
+        mesh.faces, ops.normalize((mesh.normals / scale) @ rotation.T))
 
 
 def _on_ground(mesh: Mesh) -> Mesh:
@@ -281,7 +286,19 @@ def _build_dodecahedron(p: dict) -> Mesh:
     return _transform(ops.facet_mesh(points, faces, facet.reshape(-1)), offset=p["center"])
 
 
-def _build_jar(p: dict) -> Mesh:
+def _profile_runs(radius: np.ndarray, height: np.ndarray, smooth: float) -> list[slice]:
+    """The profile cut at its corners: points where the polyline turns by more than `smooth`
+    degrees. Each run is shaded smoothly; runs meet at a corner ring, which each has its own
+    copy of (a crease, as a lathe's corner in POV-Ray's `lathe` or Blender's auto smooth)."""
+    step = np.stack([np.diff(radius), np.diff(height)], axis=1)
+    unit = step / np.linalg.norm(step, axis=1, keepdims=True)
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", unit[:-1], unit[1:]), -1.0, 1.0)))
+    corners = 1 + np.flatnonzero(turn > smooth)
+    bounds = [0, *corners.tolist(), len(radius) - 1]
+    return [slice(a, b + 1) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+def _build_jar(p: dict, smooth: float = 30.0) -> Mesh:
     profile = np.asarray(p["profile"], dtype=np.float64).reshape(-1, 2)
     if len(profile) < 2:
         raise ValueError("a jar's `profile` needs at least 2 points <radius, height>")
@@ -301,7 +318,8 @@ def _build_jar(p: dict) -> Mesh:
     if area < 0:
         radius, height = radius[::-1], height[::-1]
     s = p["segments"]
-    parts = [_revolve(radius, height, _profile_normals(radius, height), s)]
+    parts = [_revolve(radius[run], height[run], _profile_normals(radius[run], height[run]), s)
+             for run in _profile_runs(radius, height, smooth)]
     # Closing the counter-clockwise profile along the axis, the first end's disc is traversed
     # outward from the axis (normal -y) and the last one back to it (normal +y).
     if p["closed"] and radius[0] > 0:
@@ -413,6 +431,11 @@ def _build_rug(p: dict) -> Mesh:
     return _grid_box((0.0, 0.0, -half), (p["length"], p["thickness"], half), (n, 1, across))
 
 
+#: The built-in models' own materials: their other parts take the object's pigment.
+ANT_LEGS = Material("legs", (0.08, 0.05, 0.03))
+CAR_TYRES = Material("tyres", (0.04, 0.04, 0.045))
+
+
 def _build_ant(p: dict) -> Mesh:
     _positive(p, "length")
     s = p["length"]
@@ -436,6 +459,7 @@ def _build_ant(p: dict) -> Mesh:
         root = (0.86 * s, y + 0.07 * s, side * 0.03 * s)
         tip = (s, y + 0.2 * s, side * 0.14 * s)
         parts.append(_frustum(root, tip, 0.6 * leg, 0.6 * leg, 6, True))
+    parts[3:] = [ops.with_material(part, ANT_LEGS) for part in parts[3:]]
     return _on_ground(ops.drop_degenerate(ops.concat(parts)))
 
 
@@ -456,7 +480,8 @@ def _build_car(p: dict) -> Mesh:
         for x in (0.2 * length, 0.8 * length):
             for side in (-1.0, 1.0):
                 outer, inner = (x, wheel, side * half), (x, wheel, side * (half - tread))
-                parts.append(_frustum(inner, outer, wheel, wheel, 12, True))
+                parts.append(ops.with_material(_frustum(inner, outer, wheel, wheel, 12, True),
+                                               CAR_TYRES))
     return _on_ground(ops.drop_degenerate(ops.concat(parts)))
 
 
@@ -465,8 +490,9 @@ def _build_car(p: dict) -> Mesh:
 _SEGMENTS = Param("int", 48, 3, 1024, "points around each ring")
 
 
-def _spec(name: str, build, doc: str, model: bool = False, **params: Param) -> ShapeSpec:
-    return ShapeSpec(name, dict(params), build, doc, model)
+def _spec(name: str, build, doc: str, model: bool = False, creases: bool = False,
+          **params: Param) -> ShapeSpec:
+    return ShapeSpec(name, dict(params), build, doc, model, creases)
 
 
 SHAPES: dict[str, ShapeSpec] = {
@@ -508,7 +534,7 @@ SHAPES: dict[str, ShapeSpec] = {
         _spec("dodecahedron", _build_dodecahedron, "a regular dodecahedron",
               center=Param("vec3", (0.0, 1.0, 0.0), doc="centre"),
               radius=Param("float", 1.0, 0, doc="circumradius")),
-        _spec("jar", _build_jar, "a surface of revolution about the y axis",
+        _spec("jar", _build_jar, "a surface of revolution about the y axis", creases=True,
               profile=Param("vec2s", doc="points <radius, height>, at least 2"),
               segments=_SEGMENTS,
               closed=Param("bool", True, doc="close ends off the axis with flat discs")),

@@ -65,4 +65,4 @@ def transform_mesh(mesh: Mesh, matrix: np.ndarray) -> Mesh:
     linear = matrix[:3, :3]
     normals = normalize(mesh.normals @ np.linalg.inv(linear))  # n' = M^-T n, row-vector form
     faces = mesh.faces if np.linalg.det(linear) > 0 else mesh.faces[:, ::-1]
-    return Mesh(transform_points(matrix, mesh.vertices), faces, normals)
+    return mesh.with_geometry(transform_points(matrix, mesh.vertices), faces, normals)

@@ -11,7 +11,8 @@ from .parse import Item
 
 def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
                   base: ir.Appearance | None = None) -> ir.Appearance:
-    """pigment, finish { } and texture of a block, over `base` (what is not given is kept)."""
+    """pigment, finish { }, texture and smooth of a block, over `base` (what is not given is
+    kept)."""
     base = base or ir.Appearance()
     finish: dict[str, float] = {}
     given = False
@@ -28,4 +29,5 @@ def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
     return ir.Appearance(
         values.get("pigment") or base.pigment,
         tuple(sorted((k, v) for k, v in finish.items() if v is not None)) if given else base.finish,
-        values.get("texture") or base.texture)
+        values.get("texture") or base.texture,
+        base.smooth if values.get("smooth") is None else values["smooth"])

@@ -72,6 +72,7 @@ class _Resolver:
         self.places: list[Statement] = []
         self.names: dict[str, Loc] = {}
         self.path_kinds: dict[str, str] = {}
+        self.model_statements: dict[str, Statement] = {}
 
     # ---- statements ---------------------------------------------------------------------
 
@@ -134,10 +135,10 @@ class _Resolver:
     def _object(self, st: Statement, kind: str) -> None:
         name, name_loc = st.names[0]
         claimed = self._claim(name, name_loc)
-        mesh = self._shape(st, kind)
         values = schema.read_block(f"{kind} `{name}`", st.items, schema.APPEARANCE, self.out,
                                    st.loc, extra=schema.OBJECT_EXTRA)
         appearance = appearance_of(values, st.items, self.out)
+        mesh = self._shape(st, kind, appearance.smooth)
         matrix = self._transforms(st.items)
         if mesh is None or matrix is None or not claimed:
             return
@@ -145,6 +146,8 @@ class _Resolver:
             mesh = transform_mesh(mesh, matrix)
         if not self._plausible_mesh(mesh, st.loc, f"{kind} `{name}`"):
             return
+        if kind == "model":
+            self.model_statements[name] = st
         if kind == "solid":
             self.solids[name] = ir.Solid(name, st.shape.kind, mesh, appearance, st.loc)
         else:
@@ -212,12 +215,18 @@ class _Resolver:
         self.estimates.append((need, loc, f"`{shape_kind}`"))
         return True
 
-    def _shape(self, st: Statement, kind: str) -> Mesh | None:
+    def _model_mesh(self, model: ir.Model, smooth: float) -> Mesh:
+        """The model's mesh again with another crease angle (a `place` block's `smooth`)."""
+        st = self.model_statements[model.name]
+        with np.errstate(all="ignore"):
+            return transform_mesh(self._shape(st, "model", smooth), self._transforms(st.items))
+
+    def _shape(self, st: Statement, kind: str, smooth: float = 30.0) -> Mesh | None:
         shape = st.shape
         if shape.kind == "mesh":
             file = (self.sf.path.parent / shape.path)
             try:
-                return load_mesh(file)
+                return load_mesh(file, smooth)
             except ValueError as exc:
                 self.out.error(shape.loc, f"cannot load mesh `{shape.path}`: {exc}",
                                "mesh paths are relative to the scene file")
@@ -235,7 +244,7 @@ class _Resolver:
             return None
         try:
             with np.errstate(all="ignore"):
-                return spec.build(params)
+                return spec.make(params, smooth)
         except ValueError as exc:
             self.out.error(shape.loc, f"cannot build `{shape.kind}`: {exc}")
             return None
@@ -396,6 +405,10 @@ class _Resolver:
             used[base] = used.get(base, 0) + 1
             name = base if used[base] == 1 else f"{base}_{used[base]}"
             placement = read_placement(st, name, model, path, self.out)
+            if (placement is not None and model is not None
+                    and placement.appearance.smooth != model.appearance.smooth):
+                placement = replace(placement, model=replace(
+                    model, mesh=self._model_mesh(model, placement.appearance.smooth)))
             if placement is not None and model is not None and path is not None:
                 placements.append(placement)
                 self._estimate_placement(placement)

@@ -22,7 +22,7 @@ _BOOL_WORDS = {"yes": True, "on": True, "true": True, "no": False, "off": False,
 _EXAMPLES = {
     "float": "1.5", "int": "8", "vec2": "<1, 2>", "vec3": "<1, 2, 3>", "vec2s": "<1, 2> <3, 4>",
     "vecs": "<0, 0.5, 1> <0.2, 0.4, 0.1>", "string": '"name"', "bool": "yes", "flag": "",
-    "length": "0.5  or  24 px", "scale": "2  or  <1, 2, 1>",
+    "length": "0.5  or  24 px", "scale": "2  or  <1, 2, 1>", "crease": "30  or  flat",
 }
 
 _NAMES = {"number": "a number", "vector": "a vector", "string": "a string", "word": "a word"}
@@ -36,6 +36,7 @@ def describe(key: Key) -> str:
         "vecs": "one or more vectors", "string": "a string", "bool": "yes or no",
         "flag": "no value", "length": "a number, optionally followed by `px`",
         "scale": "a number or a 3-vector",
+        "crease": "an angle in degrees or `flat`",
         "enum": " or ".join(f"`{c}`" for c in key.choices),
         "ints": f"{key.count} whole numbers", "floats": f"{key.count} numbers",
     }[key.kind]
@@ -119,6 +120,18 @@ def convert(name: str, key: Key, item: Item, out: Collector) -> Any:
             out.error(v.loc if v else item.loc, f"`{name}` takes {describe(key)}", hint)
             return None
         return vals[0].value
+    if k == "crease":  # `smooth 30` (degrees) or `smooth flat` (0: every face its own normal)
+        if kinds == ["word"] and vals[0].value == "flat":
+            return 0.0
+        if kinds == ["number"]:
+            return _number(name, key, vals[0], out)
+        v = vals[0] if vals else None
+        why = (f"`{name}` takes an angle in degrees or `flat`, got `{v.value}`"
+               if v is not None and v.kind == "word" else "")
+        hint = f"write `{name} 30` (split where faces meet at more than 30 degrees) or `{name} flat`"
+        out.error(v.loc if v is not None else item.loc, why or f"`{name}` takes "
+                  f"{describe(key)}" + (f", got {_NAMES[v.kind]}" if v is not None else ", got nothing"), hint)
+        return None
     if k == "length":
         if kinds == ["number"]:
             n = _number(name, key, vals[0], out)
@@ -283,6 +296,9 @@ FINISH = {name: Key("float", None, 0.0, 1e6, doc=f"POV-Ray finish `{name}`")
 APPEARANCE = {
     "pigment": Key("vec3", None, 0.0, 1.0, "surface colour <r, g, b>"),
     "texture": Key("string", None, doc="raw POV-Ray texture statements, replacing pigment and finish"),
+    "smooth": Key("crease", None, 0.0, 180.0, doc="crease angle in degrees: faces meeting at "
+                  "more are shaded with a sharp edge, less smoothly (default 30); `flat`: every "
+                  "face flat"),
 }
 # Keys that a solid or model handles itself: transforms repeat and keep their order, and
 # `finish` holds a block.

@@ -53,4 +53,4 @@ def deform(volume: Trivariate, mesh: Mesh, uvw: np.ndarray, A: np.ndarray) -> Me
     points, jac = volume.evaluate_with_jacobian(uvw)
     normals, det = normals_through(jac @ A, mesh.normals)  # J A: d(world)/d(model)
     faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
-    return Mesh(points, faces, normals)
+    return mesh.with_geometry(points, faces, normals)  # faces keep their order: parts too

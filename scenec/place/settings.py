@@ -141,6 +141,6 @@ def read_placement(st: Statement, name: str, model: ir.Model | None, path: ir.Pa
     if len(out.errors) > n_errors or model is None or path is None:
         return None
     appearance = model.appearance
-    if any(k in locs for k in ("pigment", "texture", "finish")):
+    if any(k in locs for k in ("pigment", "texture", "finish", "smooth")):
         appearance = appearance_of(values, st.items, out, base=model.appearance)
     return ir.Placement(name, model, path, PlaceSettings.from_values(values), appearance, st.loc, locs)

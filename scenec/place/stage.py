@@ -15,6 +15,7 @@ import numpy as np
 from .. import ir
 from ..camera import Camera
 from ..geometry.mesh import Mesh
+from ..geometry.ops import flat_mesh
 from ..lang.errors import Collector, Diagnostic, SceneError
 from ..raycast import Raycaster
 from ..spline.trivariate import Trivariate
@@ -239,6 +240,9 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         model, uvw, refine_report = _refine(run, volume, model, uvw, height)
         run.lap("refine")
     mesh = deform(volume, model, uvw, A)
+    if placement.appearance.smooth <= 0:  # `smooth flat`: the deformed triangles' own normals
+        uvw = uvw[mesh.faces.reshape(-1)]
+        mesh = flat_mesh(mesh)
     run.lap("deform")
     folds = check_folds(volume, span, camera, model_uvw=uvw)
     for message, hint in fold_warnings(folds, s.volume):

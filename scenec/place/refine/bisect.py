@@ -16,7 +16,8 @@ duplicating vertices, so the two sides of a crease are different index pairs ove
 segment. Each canonical edge gets one split parameter and one new position; each duplicate
 (raw) edge gets its own new vertex there, so creases keep their two normals. New vertices get
 the model position and uvw by linear interpolation of the edge's ends (the model-to-uvw map is
-affine, so this is exact), normals interpolated and normalised. All numpy; no per-edge loops.
+affine, so this is exact), normals interpolated and normalised; every child face remembers
+its input ancestor (`root`), so it keeps that face's material. All numpy; no per-edge loops.
 """
 
 from __future__ import annotations
@@ -57,9 +58,14 @@ class MeshState:
     c_xyz: np.ndarray  # (k, 3) model frame
     c_world: np.ndarray  # (k, 3) F(c_uvw)
     root_quality: np.ndarray  # (m,) quality of each face's ancestor in the input (the guard)
+    root: np.ndarray | None = None  # (m,) the input face each face descends from (its material)
+    model: Mesh | None = None  # the input mesh (its materials)
 
     def mesh(self) -> tuple[Mesh, np.ndarray]:
-        return Mesh(self.c_xyz[self.canon], self.faces, self.normals), self.c_uvw[self.canon]
+        vertices, uvw = self.c_xyz[self.canon], self.c_uvw[self.canon]
+        if self.model is None:
+            return Mesh(vertices, self.faces, self.normals), uvw
+        return self.model.with_geometry(vertices, self.faces, self.normals, self.root), uvw
 
 
 def edge_table(faces: np.ndarray, canon: np.ndarray):
@@ -178,7 +184,8 @@ def split_marked(state: MeshState, volume: Trivariate, face_edge: np.ndarray, lo
     new_faces, parent = cut_faces(faces, longest, mid)
     return MeshState(new_faces, np.concatenate([canon, new_c[r_edge[r_split]]]),
                      np.concatenate([state.normals, normals]), c_uvw, c_xyz, c_world,
-                     state.root_quality[parent])
+                     state.root_quality[parent],
+                     None if state.root is None else state.root[parent], state.model)
 
 
 def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: float) -> MeshState:
@@ -190,7 +197,8 @@ def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: floa
     c_uvw = np.clip(uvw[rep], 0.0, 1.0)
     c_world = volume.evaluate(c_uvw)
     return MeshState(model.faces.copy(), canon, model.normals.copy(), c_uvw,
-                     model.vertices[rep].copy(), c_world, quality(c_world[canon[model.faces]]))
+                     model.vertices[rep].copy(), c_world, quality(c_world[canon[model.faces]]),
+                     np.arange(len(model.faces), dtype=np.int64), model)
 
 
 class EdgeCache:

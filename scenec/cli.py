@@ -90,7 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = scene_command("preview", "draw the camera view without POV-Ray, with each placement's "
                       "path, offsets, ray hits (misses in red) and contact net overlaid")
     p.add_argument("-o", "--output", type=Path, help="the PNG (default build/NAME/NAME.preview.png)")
-    p = scene_command("export", "write the placed meshes as OBJ, PLY or GLB files")
+    p = scene_command("export", "write the placed meshes as OBJ (+ MTL), PLY or GLB files, "
+                      "right-handed y up (glTF's convention), welded, with their materials")
     p.add_argument("--format", choices=("obj", "ply", "glb"), default="obj")
     p.add_argument("-o", "--outdir", type=Path, help="output folder (default build/NAME)")
     scene_command("check", "parse and resolve only: report every error, write nothing")
@@ -148,19 +149,14 @@ def preview(args, scene, outdir: Path) -> int:
 
 
 def export(args, scene, outdir: Path) -> int:
-    import trimesh
-
+    from .emit.export import export_files
     from .emit.files import write_all
 
     placed = _placed(args, scene) if scene.placements else []
     if not placed:
         print("scenec: the scene has no placements to export", file=sys.stderr)
         return EXIT_SCENE
-    files = {}
-    for p in placed:
-        mesh = trimesh.Trimesh(p.mesh.vertices, p.mesh.faces, vertex_normals=p.mesh.normals,
-                               process=False)
-        files[outdir / f"{p.placement.name}.{args.format}"] = mesh.export(file_type=args.format)
+    files = export_files(placed, outdir, args.format)
     write_all(files)
     for path in sorted(files):
         print(f"scenec: wrote {path}")

@@ -68,4 +68,11 @@ def test_export_obj_loads_back(scene, tmp_path, capsys):
     code, _, _ = run_cli(capsys, "compile", scene, "-o", tmp_path / "c", "--export-ffd")
     data = np.load(tmp_path / "c" / "worm_along_p.ffd.npz")
     assert len(mesh.faces) == len(data["faces"])
-    assert np.allclose(np.sort(mesh.vertices[:, 1]), np.sort(data["vertices"][:, 1]), atol=1e-5)
+    # welded, and mirrored into a right-handed frame: the placed mesh's distinct positions
+    # with z negated
+    placed = np.unique(data["vertices"][data["faces"]].reshape(-1, 3), axis=0) * [1, 1, -1]
+    exported = np.unique(mesh.vertices, axis=0)
+    assert exported.shape == placed.shape
+    from scipy.spatial import cKDTree
+
+    assert cKDTree(placed).query(exported)[0].max() < 1e-6  # OBJ keeps 8 decimals

@@ -230,11 +230,12 @@ def flat_mesh(mesh: Mesh) -> Mesh:
 
 
 def corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(m, 3) float: the interior angle of every face at each of its corners (radians)."""
+    """(m, 3) float: the interior angle of every face at each of its corners (radians), as
+    atan2(|e1 x e2|, e1 . e2) of the corner's two edges (no normalising; 0 where degenerate)."""
     tri = vertices[faces]
-    ab = normalize(np.roll(tri, -1, axis=1) - tri, (0.0, 0.0, 0.0))  # corner k -> k + 1
-    ac = normalize(np.roll(tri, 1, axis=1) - tri, (0.0, 0.0, 0.0))   # corner k -> k - 1
-    return np.arccos(np.clip(np.einsum("mkd,mkd->mk", ab, ac), -1.0, 1.0))
+    e1 = tri[:, [1, 2, 0]] - tri  # corner k -> k + 1
+    e2 = tri[:, [2, 0, 1]] - tri  # corner k -> k - 1
+    return np.arctan2(np.linalg.norm(np.cross(e1, e2), axis=-1), np.einsum("mkd,mkd->mk", e1, e2))
 
 
 def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:

@@ -129,8 +129,9 @@ def convert(name: str, key: Key, item: Item, out: Collector) -> Any:
         why = (f"`{name}` takes an angle in degrees or `flat`, got `{v.value}`"
                if v is not None and v.kind == "word" else "")
         hint = f"write `{name} 30` (split where faces meet at more than 30 degrees) or `{name} flat`"
-        out.error(v.loc if v is not None else item.loc, why or f"`{name}` takes "
-                  f"{describe(key)}" + (f", got {_NAMES[v.kind]}" if v is not None else ", got nothing"), hint)
+        got = f", got {_NAMES[v.kind]}" if v is not None else ", got nothing"
+        out.error(v.loc if v is not None else item.loc,
+                  why or f"`{name}` takes {describe(key)}{got}", hint)
         return None
     if k == "length":
         if kinds == ["number"]:

@@ -65,10 +65,13 @@ def load_mesh(path: Path, smooth: float = 30.0) -> Mesh:
 
 def _material(piece) -> Material | None:
     """The piece's material through trimesh (an MTL's `Kd` and `d`, a GLB's base colour
-    factor, to 1/255), or None where the file gives it none."""
+    factor, to 1/255), or None where the file gives it none (also a glTF material with only an
+    image texture and no colour factor: image textures are not read)."""
     visual = piece.visual
     material = getattr(visual, "material", None)
     if getattr(visual, "kind", None) != "texture" or material is None:
+        return None
+    if hasattr(material, "baseColorFactor") and material.baseColorFactor is None:
         return None
     rgba = np.asarray(material.main_color, dtype=np.float64).reshape(-1)[:4] / 255.0
     name = str(getattr(material, "name", None) or "material")

@@ -38,6 +38,11 @@ def test_tagged_rows_match_python_formatting():
     tags = np.array([-1, 0, 12])
     text = bytes(int_rows_tagged_bytes(faces, tags)).decode()
     assert text == "  <0,1,2>,\n  <3,40,5>,0,\n  <60,7,8>,12"
+    rng = np.random.default_rng(3)
+    faces, tags = rng.integers(0, 10**9, (500, 3)), rng.integers(-1, 300, 500)
+    expected = ",\n".join(f"  <{a},{b},{c}>" + (f",{t}" if t >= 0 else "")
+                          for (a, b, c), t in zip(faces.tolist(), tags.tolist(), strict=True))
+    assert bytes(int_rows_tagged_bytes(faces, tags)).decode() == expected
 
 
 def test_obj_mtl_materials_by_face():

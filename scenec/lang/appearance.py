@@ -14,6 +14,7 @@ def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
     """pigment, finish { }, texture and smooth of a block, over `base` (what is not given is
     kept)."""
     base = base or ir.Appearance()
+    given_smooth = any(item.key == "smooth" for item in items)  # else the base's, not the default
     finish: dict[str, float] = {}
     given = False
     for item in items:
@@ -30,4 +31,4 @@ def appearance_of(values: dict, items: tuple[Item, ...], out: Collector,
         values.get("pigment") or base.pigment,
         tuple(sorted((k, v) for k, v in finish.items() if v is not None)) if given else base.finish,
         values.get("texture") or base.texture,
-        base.smooth if values.get("smooth") is None else values["smooth"])
+        values["smooth"] if given_smooth and values.get("smooth") is not None else base.smooth)

@@ -297,8 +297,8 @@ FINISH = {name: Key("float", None, 0.0, 1e6, doc=f"POV-Ray finish `{name}`")
 APPEARANCE = {
     "pigment": Key("vec3", None, 0.0, 1.0, "surface colour <r, g, b>"),
     "texture": Key("string", None, doc="raw POV-Ray texture statements, replacing pigment and finish"),
-    "smooth": Key("crease", None, 0.0, 180.0, doc="crease angle in degrees: faces meeting at "
-                  "more are shaded with a sharp edge, less smoothly (default 30); `flat`: every "
+    "smooth": Key("crease", 30.0, 0.0, 180.0, doc="crease angle in degrees: faces meeting at "
+                  "more are shaded with a sharp edge, at less smoothly; `flat` (or 0): every "
                   "face flat"),
 }
 # Keys that a solid or model handles itself: transforms repeat and keep their order, and

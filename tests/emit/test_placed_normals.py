@@ -29,10 +29,11 @@ place block along p { height 0.4 PLACE }
 """
 
 
-def _placed(tmp_path: Path, place: str = ""):
+def _placed(tmp_path: Path, place: str = "", model: str = ""):
     shutil.copy(PARTS / "cube.obj", tmp_path / "cube.obj")
     scene_file = tmp_path / "block.place"
-    scene_file.write_text(SCENE.replace("PLACE", place))
+    scene_file.write_text(SCENE.replace("PLACE", place).replace("<3, 0.4, 0.8> }",
+                                                                f"<3, 0.4, 0.8> {model} }}"))
     scene = load_scene(scene_file)
     result = compile_scene(scene, tmp_path / "out", "block.place", export_ffd=True)
     return result.placed[0], np.load(tmp_path / "out" / "block_along_p.ffd.npz")
@@ -72,9 +73,11 @@ def test_smooth_inside_faces_split_at_the_models_creases(tmp_path):
     assert angle.min() > 60
 
 
-@pytest.mark.parametrize("smooth", ["smooth flat", "smooth 180"])
-def test_place_smooth_overrides_the_model(tmp_path, smooth):
-    placed, _ = _placed(tmp_path, smooth)
+@pytest.mark.parametrize(("smooth", "model"), [("smooth flat", ""), ("smooth 180", ""),
+                                               ("pigment <1, 0, 0>", "smooth 180")])
+def test_place_smooth_overrides_the_model(tmp_path, smooth, model):
+    """`smooth` on the place wins; a place that does not give it keeps the model's."""
+    placed, _ = _placed(tmp_path, smooth, model)
     mesh = placed.mesh
     corner = mesh.normals[mesh.faces]
     face = ops.face_normals(mesh.vertices, mesh.faces)

@@ -120,6 +120,8 @@ def value_text(rng: random.Random, key: Key, absurd: float) -> str:
         return number() + (" px" if rng.random() < 0.3 else "")
     if k == "scale":
         return number() if rng.random() < 0.5 else vector(3)
+    if k == "crease":
+        return "flat" if rng.random() < 0.3 else number()
     raise AssertionError(k)
 
 

@@ -63,6 +63,20 @@ def load_mesh(path: Path, smooth: float = 30.0) -> Mesh:
     return ops.flat_mesh(mesh) if smooth <= 0 else ops.crease_normals(mesh, smooth)
 
 
+def missing_material_files(path: Path) -> list[str]:
+    """The MTL files an OBJ names (`mtllib`) that are not beside it: trimesh then reads no
+    materials, silently, so the resolver warns."""
+    path = Path(path)
+    if path.suffix.lower() != ".obj" or not path.is_file():
+        return []
+    names = []
+    with open(path, "rb") as f:
+        for line in f:
+            if line.startswith(b"mtllib"):
+                names += line[6:].decode("utf-8", "replace").split()
+    return [n for n in names if not (path.parent / n).is_file()]
+
+
 def _material(piece) -> Material | None:
     """The piece's material through trimesh (an MTL's `Kd` and `d`, a GLB's base colour
     factor, to 1/255), or None where the file gives it none (also a glTF material with only an

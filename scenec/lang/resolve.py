@@ -11,7 +11,7 @@ import numpy as np
 from .. import ir
 from ..camera import Camera
 from ..geometry import shapes
-from ..geometry.load import load_mesh
+from ..geometry.load import load_mesh, missing_material_files
 from ..geometry.mesh import Mesh
 from ..geometry.transform import (
     compose,
@@ -219,12 +219,18 @@ class _Resolver:
         """The model's mesh again with another crease angle (a `place` block's `smooth`)."""
         st = self.model_statements[model.name]
         with np.errstate(all="ignore"):
-            return transform_mesh(self._shape(st, "model", smooth), self._transforms(st.items))
+            return transform_mesh(self._shape(st, "model", smooth, again=True),
+                                  self._transforms(st.items))
 
-    def _shape(self, st: Statement, kind: str, smooth: float = 30.0) -> Mesh | None:
+    def _shape(self, st: Statement, kind: str, smooth: float = 30.0,
+               again: bool = False) -> Mesh | None:
         shape = st.shape
         if shape.kind == "mesh":
             file = (self.sf.path.parent / shape.path)
+            for name in [] if again else missing_material_files(file):
+                self.out.warn(shape.loc, f"mesh `{shape.path}` names the material file `{name}`, "
+                              "which is not beside it; its faces take the object's pigment",
+                              "put the .mtl next to the .obj (mtllib paths are relative to it)")
             try:
                 return load_mesh(file, smooth)
             except ValueError as exc:

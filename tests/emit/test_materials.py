@@ -61,6 +61,18 @@ def test_obj_mtl_materials_by_face():
     assert (part[~tread & ~riser] == -1).all()  # sides, back, bottom: the object's pigment
 
 
+def test_missing_mtl_is_a_located_warning(tmp_path, capsys):
+    from tests.helpers import run_cli
+
+    (tmp_path / "m.obj").write_text("mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n")
+    (tmp_path / "m.place").write_text('camera { location <0, 2, -5> }\nlight { location <0, 5, -5> }\n'
+                                      'model m { mesh "m.obj" }\n')
+    code, _, err = run_cli(capsys, "check", tmp_path / "m.place")
+    assert code == 0
+    assert "m.place:3:16: warning: mesh `m.obj` names the material file `gone.mtl`" in err
+    assert err.count("gone.mtl") == 1
+
+
 def test_glb_materials_by_mesh(tmp_path):
     scene = trimesh.Scene()
     red = trimesh.creation.box(extents=(1, 1, 1))

@@ -94,8 +94,11 @@ def test_glb_materials_by_mesh(tmp_path):
     part = mesh.face_parts()
     assert (part[centre_x > 1.5] == mesh.materials.index(by_name["glass"])).all()
     assert (part[centre_x < 1.5] == mesh.materials.index(by_name["red"])).all()
-    # the box's shared-by-position corners come out flat (24 vertices per box)
+    # the boxes come out flat: 24 vertices each, every corner normal its face's (issue 12: an
+    # imported GLB box had vertex normals up to 55 degrees off its faces)
     assert len(mesh.vertices) == 48
+    corner, face = mesh.normals[mesh.faces], ops.face_normals(mesh.vertices, mesh.faces)
+    np.testing.assert_allclose(corner, np.repeat(face[:, None], 3, axis=1), atol=1e-12)
 
 
 def test_builtin_models_have_parts():

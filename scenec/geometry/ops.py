@@ -128,8 +128,11 @@ def drop_degenerate(mesh: Mesh, eps: float = 1e-12) -> Mesh:
     return compact(mesh.with_geometry(mesh.vertices, faces[keep], mesh.normals, np.flatnonzero(keep)))
 
 
-def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Merge (n, 3) float `vertices` closer than `tol` (transitively).
+def weld(vertices: np.ndarray, tol: float, normals: np.ndarray | None = None,
+         min_cos: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Merge (n, 3) float `vertices` closer than `tol` (transitively); with (n, 3) unit
+    `normals`, only pairs whose normals' dot product is at least `min_cos` (a crease keeps its
+    two sides apart; a zero normal, a vertex without one, joins any neighbour).
 
     Returns (index, first): (n,) int64 new index of every old vertex, and (k,) int64 the old
     index of each group's first member (its representative), in order of first appearance.
@@ -139,6 +142,10 @@ def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     from scipy.spatial import cKDTree
 
     pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
+    if normals is not None and len(pairs):
+        a, b = normals[pairs[:, 0]], normals[pairs[:, 1]]
+        free = ~(a.any(axis=1) & b.any(axis=1))
+        pairs = pairs[free | (np.einsum("ij,ij->i", a, b) >= min_cos)]
     n = len(vertices)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, label = connected_components(graph, directed=False)

@@ -389,11 +389,11 @@ def _build_heightfield(p: dict) -> Mesh:
     return Mesh(vertices, ops.grid_faces(n, n), normals.reshape(-1, 3))
 
 
-def _build_teapot(p: dict) -> Mesh:
+def _build_teapot(p: dict, smooth: float = 30.0) -> Mesh:
     from scenec.geometry.teapot import teapot
 
     _positive(p, "size")
-    return teapot(p["size"], p["subdivisions"])
+    return teapot(p["size"], p["subdivisions"], smooth)
 
 
 # ---- deformable models -----------------------------------------------------------------------
@@ -545,7 +545,7 @@ SHAPES: dict[str, ShapeSpec] = {
               seed=Param("int", 1, 0, doc="noise seed"),
               octaves=Param("int", 4, 1, 12, "noise octaves"),
               heights=Param("vecs", None, doc="rows of heights (row 0 at -z, column 0 at -x)")),
-        _spec("teapot", _build_teapot, "the Utah teapot standing on y = 0",
+        _spec("teapot", _build_teapot, "the Utah teapot standing on y = 0", creases=True,
               size=Param("float", 1.0, 0, doc="height"),
               subdivisions=Param("int", 12, 1, 256, "grid cells per patch side")),
         _spec("snake", _build_snake, "a tapered tube with a head at +x", model=True,

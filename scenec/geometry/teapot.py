@@ -41,35 +41,48 @@ def bernstein3(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return basis, derivative
 
 
-def _tessellate(control: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Points (p, n+1, n+1, 3) of every patch on an (n+1)^2 parameter grid, and the faces.
+def _tessellate(control: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points (p, n+1, n+1, 3) of every patch on an (n+1)^2 parameter grid, their exact
+    unnormalised normals S_u x S_v (same shape; zero where a patch edge collapses to a pole),
+    and the faces.
 
     Faces index the flattened points: patch q's vertex [i, j] is q (n+1)^2 + i (n+1) + j.
     """
-    basis, _ = bernstein3(np.linspace(0.0, 1.0, n + 1))
+    basis, slope = bernstein3(np.linspace(0.0, 1.0, n + 1))
     points = np.einsum("ui,vj,pijk->puvk", basis, basis, control)
+    du = np.einsum("ui,vj,pijk->puvk", slope, basis, control)
+    dv = np.einsum("ui,vj,pijk->puvk", basis, slope, control)
     grid = ops.grid_faces(n + 1, n + 1)
     offsets = np.arange(len(control), dtype=np.int64)[:, None, None] * (n + 1) ** 2
-    return points, (grid[None] + offsets).reshape(-1, 3)
+    return points, np.cross(du, dv), (grid[None] + offsets).reshape(-1, 3)
 
 
-def teapot(size: float, subdivisions: int) -> Mesh:
+def teapot(size: float, subdivisions: int, smooth: float = 30.0) -> Mesh:
     """The teapot `size` tall standing on y = 0, its body axis on the y axis, spout toward +x.
 
-    Each patch becomes a subdivisions x subdivisions grid; coincident vertices of neighbouring
-    patches are welded so normals (area-weighted, `ops.smooth_normals`) are smooth across
-    seams, and the triangles collapsed at the lid's and bottom's poles are dropped. The patches'
-    u x v points inward, so the grid faces are reversed.
+    Each patch becomes a subdivisions x subdivisions grid with the patches' exact normals
+    (-(S_u x S_v): the patches' u x v points inward, so the grid faces are reversed too).
+    Coincident vertices of neighbouring patches are welded where their normals are within
+    `smooth` degrees (the seams where the patches join smoothly) and kept apart where they meet
+    at a crease (the lid's rim, the body's). Where a patch edge collapses to a pole (the lid's
+    knob, the bottom) S_u x S_v vanishes and the area-weighted normal of the faces is used; the
+    triangles collapsed there are dropped.
     """
     control = load_patches() @ _YUP_FROM_ZUP.T
-    points, faces = _tessellate(control, subdivisions)
+    points, exact, faces = _tessellate(control, subdivisions)
     vertices = points.reshape(-1, 3)
+    exact = -exact.reshape(-1, 3)
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     scale = size / (hi[1] - lo[1])
     vertices = (vertices - [0.0, lo[1], 0.0]) * scale
-    index, first = ops.weld(vertices, 1e-7 * size)
-    vertices = vertices[first]
+    length = np.linalg.norm(exact, axis=1)
+    pole = length <= 1e-9 * max(float(length.max()), 1e-300)
+    unit = np.where(pole[:, None], 0.0, ops.normalize(exact))  # zero: no normal, joins any
+    index, first = ops.weld(vertices, 1e-7 * size, unit, np.cos(np.radians(max(smooth, 0.0))))
+    summed = np.stack([np.bincount(index, unit[:, k], minlength=len(first)) for k in range(3)],
+                      axis=1)
     faces = index[faces][:, ::-1]
-    mesh = Mesh(vertices, faces, np.zeros_like(vertices))
-    mesh = ops.drop_degenerate(mesh)
-    return Mesh(mesh.vertices, mesh.faces, ops.smooth_normals(mesh.vertices, mesh.faces))
+    normals = ops.normalize(summed)
+    at_pole = np.linalg.norm(summed, axis=1) <= 1e-12  # only poles met there
+    normals[at_pole] = ops.smooth_normals(vertices[first], faces)[at_pole]
+    return ops.drop_degenerate(Mesh(vertices[first], faces, normals))

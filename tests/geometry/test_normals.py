@@ -150,3 +150,35 @@ def test_jar_curved_profile_keeps_exact_normals():
     exact = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
     interior = np.abs(mesh.vertices[:, 1]) < np.cos(0.06)
     np.testing.assert_allclose(mesh.normals[interior], exact[interior], atol=1e-12)
+
+
+def test_teapot_normals_are_the_patches_exact_normals():
+    """Inside every patch, a vertex's normal is the patch's own, by central differences of the
+    Bezier surface (not the faces' average, which was 27 degrees off at the lip)."""
+    from scenec.geometry.teapot import _YUP_FROM_ZUP, bernstein3, load_patches, teapot
+
+    n, h = 8, 1e-6
+    mesh = teapot(1.0, n)
+    control = load_patches() @ _YUP_FROM_ZUP.T
+    t = np.arange(1, n) / n  # interior grid parameters
+    u, v = (a.ravel() for a in np.meshgrid(t, t, indexing="ij"))
+
+    def surface(uu, vv):
+        return np.einsum("ni,nj,pijk->pnk", bernstein3(uu)[0], bernstein3(vv)[0], control)
+
+    points = surface(u, v).reshape(-1, 3)
+    su = (surface(u + h, v) - surface(u - h, v)).reshape(-1, 3) / (2 * h)
+    sv = (surface(u, v + h) - surface(u, v - h)).reshape(-1, 3) / (2 * h)
+    expected = -np.cross(su, sv)  # the patches' u x v points inward
+    ok = np.linalg.norm(expected, axis=1) > 1e-9
+    lo, hi = control.reshape(-1, 3).min(axis=0), control.reshape(-1, 3).max(axis=0)
+    points = (points - [0.0, lo[1], 0.0]) / (hi[1] - lo[1])  # as teapot() scales
+    from scipy.spatial import cKDTree
+
+    distance, nearest = cKDTree(mesh.vertices).query(points[ok])
+    assert distance.max() < 1e-9
+    cosine = np.einsum("ij,ij->i", mesh.normals[nearest], ops.normalize(expected[ok]))
+    assert np.degrees(np.arccos(np.clip(cosine, -1, 1))).max() < 1e-3
+    # and they agree with the winding: every face's corners lean its way
+    corner = np.einsum("mkd,md->mk", mesh.normals[mesh.faces], ops.face_normals(mesh.vertices, mesh.faces))
+    assert (corner > 0).mean() > 0.999

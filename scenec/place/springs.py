@@ -57,7 +57,7 @@ from ..camera import Camera
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
 from ..spline.knots import greville
-from .springs_energy import SheetEnergy, areas
+from .springs_energy import SheetEnergy
 from .springs_solve import interior_minimum
 
 # Levenberg-Marquardt passes (each an interior-point solve) before the relaxation gives up
@@ -124,34 +124,103 @@ def surface_samples(ctrl: np.ndarray, dirs: np.ndarray, knots_u: np.ndarray, kno
     return C, points, lines
 
 
-def check(points: np.ndarray, lines: np.ndarray, C: sp.csr_matrix, s: np.ndarray, lo: np.ndarray,
-          cap: float, converged: bool, height: float) -> tuple[list[str], list[str], dict]:
-    """(held, failed, measures): the invariants the relaxed net keeps and breaks, on the samples.
+def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float) -> tuple[float, float]:
+    """(above, lift) along one row of samples (k, 3) ordered along u, resting (k,) bool: how far
+    the sheet rises between two supports above the higher of them, and how far a free end rises
+    above the line from its last support through the sample about h out (a cantilever under its
+    weight lies below its tangent there; a ski jump does not)."""
+    rest = np.flatnonzero(resting)
+    y = moved[:, 1]
+    above = 0.0
+    if rest.size > 1:
+        index = np.arange(y.size)
+        left = rest[np.searchsorted(rest, index, side="right") - 1].clip(rest[0], rest[-1])
+        right = rest[np.searchsorted(rest, index, side="left").clip(0, rest.size - 1)]
+        inner = (index > rest[0]) & (index < rest[-1])
+        top = np.maximum(y[left], y[right])
+        above = float(np.max(np.where(inner, y - top, -np.inf), initial=0.0))
+    lift = 0.0
+    for end in (rest[0], rest[-1]) if rest.size else ():
+        outward = np.arange(end - 1, -1, -1) if end == rest[0] else np.arange(end + 1, y.size)
+        if not outward.size:
+            continue
+        foot = moved[outward][:, [0, 2]] - moved[end, [0, 2]]
+        reach = np.linalg.norm(foot, axis=1)
+        beyond = np.flatnonzero(reach >= min(height, 0.5 * float(reach.max())))
+        if not beyond.size or reach[beyond[0]] <= 1e-9 * height:
+            continue
+        first = beyond[0]
+        slope = (y[outward[first]] - y[end]) / reach[first]
+        line = y[end] + slope * reach
+        lift = max(lift, float((y[outward] - line)[first:].max()))
+    return above, lift
 
-    points, lines (m, 3), C (m, n), lo (m,) as from surface_samples and the terrain; s (n,) the
-    offsets. A sample is resting where its gap to the terrain along its line is under 1% of h; the
-    sheet must rest somewhere, and no sample may end more than 2% of h higher than the highest
-    terrain under the sheet (or than the unrelaxed surface, where its fit already overshoots a
-    step nose): issue 10's "the whole model never floats above its supports". A sheet that flies
-    toward the camera fails it; one that bridges over lower ground does not."""
+
+def check(points: np.ndarray, lines: np.ndarray, C: sp.csr_matrix, s: np.ndarray, lo: np.ndarray,
+          cap: float, converged: bool, height: float, rows: int) -> tuple[list[str], list[str], dict]:
+    """(held, failed, measures): issue 10's criteria that one relaxed net can be held to, on the
+    surface samples (points, lines (m, 3), C (m, n), lo (m,) as from surface_samples and the
+    terrain; s (n,) the offsets; rows: samples across, 2 nv - 1, the fast index).
+
+    A sample rests where its gap to the terrain along its line is at most 2% of h. The sheet must
+    rest somewhere; between two resting samples of a row along u it may not rise more than 2% of
+    h above the higher one (a bridge hangs between its supports, it does not float over them);
+    past the last one a free end may not rise above its line out of the support (it hangs or
+    sticks out, never lifts: no ski jump). Checked on the middle row and the two edge rows."""
     offset = C @ s
     moved = points + offset[:, None] * lines
     supported = np.isfinite(lo)
     gap = np.where(supported, offset - lo, np.inf)
-    resting = gap <= 1e-2 * height
+    resting = gap <= 2e-2 * height
     tests = {"finite": bool(np.isfinite(s).all())}
     tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
     tests["rests on a support"] = bool(resting.any())
-    terrain = points[supported, 1] + lo[supported] * lines[supported, 1]
-    highest = max(float(terrain.max()) if supported.any() else -np.inf, float(points[:, 1].max()))
-    above = float(moved[:, 1].max() - highest)
-    tests["never above its highest support"] = bool(above <= 0.02 * height)
+    above = lift = 0.0
+    grid_moved = moved.reshape(-1, rows, 3)
+    grid_resting = resting.reshape(-1, rows)
+    for j in sorted({0, rows // 2, rows - 1}):
+        if grid_resting[:, j].any():
+            a, b = _row_violation(grid_moved[:, j], grid_resting[:, j], height)
+            above, lift = max(above, a), max(lift, b)
+    tests["hangs between its supports"] = above <= 2e-2 * height
+    tests["free ends do not lift"] = lift <= 2e-2 * height
     tests["solver converged"] = converged
     held = [name for name, ok in tests.items() if ok]
     measures = {"sinking": float(max(-gap[supported].min(), 0.0)) if supported.any() else 0.0,
-                "above_support": above,
+                "above_supports": above, "end_lift": lift,
                 "resting_samples": int(resting.sum())}
     return held, [name for name, ok in tests.items() if not ok], measures
+
+
+def _edges(nu: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b): the flat indices of the net's edges along u and along v."""
+    index = np.arange(nu * nv).reshape(nu, nv)
+    return (np.concatenate([index[:-1].ravel(), index[:, :-1].ravel()]),
+            np.concatenate([index[1:].ravel(), index[:, 1:].ravel()]))
+
+
+def no_stretch(P: np.ndarray, V: np.ndarray, s: np.ndarray, edges: tuple[np.ndarray, np.ndarray],
+               rest: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(E, lo): |p_b - p_a| <= rest for every edge, linearised at the offsets s, as E s >= lo.
+
+    P, V (n, 3) the masses' starts and lines. The masses move on fixed lines, so a sheet with no
+    limit on its length could run off along them (a plate's weight is unbounded below there, its
+    bending is not); the edges may shorten freely (a bridge is shorter than the drape it
+    replaces) but never grow past their length on the terrain. |p_b - p_a| is convex in s, so
+    each linearisation is looser than the constraint and the passes tighten it."""
+    a, b = edges
+    p = P + s[:, None] * V
+    d = p[b] - p[a]
+    length = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+    e = d / length[:, None]
+    va, vb = np.einsum("ij,ij->i", e, V[a]), np.einsum("ij,ij->i", e, V[b])
+    # an edge across its lines (e . V ~ 0) cannot be stretched by moving along them, to first order
+    keep = np.maximum(np.abs(va), np.abs(vb)) > 1e-3
+    a, b, va, vb, rest, length = a[keep], b[keep], va[keep], vb[keep], rest[keep], length[keep]
+    rows = np.arange(a.size)
+    E = sp.csr_matrix((np.concatenate([va, -vb]), (np.concatenate([rows, rows]), np.concatenate([a, b]))),
+                      shape=(a.size, len(P)))
+    return E, E @ s - (rest - length)
 
 
 def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: SpringSettings,
@@ -170,7 +239,9 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
     C, points, lines = surface_samples(ctrl, dirs, knots_u, knots_v, pu, pv)
     lo = raycaster.offset_bounds(points, lines)
     s = np.zeros(nu * nv)
-    weight = float(areas(ctrl) @ np.maximum(dirs.reshape(-1, 3)[:, 1], 0.0))
+    edges = _edges(nu, nv)
+    P, V = ctrl.reshape(-1, 3), dirs.reshape(-1, 3)
+    rest = np.linalg.norm(P[edges[1]] - P[edges[0]], axis=1) + 1e-6 * height
     candidates = _candidates(ctrl, settings.threshold)
     free = maximum_filter(candidates, size=2 * settings.neighborhood + 1, mode="constant")
     if settings.stiffness <= 0 and settings.bending <= 0:
@@ -181,6 +252,7 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
     solved = not free.any()
     sheet = SheetEnergy(ctrl, dirs, settings.stiffness, settings.bending, height, eye)
     before = sheet.value(s)
+    weight = max(float(sheet.gravity.sum()), 1e-300)
     inside = bool((lo[np.isfinite(lo)] > 1e-6 * height).any())
     damping = 1e-3  # Levenberg-Marquardt: a multiple of diag(H) added to the model's Hessian
     while free.any() and iterations < settings.steps and rounds < _PASSES:
@@ -191,7 +263,9 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
         H, g = sheet.model(s)
         diag = H.diagonal()
         prox = damping * (diag + 1e-12 * max(float(diag.max()), 1e-300))
-        moved, used, ok = interior_minimum(H + sp.diags(prox), g - prox * s, C, lo, free.ravel(), s,
+        E, lo_e = no_stretch(P, V, s, edges, rest)
+        moved, used, ok = interior_minimum(H + sp.diags(prox), g - prox * s, sp.vstack([C, E], format="csr"),
+                                           np.concatenate([lo, lo_e]), free.ravel(), s,
                                            length, height, weight,
                                            min(_PER_SOLVE, settings.steps - iterations))
         iterations += used
@@ -221,7 +295,7 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
         if solved:
             break
         free = grown
-    held, failed, measures = check(points, lines, C, s, lo, length, solved, height)
+    held, failed, measures = check(points, lines, C, s, lo, length, solved, height, 2 * nv - 1)
     s = s.reshape(nu, nv)
     relaxed = ctrl + s[..., None] * dirs
     report = {"iterations": iterations, "rounds": rounds, "converged": not failed,

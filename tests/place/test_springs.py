@@ -47,21 +47,20 @@ def _flat_net(nu: int, nv: int, length: float, width: float) -> tuple[np.ndarray
 
 def test_plate_energy_matches_the_integral_of_a_parabola():
     """Vertical lines (parallel), the net bent into y = c x^2: E is the small-deflection plate's
-    (D/w)/2 int (y'')^2 dA = (D/w)/2 (2c)^2 A over the interior rows, plus the weight int y dA,
-    D/w = k^4 h^3 / 8."""
+    (D/w)/2 int (y'')^2 dA = (D/w)/2 (2c)^2 A over the interior nodes' footprint, plus the weight
+    int y dA, D/w = k^4 h^3 / 8."""
     nu, nv, length, width, c, k, h = 81, 5, 4.0, 1.0, 0.05, 3.0, 0.2
     x, z = _flat_net(nu, nv, length, width)
     ctrl = np.stack([x, np.zeros_like(x), z], axis=-1)
     dirs = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
     sheet = SheetEnergy(ctrl, dirs, k, 0.0, h, None)
     s = (c * x**2).ravel()
-    a = length / (nu - 1)
+    a, b = length / (nu - 1), width / (nv - 1)
     plate = k**4 * h**3 / 8
-    # interior rows only carry curvature: (length - a) of the length, a quadrature
-    expected_bend = 0.5 * plate * (2 * c) ** 2 * (length - a) * width
+    expected_bend = 0.5 * plate * (2 * c) ** 2 * (nu - 2) * a * (nv - 2) * b
     expected_weight = np.trapezoid(np.trapezoid(c * x**2, z[0], axis=1), x[:, 0])
     bend = sheet.value(s) - sheet.gravity @ s
-    assert bend == pytest.approx(expected_bend, rel=0.03)
+    assert bend == pytest.approx(expected_bend, rel=1e-3)
     assert sheet.gravity @ s == pytest.approx(expected_weight, rel=1e-9)
 
 

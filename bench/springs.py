@@ -3,8 +3,9 @@ invariants each run held or failed, and the solver's time on 128 x 16 and 512 x 
 yardstick measured in the same process (one sparse LU of a 2D Laplacian of the same size), since
 this machine is shared and absolute times are noisy.
 
-    .venv/bin/python bench/springs.py            # scale rows and the sweep (a few minutes)
+    .venv/bin/python bench/springs.py            # scale rows and the sweep (15-25 minutes)
     .venv/bin/python bench/springs.py --scale    # scale rows only
+    .venv/bin/python bench/springs.py --quick    # elevation 35 only, stiffness 0/20/1000, bending 0/2
 """
 
 from __future__ import annotations
@@ -102,30 +103,61 @@ def scale(tmp: Path) -> None:
                   f"{report['iterations']:>6} {report['failed']}")
 
 
-def sweep(tmp: Path) -> None:
-    print(f"\n{'terrain':>7} {'elev':>4} {'stiff':>6} {'bend':>5} {'belly':>6} {'support':>7} "
-          f"{'median gap':>10} {'secs':>5} failed")
-    for terrain, (_, support) in TERRAINS.items():
-        for elevation in (15, 35, 60):
-            for k in (0, 5, 20, 100):
-                for kb in (0, 2):
+def measure(result, terrain: str) -> dict:
+    """Issue 10's criteria for one compiled cell, from the placed mesh and report.json's figures:
+    springs' own checks (converged, failed), the belly's lowest point over the middle (|x| < 0.2)
+    against the support height (gap), the volume bottom's median gap (% of h), the
+    cross-section distortion (% mean and max, checks.cross_section), the axis length against the
+    model's (%: centroids of 40 slices along u), and the springs stage's seconds."""
+    placed = result.placed[0]
+    report = placed.report
+    v, uvw = placed.mesh.vertices, placed.uvw
+    middle = (np.abs(v[:, 0]) < 0.2) & (uvw[:, 2] < 0.05)
+    belly = float(v[middle, 1].min()) if middle.any() else float("nan")
+    bins = np.clip(((uvw[:, 0] - uvw[:, 0].min()) / max(np.ptp(uvw[:, 0]), 1e-12) * 40).astype(int), 0, 39)
+    counts = np.bincount(bins, minlength=40)
+    centres = np.stack([np.bincount(bins, weights=v[:, k], minlength=40) for k in range(3)], 1)
+    centres = centres[counts > 0] / counts[counts > 0, None]
+    length = float(np.linalg.norm(np.diff(centres, axis=0), axis=1).sum())
+    model = placed.placement.model.mesh
+    low, high = model.bounds
+    # the slice centroids span the model's length less one slice
+    model_length = float(high[0] - low[0]) * (1 - 1 / 40)
+    spring = report["springs"] or {}
+    section = report.get("cross_section") or {}
+    return {"converged": spring.get("converged"), "failed": spring.get("failed", []),
+            "belly": belly, "support": TERRAINS[terrain][1],
+            "rest": 100 * report["contact"]["median_gap"] / report["height"],
+            "xsec": 100 * section.get("mean", np.nan), "xsecmax": 100 * section.get("max", np.nan),
+            "length": 100 * (length / model_length - 1), "seconds": report["seconds"].get("springs", 0.0)}
+
+
+def sweep(tmp: Path, elevations=(15, 35, 60), stiffnesses=(0, 5, 20, 100, 1000),
+          bendings=(0, 2, 8), terrains=tuple(TERRAINS)) -> list[tuple]:
+    """Every cell of terrain x elevation x stiffness x bending, one line each."""
+    print(f"\n{'terrain':>7} {'elev':>4} {'stiff':>6} {'bend':>5} {'belly':>6} {'suppt':>5} "
+          f"{'rest%h':>6} {'xsec%':>5} {'xmax%':>5} {'len%':>5} {'secs':>5} failed")
+    rows = []
+    for terrain in terrains:
+        for elevation in elevations:
+            for k in stiffnesses:
+                for kb in bendings:
                     keys = f"springs {{ stiffness {k} bending {kb} }}"
-                    where = tmp / f"{terrain}{elevation}{k}{kb}"
-                    result = _compile(_scene_text(terrain, elevation, keys), where)
-                    placed = result.placed[0]
-                    report = placed.report
-                    v = placed.mesh.vertices
-                    middle = np.abs(v[:, 0]) < 0.2
-                    belly = float(v[middle, 1].min()) if middle.any() else np.nan
-                    print(f"{terrain:>7} {elevation:>4} {k:>6g} {kb:>5g} {belly:>6.3f} {support:>7.2f} "
-                          f"{report['contact']['median_gap']:>10.4f} "
-                          f"{report['seconds'].get('springs', 0):>5.2f} "
-                          f"{report['springs']['failed']}")
+                    where = tmp / f"{terrain}{elevation}_{k}_{kb}"
+                    m = measure(_compile(_scene_text(terrain, elevation, keys), where), terrain)
+                    rows.append((terrain, elevation, k, kb, m))
+                    print(f"{terrain:>7} {elevation:>4} {k:>6g} {kb:>5g} {m['belly']:>6.3f} {m['support']:>5.2f} "
+                          f"{m['rest']:>6.2f} {m['xsec']:>5.1f} {m['xsecmax']:>5.1f} {m['length']:>+5.1f} "
+                          f"{m['seconds']:>5.2f} {', '.join(m['failed']) or '-'}", flush=True)
+    return rows
 
 
 def main() -> None:
     with tempfile.TemporaryDirectory() as name:
         tmp = Path(name)
+        if "--quick" in sys.argv:
+            sweep(tmp, elevations=(35,), stiffnesses=(0, 20, 1000), bendings=(0, 2))
+            return
         scale(tmp)
         if "--scale" not in sys.argv:
             sweep(tmp)

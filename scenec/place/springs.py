@@ -124,14 +124,26 @@ def surface_samples(ctrl: np.ndarray, dirs: np.ndarray, knots_u: np.ndarray, kno
     return C, points, lines
 
 
-def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float) -> tuple[float, float]:
-    """(above, lift) along one row of samples (k, 3) ordered along u, resting (k,) bool: how far
-    the sheet rises between two supports above the higher of them, and how far a free end rises
+def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
+                   stiffness: float = 0.0) -> tuple[float, float, float]:
+    """(above, lift, sag) along one row of samples (k, 3) ordered along u, resting (k,) bool: how
+    far the sheet rises between two supports above the higher of them; how far a free end rises
     above the line from its last support through the sample about h out (a cantilever under its
-    weight lies below its tangent there; a ski jump does not)."""
+    weight lies below its tangent there; a ski jump does not); and how much deeper than its
+    stiffness allows it sags below the chord between two supports a span L apart (twice a simply
+    supported beam's L^4 / (9.6 k^4 h^3), the softest two-support case, plus 2% of h)."""
     rest = np.flatnonzero(resting)
     y = moved[:, 1]
-    above = 0.0
+    above = sag = 0.0
+    if rest.size > 1 and stiffness > 0:
+        ends = np.flatnonzero(np.diff(rest) > 1)
+        for left, right in zip(rest[ends], rest[ends + 1], strict=True):  # the unsupported spans
+            span = float(np.linalg.norm(moved[right] - moved[left]))
+            t = np.linspace(0.0, 1.0, right - left + 1)
+            chord = y[left] + t * (y[right] - y[left])
+            deepest = float((chord - y[left:right + 1]).max())
+            allowed = 2.0 * span**4 / (9.6 * min(stiffness, 1e4) ** 4 * height**3) + 0.02 * height
+            sag = max(sag, deepest - allowed)
     if rest.size > 1:
         index = np.arange(y.size)
         left = rest[np.searchsorted(rest, index, side="right") - 1].clip(rest[0], rest[-1])
@@ -153,41 +165,45 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float) -> tup
         slope = (y[outward[first]] - y[end]) / reach[first]
         line = y[end] + slope * reach
         lift = max(lift, float((y[outward] - line)[first:].max()))
-    return above, lift
+    return above, lift, sag
 
 
 def check(points: np.ndarray, lines: np.ndarray, C: sp.csr_matrix, s: np.ndarray, lo: np.ndarray,
-          cap: float, converged: bool, height: float, rows: int) -> tuple[list[str], list[str], dict]:
+          cap: float, converged: bool, height: float, rows: int,
+          below: np.ndarray | None = None, stiffness: float = 0.0) -> tuple[list[str], list[str], dict]:
     """(held, failed, measures): issue 10's criteria that one relaxed net can be held to, on the
     surface samples (points, lines (m, 3), C (m, n), lo (m,) as from surface_samples and the
-    terrain; s (n,) the offsets; rows: samples across, 2 nv - 1, the fast index).
+    terrain; s (n,) the offsets; rows: samples across, 2 nv - 1, the fast index; below (m,) the
+    distance straight down from each relaxed sample to the terrain).
 
     A sample rests where its gap to the terrain along its line is at most 2% of h. The sheet must
-    rest somewhere; between two resting samples of a row along u it may not rise more than 2% of
+    rest somewhere; between two resting cross-sections along u it may not rise more than 2% of
     h above the higher one (a bridge hangs between its supports, it does not float over them);
     past the last one a free end may not rise above its line out of the support (it hangs or
-    sticks out, never lifts: no ski jump). Checked on the middle row and the two edge rows."""
+    sticks out, never lifts: no ski jump). Along u a cross-section counts as resting where any of
+    its samples rests, and its height is its middle sample's."""
     offset = C @ s
     moved = points + offset[:, None] * lines
     supported = np.isfinite(lo)
     gap = np.where(supported, offset - lo, np.inf)
-    resting = gap <= 2e-2 * height
+    # along a camera ray past a convex edge (a step nose) the gap reads the tread beyond it: the
+    # distance straight down (below, (m,) from the moved samples, inf with nothing under) counts too
+    near = np.minimum(gap, below) if below is not None else gap
+    resting = near <= 2e-2 * height
     tests = {"finite": bool(np.isfinite(s).all())}
     tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
     tests["rests on a support"] = bool(resting.any())
-    above = lift = 0.0
-    grid_moved = moved.reshape(-1, rows, 3)
-    grid_resting = resting.reshape(-1, rows)
-    for j in sorted({0, rows // 2, rows - 1}):
-        if grid_resting[:, j].any():
-            a, b = _row_violation(grid_moved[:, j], grid_resting[:, j], height)
-            above, lift = max(above, a), max(lift, b)
+    # along u, a cross-section rests where any of its samples does (a plank over a nose seen at
+    # an angle touches it with one edge); its height is its middle's
+    section = moved.reshape(-1, rows, 3)[:, rows // 2]
+    above, lift, sag = _row_violation(section, resting.reshape(-1, rows).any(axis=1), height, stiffness)
     tests["hangs between its supports"] = above <= 2e-2 * height
     tests["free ends do not lift"] = lift <= 2e-2 * height
+    tests["sags no more than its stiffness allows"] = sag <= 0.0
     tests["solver converged"] = converged
     held = [name for name, ok in tests.items() if ok]
     measures = {"sinking": float(max(-gap[supported].min(), 0.0)) if supported.any() else 0.0,
-                "above_supports": above, "end_lift": lift,
+                "above_supports": above, "end_lift": lift, "excess_sag": sag,
                 "resting_samples": int(resting.sum())}
     return held, [name for name, ok in tests.items() if not ok], measures
 
@@ -220,7 +236,9 @@ def no_stretch(P: np.ndarray, V: np.ndarray, s: np.ndarray, edges: tuple[np.ndar
     rows = np.arange(a.size)
     E = sp.csr_matrix((np.concatenate([va, -vb]), (np.concatenate([rows, rows]), np.concatenate([a, b]))),
                       shape=(a.size, len(P)))
-    return E, E @ s - (rest - length)
+    # an edge already a little past its length (the constraint is convex: the last pass's
+    # linearisation let it) may not grow further, so the current net stays feasible
+    return E, E @ s - np.maximum(rest - length, 0.0)
 
 
 def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: SpringSettings,
@@ -264,6 +282,10 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
         diag = H.diagonal()
         prox = damping * (diag + 1e-12 * max(float(diag.max()), 1e-300))
         E, lo_e = no_stretch(P, V, s, edges, rest)
+        if rounds == 1 and inside:
+            # the first pass lifts a surface that dips into the terrain out of it, which may
+            # stretch it: the lengths bind from the second pass on
+            lo_e = np.full_like(lo_e, -np.inf)
         moved, used, ok = interior_minimum(H + sp.diags(prox), g - prox * s, sp.vstack([C, E], format="csr"),
                                            np.concatenate([lo, lo_e]), free.ravel(), s,
                                            length, height, weight,
@@ -295,13 +317,44 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
         if solved:
             break
         free = grown
-    held, failed, measures = check(points, lines, C, s, lo, length, solved, height, 2 * nv - 1)
+    moved_points = points + (C @ s)[:, None] * lines
+    down = -raycaster.offset_bounds(moved_points, np.tile([0.0, 1.0, 0.0], (len(points), 1)))
+    held, failed, measures = check(points, lines, C, s, lo, length, solved, height, 2 * nv - 1,
+                                   np.where(down > -1e-9 * height, np.maximum(down, 0.0), np.inf),
+                                   settings.stiffness)
     s = s.reshape(nu, nv)
     relaxed = ctrl + s[..., None] * dirs
     report = {"iterations": iterations, "rounds": rounds, "converged": not failed,
               "candidates": int(candidates.sum()), "moved": int((np.abs(s) > 1e-9 * length).sum()),
               "held": held, "failed": failed, **measures}
     return (ctrl if failed else relaxed), report
+
+
+def untangle(net: np.ndarray, reach: int = 3) -> np.ndarray:
+    """(nu, nv, 3): the relaxed net with the backward steps along u taken out.
+
+    The unrelaxed net's control points down a wall seen almost edge-on crowd on nearly one
+    line of sight, a little out of order; a relaxed sheet that bridges the wall lays them side
+    by side, and out of order they fold the surface into a loop. Each step p_(i+1) - p_i loses
+    its component against the row's direction there (the chord over 2 reach steps); the drift
+    this adds is spread over the steps by their lengths, so both ends stay put."""
+    nu = net.shape[0]
+    if nu < 3:
+        return net
+    ahead = net[np.minimum(np.arange(nu - 1) + reach, nu - 1)]
+    behind = net[np.maximum(np.arange(nu - 1) + 1 - reach, 0)]
+    direction = ahead - behind
+    direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-300)
+    step = np.diff(net, axis=0)
+    back = np.minimum(np.einsum("ijk,ijk->ij", step, direction), 0.0)
+    step = step - back[..., None] * direction
+    rebuilt = np.concatenate([net[:1], net[:1] + np.cumsum(step, axis=0)], axis=0)
+    drift = rebuilt[-1] - net[-1]
+    # spread by length, not by index: a short step takes a short share and stays forward
+    share = np.linalg.norm(step, axis=-1)
+    share = np.concatenate([np.zeros((1, share.shape[1])), np.cumsum(share, axis=0)], axis=0)
+    share /= np.maximum(share[-1:], 1e-300)
+    return rebuilt - share[..., None] * drift[None]
 
 
 def keep_world_width(before: np.ndarray, after: np.ndarray, camera: Camera) -> np.ndarray:
@@ -343,6 +396,8 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
     eye = None if camera.orthographic or kind != "extrude" else np.asarray(camera.location, dtype=float)
     relaxed, report = relax(ctrl, dirs, raycaster, settings, height, knots_u, knots_v, pu, pv, eye)
+    if not report["failed"]:
+        relaxed = untangle(relaxed)
     if world_width and not report["failed"]:
         relaxed = keep_world_width(ctrl, relaxed, camera)
     warnings = []

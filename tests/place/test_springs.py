@@ -10,7 +10,7 @@ import scipy.sparse as sp
 from scipy.optimize import minimize
 
 from scenec.camera import Camera
-from scenec.place.springs import keep_world_width
+from scenec.place.springs import _row_violation, keep_world_width, no_stretch, untangle
 from scenec.place.springs_energy import SheetEnergy
 from scenec.place.springs_solve import interior_minimum
 from tests.place.test_placement import _compile
@@ -178,3 +178,88 @@ def test_keep_world_width_restores_a_row_moved_toward_the_eye():
     fixed = keep_world_width(before, after, camera)
     width = np.linalg.norm(fixed[:, -1] - fixed[:, 0], axis=-1)
     assert np.allclose(width, 1.0) and np.allclose(fixed[:, 3], after[:, 3])
+
+
+def _profile(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.stack([x, y, np.zeros_like(x)], axis=1)
+
+
+def test_row_check_tells_a_hanging_end_from_a_ski_jump():
+    """A cantilever under its weight lies below its tangent at the support: held. The same end
+    curving up (a ski jump) rises above the line from its support: caught, by the hand-computed
+    amount (the quadratic's rise over the line through the support and the sample h out)."""
+    h = 0.1
+    x = np.linspace(0.0, 2.0, 201)
+    rest = x <= 1.0
+    hang = np.where(rest, 0.0, -0.3 * (x - 1.0) ** 2)
+    above, lift, _ = _row_violation(_profile(x, hang), rest, h)
+    assert above == 0.0 and lift <= 1e-12
+    jump = np.where(rest, 0.0, 0.3 * (x - 1.0) ** 2)
+    _, lift, _ = _row_violation(_profile(x, jump), rest, h)
+    # the line runs from (1, 0) through (1.1, 0.003): at x = 2 it is 0.03 below 0.3
+    assert lift == pytest.approx(0.3 - 0.03, rel=1e-6)
+
+
+def test_row_check_lets_a_bridge_sag_but_not_float():
+    """Between two resting stretches a sheet may sag (held) but not rise above the higher one."""
+    h = 0.1
+    x = np.linspace(-2.0, 2.0, 401)
+    rest = np.abs(x) >= 1.0
+    sag = np.where(rest, 1.0, 1.0 - 0.05 * (1 - x**2))
+    assert _row_violation(_profile(x, sag), rest, h) == (0.0, 0.0, 0.0)
+    hump = np.where(rest, 1.0, 1.0 + 0.05 * (1 - x**2))
+    above, _, _ = _row_violation(_profile(x, hump), rest, h)
+    assert above == pytest.approx(0.05, rel=1e-9)
+
+
+def test_row_check_holds_a_sag_to_what_the_stiffness_allows():
+    """Over a span L = 2 (supports at x = -1 and 1, h = 0.1) the check allows twice the simply
+    supported beam's L^4 / (9.6 k^4 h^3) plus 2% of h: stiffness 20 allows 32 / 1536 + 0.002
+    = 0.02283, so a sag of 0.015 holds and one of 0.05 exceeds it by 0.02717; stiffness 0 checks
+    none."""
+    h, k = 0.1, 20.0
+    x = np.linspace(-2.0, 2.0, 401)
+    rest = np.abs(x) >= 1.0
+    allowed = 2 * 2.0**4 / (9.6 * k**4 * h**3) + 0.02 * h
+    assert allowed == pytest.approx(0.022833, rel=1e-4)
+    for depth, excess in ((0.015, 0.0), (0.05, 0.05 - allowed)):
+        y = np.where(rest, 1.0, 1.0 - depth * (1 - x**2))
+        _, _, sag = _row_violation(_profile(x, y), rest, h, k)
+        assert max(sag, 0.0) == pytest.approx(excess, abs=1e-9)
+    assert _row_violation(_profile(x, np.where(rest, 1.0, 0.0)), rest, h, 0.0)[2] == 0.0
+
+
+def test_untangle_takes_out_backward_steps_and_keeps_the_ends():
+    """A row whose points step back (stacked control points laid side by side by a bridge) comes
+    out with no step backward (the backward one becomes a standstill), its ends where they were."""
+    x = np.array([0.0, 1.0, 2.0, 1.8, 1.9, 2.1, 3.0, 4.0, 5.0])
+    row = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=-1)
+    net = np.stack([row, row + [0.0, 0.0, 1.0]], axis=1)  # (9, 2, 3)
+    fixed = untangle(net)
+    assert (np.diff(fixed[:, :, 0], axis=0) >= -1e-12).all()
+    assert np.diff(fixed[:, :, 0], axis=0).min() < np.diff(net[:, :, 0], axis=0).min() + 0.25
+    assert np.allclose(fixed[[0, -1]], net[[0, -1]])
+
+
+def test_no_stretch_linearisation_bounds_the_true_length():
+    """E s >= lo is the first-order form of |p_b - p_a| <= rest: at the offsets it was built at
+    it is met with slack rest - length; along a step that keeps the linear form exactly tight
+    the true length is at least rest (|.| is convex), so each pass can only overshoot and the next
+    one tightens."""
+    rng = np.random.default_rng(5)
+    P = rng.normal(size=(6, 3))
+    V = rng.normal(size=(6, 3))
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    edges = (np.array([0, 1, 2, 3, 4]), np.array([1, 2, 3, 4, 5]))
+    length0 = np.linalg.norm(P[edges[1]] - P[edges[0]], axis=1)
+    rest = 1.1 * length0
+    s = np.zeros(6)
+    E, lo = no_stretch(P, V, s, edges, rest)
+    assert np.allclose(E @ s - lo, rest - length0)
+    step = rng.normal(size=6)
+    step *= np.min((rest - length0) / np.maximum(-(E @ step), 1e-12))
+    p = P + step[:, None] * V
+    true = np.linalg.norm(p[edges[1]] - p[edges[0]], axis=1)
+    tight = np.argmin(E @ step - lo)
+    assert (E @ step - lo).min() == pytest.approx(0.0, abs=1e-12)
+    assert true[tight] >= rest[tight] - 1e-12

@@ -44,8 +44,8 @@ def _scene_text(terrain: str, elevation: float, springs_keys: str) -> str:
             f"camera {{ location <{eye[0]:.4f}, {eye[1]:.4f}, {eye[2]:.4f}> look_at <0, 0.8, 0> angle 50 }}\n"
             "light { location <-10, 20, -10> }\nsolid floor { plane { size 40 } }\n"
             f"{TERRAINS[terrain][0]}model tube {{ mesh \"{TUBE}\" }}\n"
-            "path across { fractions <0.2, 0.5> <0.8, 0.5> }\n"
-            f"place tube along across {{ span 0 1 {springs_keys} }}\n")
+            "path across { fractions <0.1, 0.5> <0.9, 0.5> }\n"
+            f"place tube along across {{ {springs_keys} }}\n")
 
 
 def _compile(text: str, where: Path):
@@ -146,7 +146,8 @@ def sweep(tmp: Path, elevations=(15, 35, 60), stiffnesses=(0, 5, 20, 100, 1000),
                     where = tmp / f"{terrain}{elevation}_{k}_{kb}"
                     m = measure(_compile(_scene_text(terrain, elevation, keys), where), terrain)
                     rows.append((terrain, elevation, k, kb, m))
-                    print(f"{terrain:>7} {elevation:>4} {k:>6g} {kb:>5g} {m['belly']:>6.3f} {m['support']:>5.2f} "
+                    print(f"{terrain:>7} {elevation:>4} {k:>6g} {kb:>5g} {m['belly']:>6.3f} "
+                          f"{m['support']:>5.2f} "
                           f"{m['rest']:>6.2f} {m['xsec']:>5.1f} {m['xsecmax']:>5.1f} {m['length']:>+5.1f} "
                           f"{m['seconds']:>5.2f} {', '.join(m['failed']) or '-'}", flush=True)
     return rows

@@ -16,9 +16,9 @@ flies off as a wedge, and no gravity weak enough to let it bridge holds it down.
   stiffness  a plate, D / w = k^4 h^3 / 8 (h the placement's height, w the weight per area):
              with `stiffness k` a free end k * h long droops by h (a cantilever droops
              w l^4 / (8 D)); a gap of width g sags about g^4 / (9.6 k^4 h^3); 0 follows the
-             terrain. Its curvature is read from how far each mass lies off the chord of its
-             neighbours along its own line (springs_energy.py): zero for every straight sheet
-             however its masses are spaced, and no gain in flying toward the eye.
+             terrain. Its curvature is the image-space Hessian of the inverse depth, mapped to
+             the world (springs_energy.py): zero for every plane however the masses are spaced
+             and however the lattice curves in the image, and no gain in flying toward the eye.
   bending    resistance to changes of curvature, B / w = kb^6 h^5: the curvature varies over no
              less than about kb * h, so a sheet draped over a step nose rounds it.
   gravity    the weight along world -y, each mass's height y = P_y + s V_y: sum max(V_y, 0) s.
@@ -40,9 +40,14 @@ masses within `neighborhood` index steps of a candidate are free and the others 
 clamped edge for the free region). The free set grows with the candidates of the relaxed shape
 between passes until it stops growing.
 
-After relaxing, `check` tests the invariants (finite, off the cap, resting on a support, never
-above the highest terrain under it, solver converged); when one fails the unrelaxed net is kept
-and the failures are reported, so the stage can warn.
+The masses' lines are fixed, so a sheet free to stretch could run off along them (its weight is
+unbounded below there, its bending is not): no edge of the net may grow past its length on the
+terrain (no_stretch), a convex constraint linearised per pass.
+
+After relaxing, `check` tests issue 10's criteria that one net can be held to (finite, off the
+cap, rests on a support, hangs between its supports, free ends do not lift, sags no more than
+its stiffness allows, solver converged); when one fails the unrelaxed net is kept and the
+failures are reported, so the stage can warn.
 """
 
 from __future__ import annotations
@@ -208,34 +213,45 @@ def check(points: np.ndarray, lines: np.ndarray, C: sp.csr_matrix, s: np.ndarray
     return held, [name for name, ok in tests.items() if not ok], measures
 
 
-def _edges(nu: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
-    """(a, b): the flat indices of the net's edges along u and along v."""
+def _edges(nu: int, nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a, b, line): the flat indices of the net's edges along u and along v, and the lattice
+    line each lies on (j for an edge along u, nv + i for one along v)."""
     index = np.arange(nu * nv).reshape(nu, nv)
+    J = np.broadcast_to(np.arange(nv), (nu - 1, nv))
+    I = np.broadcast_to(np.arange(nu)[:, None], (nu, nv - 1))
     return (np.concatenate([index[:-1].ravel(), index[:, :-1].ravel()]),
-            np.concatenate([index[1:].ravel(), index[:, 1:].ravel()]))
+            np.concatenate([index[1:].ravel(), index[:, 1:].ravel()]),
+            np.concatenate([J.ravel(), nv + I.ravel()]))
 
 
-def no_stretch(P: np.ndarray, V: np.ndarray, s: np.ndarray, edges: tuple[np.ndarray, np.ndarray],
-               rest: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
-    """(E, lo): |p_b - p_a| <= rest for every edge, linearised at the offsets s, as E s >= lo.
+def no_stretch(P: np.ndarray, V: np.ndarray, s: np.ndarray, edges: tuple[np.ndarray, ...],
+               rest: np.ndarray, lines: np.ndarray | None = None) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(E, lo): |p_b - p_a| <= rest for every edge, or with `lines` (edges,) int the sum over
+    each lattice line <= its rest (rest then (lines,)), linearised at the offsets s as E s >= lo.
 
     P, V (n, 3) the masses' starts and lines. The masses move on fixed lines, so a sheet with no
     limit on its length could run off along them (a plate's weight is unbounded below there, its
-    bending is not); the edges may shorten freely (a bridge is shorter than the drape it
-    replaces) but never grow past their length on the terrain. |p_b - p_a| is convex in s, so
-    each linearisation is looser than the constraint and the passes tighten it."""
-    a, b = edges
+    bending is not). A line may shorten freely (a bridge is shorter than the drape it replaces)
+    but not grow past its length on the terrain; per line rather than per edge, because masses
+    that crowded down a wall spread out along a bridge seen from above, which lays its strip
+    toward the eye to keep it where it was sketched. Lengths are convex in s, so each
+    linearisation is looser than the constraint and the passes tighten it."""
+    a, b = edges[0], edges[1]
     p = P + s[:, None] * V
     d = p[b] - p[a]
     length = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
     e = d / length[:, None]
     va, vb = np.einsum("ij,ij->i", e, V[a]), np.einsum("ij,ij->i", e, V[b])
-    # an edge across its lines (e . V ~ 0) cannot be stretched by moving along them, to first order
-    keep = np.maximum(np.abs(va), np.abs(vb)) > 1e-3
-    a, b, va, vb, rest, length = a[keep], b[keep], va[keep], vb[keep], rest[keep], length[keep]
-    rows = np.arange(a.size)
+    rows = np.arange(a.size) if lines is None else lines
+    count = a.size if lines is None else int(lines.max()) + 1
     E = sp.csr_matrix((np.concatenate([va, -vb]), (np.concatenate([rows, rows]), np.concatenate([a, b]))),
-                      shape=(a.size, len(P)))
+                      shape=(count, len(P)))
+    E.eliminate_zeros()
+    if lines is not None:
+        length = np.bincount(lines, weights=length, minlength=count)
+    # a row across its lines (e . V ~ 0) cannot be stretched by moving along them, to first order
+    keep = np.abs(E).max(axis=1).toarray().ravel() > 1e-3
+    E, rest, length = E[keep], rest[keep], length[keep]
     # an edge already a little past its length (the constraint is convex: the last pass's
     # linearisation let it) may not grow further, so the current net stays feasible
     return E, E @ s - np.maximum(rest - length, 0.0)
@@ -250,7 +266,8 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
     degrees of S; height: the placement's h, the unit of stiffness and bending; eye: (3,) the
     camera's location when the lines are its rays, else None (SheetEnergy). The report has
     iterations, rounds, converged (all invariants held), candidates, moved (masses off their
-    start), held and failed (lists of invariant names), sinking and above_support (world units)."""
+    start), held and failed (lists of invariant names), sinking, above_supports, end_lift and
+    excess_sag (world units, how far each check was from failing or past it)."""
     nu, nv, _ = ctrl.shape
     length = max(float(np.linalg.norm(np.diff(ctrl, axis=0), axis=-1).sum(axis=0).max()) if nu > 1 else 1.0,
                  1e-9)
@@ -281,6 +298,8 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
         H, g = sheet.model(s)
         diag = H.diagonal()
         prox = damping * (diag + 1e-12 * max(float(diag.max()), 1e-300))
+        # per edge: a sum over a lattice line would couple the whole line and cost the
+        # solver its banded factor (128 x 16 took 214 s)
         E, lo_e = no_stretch(P, V, s, edges, rest)
         if rounds == 1 and inside:
             # the first pass lifts a surface that dips into the terrain out of it, which may
@@ -404,6 +423,7 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     if report["failed"]:
         failed, held = ", ".join(report["failed"]), ", ".join(report["held"]) or "none"
         message = f"springs kept the unrelaxed surface: the relaxed one failed {failed} (held: {held})"
-        warnings.append((message,
-                         "lower `stiffness` or `neighborhood`, or raise `steps`"))
+        hint = ("lower `stiffness` or `neighborhood`, or raise `steps`; report.json's springs "
+                "figures say by how much each check missed")
+        warnings.append((message, hint))
     return relaxed, report, warnings

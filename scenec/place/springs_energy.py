@@ -91,7 +91,8 @@ def _reach(X: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     step = np.linalg.norm(np.diff(X, axis=axis), axis=-1)
     positive = step[step > 0]
     delta = 0.5 * (float(np.median(positive)) if positive.size else 1.0)
-    arc = np.concatenate([np.zeros_like(np.take(step, [0], axis=axis)), np.cumsum(step, axis=axis)], axis=axis)
+    start = np.zeros_like(np.take(step, [0], axis=axis))
+    arc = np.concatenate([start, np.cumsum(step, axis=axis)], axis=axis)
     arc = np.moveaxis(arc, axis, 0)  # (count, lines)
     count, lines = arc.shape
     before = np.empty((count, lines), int)

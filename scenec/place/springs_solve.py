@@ -25,13 +25,29 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+from scipy.sparse.linalg import splu
+
+# past this bandwidth a sparse LU with a fill-reducing order (SuperLU) beats the banded factor:
+# the energy's stencils reach past masses crowded on one line of sight, and a 128 x 16 net's band
+# grew to 194 (0.29 s per factor against a few ms)
+_BAND = 48
 
 
 def _banded_solver(M: sp.spmatrix):
-    """A solve function for the symmetric positive definite M (n, n) by banded Cholesky."""
+    """A solve function for the symmetric positive definite M (n, n): banded Cholesky (LAPACK)
+    for a narrow band, SuperLU (scipy's splu, minimum-degree order on M^T + M) for a wide one."""
     coo = M.tocoo()
     lower = coo.row >= coo.col
     band = int((coo.row - coo.col)[lower].max()) if lower.any() else 0
+    if band > _BAND:
+        try:
+            lu = splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                      options={"SymmetricMode": True})
+        except RuntimeError as exc:  # exactly singular
+            raise LinAlgError(str(exc)) from None
+        if not np.all(np.isfinite(lu.U.diagonal())) or (lu.U.diagonal() <= 0).any():
+            raise LinAlgError("not positive definite")
+        return lu.solve
     ab = np.zeros((band + 1, M.shape[0]))
     np.add.at(ab, ((coo.row - coo.col)[lower], coo.col[lower]), coo.data[lower])
     factor = cholesky_banded(ab, lower=True, check_finite=False)

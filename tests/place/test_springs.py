@@ -263,3 +263,27 @@ def test_no_stretch_linearisation_bounds_the_true_length():
     tight = np.argmin(E @ step - lo)
     assert (E @ step - lo).min() == pytest.approx(0.0, abs=1e-12)
     assert true[tight] >= rest[tight] - 1e-12
+
+
+@pytest.mark.parametrize("band", [5, 120])
+def test_factor_solves_like_numpy_for_narrow_and_wide_bands(band):
+    """The interior-point factor (banded Cholesky below springs_solve._BAND, SuperLU above it)
+    against numpy's dense solve on a random symmetric positive definite banded matrix; a
+    singular one raises LinAlgError either way."""
+    from scipy.linalg import LinAlgError
+
+    from scenec.place.springs_solve import _banded_solver
+
+    rng = np.random.default_rng(band)
+    n = 400
+    B = sp.random(n, n, density=0.02, random_state=rng, format="coo")
+    keep = np.abs(B.row - B.col) <= band
+    B = sp.csr_matrix((B.data[keep], (B.row[keep], B.col[keep])), shape=(n, n))
+    M = (B @ B.T + sp.identity(n)).tocsr()
+    rhs = rng.normal(size=n)
+    assert np.allclose(_banded_solver(M)(rhs), np.linalg.solve(M.toarray(), rhs), rtol=1e-9, atol=1e-12)
+    singular = M.tolil()
+    singular[:, 0] = 0.0
+    singular[0, :] = 0.0
+    with pytest.raises(LinAlgError):
+        _banded_solver(singular.tocsr())

@@ -1,0 +1,68 @@
+"""Cold start (issue 11): the first compile of scenes/snake_stairs.place in a fresh copy of the
+package after the setup's warm-up (`python -m scenec._warm`, which `./run setup` runs), then later
+compiles of every example scene, each `scenec compile` in its own process.
+
+The copy is the working tree's scenec/ without any __pycache__ (so without numba's cache), run
+from this checkout's .venv with PYTHONPATH pointing at it: what a fresh clone has after
+`./run setup`, minus installing the dependencies. Same-run baselines: the start of a bare Python
+and of one that imports numpy, scipy and numba (what no compile can avoid paying).
+
+    .venv/bin/python bench/coldstart.py
+
+Goals: first compile <= 3 s, every later compile of an example scene <= 1 s.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def timed(argv: list[str], env: dict, cwd: Path) -> float:
+    start = time.perf_counter()
+    proc = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if proc.returncode:
+        sys.exit(f"{' '.join(argv)} failed ({proc.returncode}):\n{proc.stderr}")
+    return wall
+
+
+def best(argv: list[str], env: dict, cwd: Path, repeats: int = 3) -> float:
+    return min(timed(argv, env, cwd) for _ in range(repeats))
+
+
+def main() -> None:
+    python = sys.executable
+    with tempfile.TemporaryDirectory() as tmp:
+        clone = Path(tmp) / "clone"
+        shutil.copytree(ROOT / "scenec", clone / "scenec",
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(ROOT / "scenes", clone / "scenes")
+        if (ROOT / "assets").is_dir():
+            shutil.copytree(ROOT / "assets", clone / "assets")
+        env = dict(os.environ, PYTHONPATH=str(clone))
+        bare = best([python, "-c", "pass"], env, clone)
+        libs = best([python, "-c", "import numpy, scipy, numba"], env, clone)
+        warm = timed([python, "-m", "scenec._warm"], env, clone)
+        compile_ = [python, "-m", "scenec", "compile"]
+        first = timed(compile_ + ["scenes/snake_stairs.place", "-o", str(Path(tmp) / "o")], env,
+                      clone)
+        print(f"baselines: bare python {bare:.2f} s, python + import numpy scipy numba {libs:.2f} s")
+        print(f"setup warm-up (python -m scenec._warm, once per install): {warm:.1f} s")
+        print(f"{'compile':<34} {'s':>6} {'vs libs':>8}  goal")
+        print(f"{'first snake_stairs (fresh copy)':<34} {first:>6.2f} {first / libs:>8.1f}  <= 3 s")
+        for scene in sorted((clone / "scenes").glob("*.place")):
+            out = str(Path(tmp) / f"o_{scene.stem}")
+            later = best(compile_ + [str(scene.relative_to(clone)), "-o", out], env, clone, 2)
+            print(f"{'later ' + scene.name:<34} {later:>6.2f} {later / libs:>8.1f}  <= 1 s")
+
+
+if __name__ == "__main__":
+    main()

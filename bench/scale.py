@@ -1,0 +1,129 @@
+"""Whole compile against model size (issue 11): a ringed tube (an OBJ file) placed on the
+snake-on-stairs scene at 10k, 100k, 1M and 4M triangles, each compiled by `scenec compile` in its
+own process, with its wall time, peak resident memory (os.wait4's ru_maxrss) and the stage
+seconds of report.json.
+
+Same-run baselines: the seconds per million triangles against the 100k row (linearity), and the
+peak memory of a process that only imports the compiler (its fixed cost, subtracted before the
+bytes per triangle).
+
+    .venv/bin/python bench/scale.py [max_triangles]    # default 4000000; OBJ files are cached
+
+Goals: linear, 1M <= 4 s, 4M <= 15 s, peak memory <= 250 bytes per triangle.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+CACHE = Path(tempfile.gettempdir()) / "scenec-bench-scale"
+SIZES = (10_000, 100_000, 1_000_000, 4_000_000)
+GOALS = {1_000_000: 4.0, 4_000_000: 15.0}
+SCENE = """\
+image  {{ width 320 height 240 }}
+camera {{ location <-4.2, 3.4, -5.2>  look_at <0.9, 0.55, 0.2>  angle 55 }}
+light  {{ location <-10, 14, -8> }}
+solid floor  {{ plane {{ size 80 }} }}
+solid stairs {{ stairs {{ steps 5  width 2.4  depth 0.55  rise 0.3 }}  translate <-0.2, 0, 0> }}
+model tube {{ mesh "{obj}" }}
+path climb {{ fractions <0.12, 0.88> <0.3, 0.8> <0.42, 0.66> <0.5, 0.56> <0.58, 0.43> <0.63, 0.36> }}
+place tube along climb {{ samples 160 9  lattice 80 4 2  span 0.02 0.98 }}
+"""
+
+
+def tube(triangles: int, radius: float = 0.11, length: float = 4.2):
+    """vertices (n, 3), faces (m, 3) of a capped ringed tube with about `triangles` faces
+    (segments ~ sqrt(triangles / 60), so its quads stay roughly square)."""
+    segments = max(8, int(round(np.sqrt(triangles / 60.0))) * 2)
+    rings = max(2, (triangles - 2 * segments) // (2 * segments) + 1)
+    x = np.linspace(0.0, length, rings)
+    theta = -0.5 * np.pi + 2.0 * np.pi * np.arange(segments) / segments
+    xx, tt = np.meshgrid(x, theta, indexing="ij")
+    ring = np.stack([xx, radius + radius * np.sin(tt), radius * np.cos(tt)], -1).reshape(-1, 3)
+    vertices = np.concatenate([ring, [[0.0, radius, 0.0], [length, radius, 0.0]]])
+    i, k = np.meshgrid(np.arange(rings - 1), np.arange(segments), indexing="ij")
+    a, b = i * segments + k, i * segments + (k + 1) % segments
+    c, d = a + segments, b + segments
+    side = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3),
+                           np.stack([b, c, d], -1).reshape(-1, 3)])
+    k = np.arange(segments)
+    k1, top, first = (k + 1) % segments, (rings - 1) * segments, len(ring)
+    caps = np.concatenate([np.stack([np.full(segments, first), k, k1], -1),
+                           np.stack([np.full(segments, first + 1), top + k1, top + k], -1)])
+    return vertices, np.concatenate([side, caps])
+
+
+def obj_file(triangles: int) -> Path:
+    """The tube's OBJ (cached across runs: writing 4M triangles with `%` takes a while)."""
+    path = CACHE / f"tube_{triangles}.obj"
+    if not path.exists():
+        CACHE.mkdir(parents=True, exist_ok=True)
+        vertices, faces = tube(triangles)
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "w") as f:
+            for start in range(0, len(vertices), 1 << 16):
+                block = vertices[start : start + (1 << 16)]
+                f.write(("v %.9g %.9g %.9g\n" * len(block)) % tuple(block.ravel()))
+            for start in range(0, len(faces), 1 << 16):
+                block = faces[start : start + (1 << 16)] + 1
+                f.write(("f %d %d %d\n" * len(block)) % tuple(block.ravel()))
+        os.replace(tmp, path)
+    return path
+
+
+def run(argv: list[str]) -> tuple[float, int, int]:
+    """(wall seconds, peak RSS bytes, exit status) of one child process."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read().decode(errors="replace")
+    if proc.returncode:
+        print(err, file=sys.stderr)
+    return wall, usage.ru_maxrss * 1024, proc.returncode
+
+
+def main(max_triangles: int = SIZES[-1]) -> None:
+    python = sys.executable
+    _, idle_rss, _ = run([python, "-c", "import scenec.compile, scenec.lang.resolve, numpy"])
+    print(f"fixed cost (a process that imports the compiler): {idle_rss / 2**20:.0f} MB")
+    print(f"{'triangles':>10} {'wall s':>7} {'s/M tri':>8} {'vs 100k':>8} {'peak MB':>8} "
+          f"{'B/tri':>6}  {'goal':<24} stages (s)")
+    per_m_100k = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for size in [s for s in SIZES if s <= max_triangles]:
+            obj = obj_file(size)
+            scene = Path(tmp) / f"tube_{size}.place"
+            scene.write_text(SCENE.format(obj=obj))
+            out = Path(tmp) / f"out_{size}"
+            wall, rss, rc = run([python, "-m", "scenec", "compile", str(scene), "-o", str(out),
+                                  "--memory", "64G"])
+            if rc:
+                print(f"{size:>10,} compile failed ({rc})")
+                continue
+            report = json.loads((out / "report.json").read_text())
+            entry = next(iter(report["placements"].values()))
+            m = entry.get("triangles_out") or size
+            per_m = wall / (size / 1e6)
+            if size == 100_000:
+                per_m_100k = per_m
+            ratio = f"{per_m / per_m_100k:.2f}" if per_m_100k and size > 100_000 else "-"
+            per_tri = (rss - idle_rss) / size
+            goal = (f"<= {GOALS[size]:g} s, <= 250 B/tri" if size in GOALS else "linear")
+            stages = " ".join(f"{k} {v:.2f}" for k, v in entry["seconds"].items() if v >= 0.01)
+            print(f"{size:>10,} {wall:>7.2f} {per_m:>8.2f} {ratio:>8} {rss / 2**20:>8.0f} "
+                  f"{per_tri:>6.0f}  {goal:<24} {stages} (out {m:,})")
+
+
+if __name__ == "__main__":
+    main(*(int(x) for x in sys.argv[1:2]))

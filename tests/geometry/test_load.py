@@ -1,0 +1,101 @@
+"""Mesh loading: the vectorised plain-OBJ reader and the vertex normals give exactly what trimesh
+gives for the same file (vertices, faces and normals bit for bit), and anything past the plain
+subset is left to trimesh."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from scenec.geometry.load import load_mesh, read_plain_obj, vertex_normals
+
+ROOT = Path(__file__).resolve().parents[2]
+TUBE = ROOT / "tests" / "assets" / "tube.obj"
+BAD = Path(__file__).parent / "bad_meshes"
+
+
+def trimesh_reference(path: Path):
+    mesh = trimesh.load(path, force="mesh", process=False)
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces), np.asarray(mesh.vertex_normals)
+
+
+def random_obj(rng, n_vertices=400, n_faces=700, unused=0) -> str:
+    """Random vertices in awkward notations and random faces (some degenerate); `unused`
+    vertices no face refers to."""
+    v = rng.normal(size=(n_vertices + unused, 3)) * 10.0 ** rng.integers(-6, 6, size=(1, 3))
+    f = rng.integers(0, n_vertices, size=(n_faces, 3)) + 1
+    f[:5, 1] = f[:5, 0]  # repeated index: zero area
+    lines = ["# random mesh", ""]
+    forms = ["%.17g", "%.3e", "%s", "%.9f", "%+.6g", "%.0f."]
+    for i, row in enumerate(v):
+        lines.append("v " + " ".join(forms[(i + j) % len(forms)] % float(x) for j, x in enumerate(row)))
+    lines += ["", "# faces"] + ["f %d %d %d" % tuple(row) for row in f]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("unused", [0, 37])
+def test_random_obj_matches_trimesh_bit_for_bit(tmp_path, unused):
+    path = tmp_path / "r.obj"
+    path.write_text(random_obj(np.random.default_rng(unused), unused=unused))
+    assert read_plain_obj(path.read_bytes()) is not None  # the fast path ran
+    mesh = load_mesh(path)
+    vertices, faces, normals = trimesh_reference(path)
+    assert len(mesh.vertices) == len(vertices)  # unreferenced vertices dropped, as trimesh does
+    np.testing.assert_array_equal(mesh.vertices, vertices)
+    np.testing.assert_array_equal(mesh.faces, faces)
+    finite = np.linalg.norm(normals, axis=1) > 0
+    np.testing.assert_array_equal(mesh.normals[finite], normals[finite])
+    np.testing.assert_array_equal(mesh.normals[~finite], np.tile([0.0, 1.0, 0.0], (int((~finite).sum()), 1)))
+
+
+def test_tube_asset_matches_trimesh():
+    mesh = load_mesh(TUBE)
+    vertices, faces, normals = trimesh_reference(TUBE)
+    np.testing.assert_array_equal(mesh.vertices, vertices)
+    np.testing.assert_array_equal(mesh.faces, faces)
+    np.testing.assert_array_equal(mesh.normals, normals)
+
+
+def test_vertex_normals_of_a_closed_form_shape():
+    """A cube's corner normal (angle weights: 3 faces of 90 degrees each, whatever the
+    triangulation) is (+-1, +-1, +-1) / sqrt(3); an independent check of the weighting."""
+    box = trimesh.creation.box()
+    normals, _ = vertex_normals(np.asarray(box.vertices), np.asarray(box.faces))
+    np.testing.assert_allclose(normals, np.sign(box.vertices) / np.sqrt(3.0), atol=1e-15)
+
+
+@pytest.mark.parametrize("text", [
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3 4\n",          # a quad: trimesh triangulates
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/2 3/3\n",              # texture indices
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n",  # normals
+    "o a\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",               # objects and groups
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n",                 # relative indices
+    "v 0 0 0 1\nv 1 0 0 1\nv 0 1 0 1\nf 1 2 3\n",              # a w coordinate
+    "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n",            # CRLF
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n",                    # an index out of range
+    "v 0 0 0\nv 1 0 0\nv 0 1 x\nf 1 2 3\n",                    # not a number
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\n",                             # no faces
+])
+def test_anything_past_the_plain_subset_goes_to_trimesh(tmp_path, text):
+    assert read_plain_obj(text.encode()) is None
+    path = tmp_path / "m.obj"
+    path.write_text(text)
+    try:
+        vertices, faces, _ = trimesh_reference(path)
+    except Exception:
+        return  # trimesh cannot read it either: load_mesh's error path (test_bad_meshes)
+    if len(faces):
+        mesh = load_mesh(path)
+        np.testing.assert_array_equal(mesh.vertices, vertices)
+        np.testing.assert_array_equal(mesh.faces, faces)
+
+
+@pytest.mark.parametrize("name", ["nan.obj", "inf.obj", "degenerate.obj", "bad_index.obj",
+                                  "empty.obj"])
+def test_bad_obj_files_still_fail_in_words(name):
+    with pytest.raises(ValueError) as info:
+        load_mesh(BAD / name)
+    assert "Error" not in str(info.value)

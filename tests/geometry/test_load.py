@@ -32,7 +32,7 @@ def random_obj(rng, n_vertices=400, n_faces=700, unused=0) -> str:
     forms = ["%.17g", "%.3e", "%s", "%.9f", "%+.6g", "%.0f."]
     for i, row in enumerate(v):
         lines.append("v " + " ".join(forms[(i + j) % len(forms)] % float(x) for j, x in enumerate(row)))
-    lines += ["", "# faces"] + ["f %d %d %d" % tuple(row) for row in f]
+    lines += ["", "# faces"] + ["f %d %d %d" % tuple(row) for row in f]  # noqa: UP031 (printf forms on purpose)
     return "\n".join(lines) + "\n"
 
 

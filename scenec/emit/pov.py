@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from .. import __version__
 from ..geometry.mesh import Material, Mesh
@@ -63,15 +64,30 @@ def drawable_faces(mesh: Mesh) -> np.ndarray:
     """(m,) bool: the faces of `mesh` that are not degenerate as POV-Ray will see them.
 
     POV-Ray stores vertices in single precision, so areas are measured on float32-rounded
-    positions; a face with a repeated index or (near) zero area is dropped.
-    """
+    positions; a face with a repeated index or (near) zero area is dropped. One compiled pass
+    (_keep_mask), the same arithmetic as the numpy expression it replaced (np.cross of the
+    float32-rounded edges, the norm's sum in axis order), without its (m, 3) temporaries."""
     f = mesh.faces
     v = mesh.vertices.astype(np.float32).astype(np.float64)
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
     extent = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
-    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    keep &= area2 > (1e-12 * extent * extent)
+    return _keep_mask(v, f, 1e-12 * extent * extent)
+
+
+@njit(cache=True)
+def _keep_mask(v, f, threshold):
+    """keep (m,) bool: distinct indices and |(b - a) x (c - a)| > threshold (v: rounded)."""
+    keep = np.empty(f.shape[0], dtype=np.bool_)
+    for q in range(f.shape[0]):
+        i, j, k = f[q, 0], f[q, 1], f[q, 2]
+        if i == j or j == k or i == k:
+            keep[q] = False
+            continue
+        ux, uy, uz = v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2]
+        wx, wy, wz = v[k, 0] - v[i, 0], v[k, 1] - v[i, 1], v[k, 2] - v[i, 2]
+        cx = uy * wz - uz * wy
+        cy = uz * wx - ux * wz
+        cz = ux * wy - uy * wx
+        keep[q] = np.sqrt(cx * cx + cy * cy + cz * cz) > threshold
     return keep
 
 

@@ -39,6 +39,27 @@ def test_degenerate_in_single_precision_is_dropped():
     assert drop_degenerate_faces(mesh).tolist() == [[0, 1, 3]]
 
 
+def test_degenerate_mask_matches_the_numpy_expression():
+    """The compiled pass keeps exactly the faces the numpy expression keeps (np.cross and
+    np.linalg.norm on float32-rounded positions), near the threshold included."""
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(2000, 3)) * 10.0 ** rng.integers(-3, 4, size=(2000, 1))
+    f = rng.integers(0, 2000, size=(20000, 3))
+    # thin triangles: c on the segment ab, nudged off by ~the single-precision threshold
+    t = rng.random(4000)
+    v[f[:4000, 2]] = (v[f[:4000, 0]] * (1 - t)[:, None] + v[f[:4000, 1]] * t[:, None]
+                      + rng.normal(size=(4000, 3)) * 10.0 ** rng.integers(-12, -4, size=(4000, 1)))
+    f[:50, 2] = f[:50, 0]
+    mesh = Mesh(v, f, v)
+    r = v.astype(np.float32).astype(np.float64)
+    a, b, c = r[f[:, 0]], r[f[:, 1]], r[f[:, 2]]
+    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    keep &= area2 > 1e-12 * float(np.ptp(r, axis=0).max()) ** 2
+    assert 0 < keep.sum() < len(f) - 50
+    np.testing.assert_array_equal(drop_degenerate_faces(mesh), f[keep])
+
+
 def test_mesh2_layout():
     text = mesh2_include(OBJ, "a.place")
     lines = text.splitlines()

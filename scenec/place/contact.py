@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
+from numba import njit
 
 from ..camera import Camera
 from ..geometry.ops import normalize
@@ -223,7 +223,26 @@ def _smooth(values: np.ndarray, window: int) -> np.ndarray:
     """(n, k) values averaged over `window` neighbours along the route (ends mirrored)."""
     if window <= 1:
         return values
-    return uniform_filter1d(values, size=window, axis=0, mode="nearest")
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    return _running_mean(values, window, np.empty_like(values))
+
+
+@njit(cache=True)
+def _running_mean(values, window, out):
+    """scipy.ndimage.uniform_filter1d(values, window, axis=0, mode="nearest") bit for bit (its
+    running sum, divided per output; tests/place/test_contact_smooth.py), without importing
+    scipy.ndimage (~0.3 s of every compile)."""
+    n, k = values.shape
+    before = window // 2
+    for col in range(k):
+        total = 0.0
+        for j in range(window):
+            total += values[min(max(j - before, 0), n - 1), col]
+        out[0, col] = total / window
+        for i in range(1, n):
+            total += values[min(i - 1 - before + window, n - 1), col] - values[max(i - 1 - before, 0), col]
+            out[i, col] = total / window
+    return out
 
 
 def _smooth_nan(values: np.ndarray, window: int) -> np.ndarray:

@@ -56,7 +56,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.ndimage import maximum_filter
 
 from ..camera import Camera
 from ..raycast import Raycaster
@@ -278,6 +277,8 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
     P, V = ctrl.reshape(-1, 3), dirs.reshape(-1, 3)
     rest = np.linalg.norm(P[edges[1]] - P[edges[0]], axis=1) + 1e-6 * height
     candidates = _candidates(ctrl, settings.threshold)
+    from scipy.ndimage import maximum_filter  # here: only springs need scipy.ndimage (~0.3 s)
+
     free = maximum_filter(candidates, size=2 * settings.neighborhood + 1, mode="constant")
     if settings.stiffness <= 0 and settings.bending <= 0:
         # no stiffness: the sheet follows the terrain, which the unrelaxed net already does (and

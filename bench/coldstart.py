@@ -9,11 +9,13 @@ and of one that imports numpy, scipy and numba (what no compile can avoid paying
 
     .venv/bin/python bench/coldstart.py
 
-Goals: first compile <= 3 s, every later compile of an example scene <= 1 s.
+Goals: first compile <= 3 s, every later compile of an example scene <= 1 s, the clearance
+stage (report.json, summed over a scene's placements) <= 0.2 s, `scenec preview` <= 1 s.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -56,13 +58,21 @@ def main() -> None:
                       clone)
         print(f"baselines: bare python {bare:.2f} s, python + import numpy scipy numba {libs:.2f} s")
         print(f"setup warm-up (python -m scenec._warm, once per install): {warm:.1f} s")
-        print(f"{'compile':<34} {'s':>6} {'vs libs':>8}  goal")
-        print(f"{'first snake_stairs (fresh copy)':<34} {first:>6.2f} {first / libs:>8.1f}  <= 3 s")
+        print(f"{'compile':<34} {'s':>6} {'vs libs':>8} {'clearance s':>12}  goal")
+        print(f"{'first snake_stairs (fresh copy)':<34} {first:>6.2f} {first / libs:>8.1f} "
+              f"{'':>12}  <= 3 s")
         for scene in sorted((clone / "scenes").glob("*.place")):
-            out = str(Path(tmp) / f"o_{scene.stem}")
-            later = best(compile_ + [str(scene.relative_to(clone)), "-o", out], env, clone, 2)
-            print(f"{'later ' + scene.name:<34} {later:>6.2f} {later / libs:>8.1f}  <= 1 s")
-
+            out = Path(tmp) / f"o_{scene.stem}"
+            later = best(compile_ + [str(scene.relative_to(clone)), "-o", str(out)], env, clone, 2)
+            report = json.loads((out / "report.json").read_text())
+            clearance = sum(p["seconds"].get("clearance", 0.0)
+                            for p in report["placements"].values())
+            print(f"{'later ' + scene.name:<34} {later:>6.2f} {later / libs:>8.1f} "
+                  f"{clearance:>12.3f}  <= 1 s, clearance <= 0.2 s")
+        png = str(Path(tmp) / "preview.png")
+        shot = best([python, "-m", "scenec", "preview", "scenes/snake_stairs.place", "-o", png],
+                    env, clone, 2)
+        print(f"{'preview snake_stairs':<34} {shot:>6.2f} {shot / libs:>8.1f} {'':>12}  <= 1 s")
 
 if __name__ == "__main__":
     main()

@@ -73,7 +73,9 @@ def main() -> None:
         for stage, seconds in entry["seconds"].items():
             print(f"  {stage:<10} {seconds:8.3f} s")
         print(f"  {'emit+rest':<10} {total - sum(entry['seconds'].values()):8.3f} s")
-        print(f"compile end to end: {total:.2f} s (target <= 2 s)")
+        clearance = entry["seconds"].get("clearance", 0.0)
+        print(f"compile end to end: {total:.2f} s (goal <= 1 s); clearance {clearance:.3f} s = "
+              f"{100 * clearance / total:.0f}% of it (goal <= 10%)")
         ours, raw = raycast_ratio(scene)
         print(f"ray casting: {ours / 1e6:.2f} M rays/s vs raw embreex {raw / 1e6:.2f} M rays/s "
               f"= {100 * ours / raw:.0f}% (target >= 90%)")

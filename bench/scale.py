@@ -125,5 +125,31 @@ def main(max_triangles: int = SIZES[-1]) -> None:
                   f"{per_tri:>6.0f}  {goal:<24} {stages} (out {m:,})")
 
 
+def load_rows(size: int = 1_000_000, repeats: int = 2) -> None:
+    """Mesh loading alone, in this process: load_mesh (vectorised OBJ reader, normals without a
+    Trimesh) against trimesh.load and its vertex_normals (the path before it), same results."""
+    import trimesh
+
+    from scenec.geometry.load import load_mesh
+
+    path = obj_file(size)
+
+    def old():
+        mesh = trimesh.load(path, force="mesh", process=False)
+        return mesh.vertices, mesh.faces, mesh.vertex_normals
+
+    times = []
+    for fn in (lambda: load_mesh(path), old):
+        best = np.inf
+        for _ in range(repeats):
+            start = time.perf_counter()
+            fn()
+            best = min(best, time.perf_counter() - start)
+        times.append(best)
+    print(f"\nOBJ load {size:,} triangles: load_mesh {times[0]:.2f} s, trimesh.load + "
+          f"vertex_normals {times[1]:.2f} s, {times[1] / times[0]:.1f}x (min of {repeats})")
+
+
 if __name__ == "__main__":
     main(*(int(x) for x in sys.argv[1:2]))
+    load_rows()

@@ -16,6 +16,9 @@ from scenec.spline.compose import chord_deviation, compose_line
 from scenec.spline.knots import clamped_uniform_knots
 from scenec.spline.trivariate import Trivariate
 
+#: Points/s of float64 arithmetic the two cores could do for a cubic F (issue 11's reference).
+COMPUTE_LIMIT = 150e6
+
 
 def best_rate(fn, count: int, repeats: int = 5) -> float:
     """count / (best wall time of repeats calls)."""
@@ -61,11 +64,13 @@ def main(n_points: int = 1_000_000, n_segments: int = 20_000) -> None:
             pieces = compose_line(tri, a, end).segment.size / n_segments
             rows.append((f"compose {label} segs {name} ({pieces:.1f} pieces/seg)",
                          best_rate(compose, n_segments, repeats=3), np.nan, np.nan))
-    print(f"{'benchmark':<58} {'per s':>12} {'NdBSpline/s':>12} {'ratio':>7} {'max err':>9}")
+    print(f"{'benchmark':<58} {'per s':>12} {'NdBSpline/s':>12} {'ratio':>7} {'max err':>9} "
+          f"{'of 150M':>8}")
     for label, rate, ref, err in rows:
         ratio = rate / ref if np.isfinite(ref) else np.nan
-        print(f"{label:<58} {rate:>12,.0f} {ref:>12,.0f} {ratio:>7.1f} {err:>9.1e}"
-              .replace("nan", "  -"))
+        share = 100 * rate / COMPUTE_LIMIT if label.startswith("F") and "points" not in label else np.nan
+        print(f"{label:<58} {rate:>12,.0f} {ref:>12,.0f} {ratio:>7.1f} {err:>9.1e} {share:>7.1f}%"
+              .replace("nan", "  -").replace("  -%", "   -"))
 
 
 if __name__ == "__main__":

@@ -14,25 +14,29 @@ floats). Here the nine significant digits are found in numpy, and numba lays the
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 #: Bytes per formatted number at most: sign, 9 digits, point, `0.000` prefix or `e-308`.
 _WIDTH = 24
 _NEAR_TIE = 1e-6
+#: X of a number whose rounding _digits_kernel leaves to Python.
+_UNSURE = -32768
+#: Rows per chunk of the parallel layout (each chunk is laid out at its rows' widest, then
+#: packed).
+_CHUNK_ROWS = 8192
 
 
 #: Exact powers of ten (10^0 .. 10^22 are exactly representable in float64).
 _P10 = np.array([10.0**k for k in range(23)])
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _digits_kernel(x, p10, D, X):
-    """D[q], X[q] for each x[q] (see the module docstring); returns the indices whose rounding
-    it cannot certify, for Python to settle. The scaling is at most three exact-power steps,
-    each rounding once (relative error 1.2e-16 per step, so below 4e-7 on D)."""
-    unsure = np.empty(x.size, dtype=np.int64)
-    n_unsure = 0
-    for q in range(x.size):
+    """D[q], X[q] for each x[q] (see the module docstring); X[q] = _UNSURE where it cannot
+    certify the rounding, for Python to settle. The scaling is at most three exact-power steps,
+    each rounding once (relative error 1.2e-16 per step, so below 4e-7 on D). Points are
+    independent, so both cores share them (prange)."""
+    for q in prange(x.size):
         a = abs(x[q])
         if a == 0.0:
             D[q] = 0
@@ -60,13 +64,11 @@ def _digits_kernel(x, p10, D, X):
                     break
             ok = 1e8 - 0.5 <= m < 1e9 - 0.5 and abs(m - np.floor(m) - 0.5) >= _NEAR_TIE
         if not ok:
-            unsure[n_unsure] = q
-            n_unsure += 1
+            D[q] = 0
+            X[q] = _UNSURE
             continue
-        d = int(np.rint(m))
-        D[q] = d
+        D[q] = int(np.rint(m))
         X[q] = e
-    return unsure[:n_unsure]
 
 
 def _digits(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -74,7 +76,8 @@ def _digits(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     with D = 0 for zeros; exact (Python's formatting settles the uncertain ones)."""
     D = np.empty(x.size, dtype=np.int32)
     X = np.empty(x.size, dtype=np.int16)
-    for i in _digits_kernel(x, _P10, D, X):  # rare: exact decimal rounding by Python
+    _digits_kernel(x, _P10, D, X)
+    for i in np.flatnonzero(X == _UNSURE):  # rare: exact decimal rounding by Python
         mant, exp = (f"{abs(x[i]):.8e}").split("e")
         D[i], X[i] = int(mant.replace(".", "")), int(exp)
     return D, X
@@ -151,66 +154,89 @@ def _put_g9(buf, pos, neg, D, X, digits):
     return _put_uint(buf, pos, e)
 
 
+@njit(cache=True, inline="always")
+def _row_start(buf, pos, row):
+    """`,\\n` between rows (not before the first), then `  <`."""
+    if row > 0:
+        buf[pos] = 44  # ','
+        buf[pos + 1] = 10
+        pos += 2
+    buf[pos] = 32
+    buf[pos + 1] = 32
+    buf[pos + 2] = 60  # '<'
+    return pos + 3
+
+
 @njit(cache=True)
-def _float_rows(neg, D, X, n_cols):
-    """`,\\n`-joined `  <a,b,c>` rows of the flattened (n_rows * n_cols,) numbers, as bytes."""
-    n = D.size
-    buf = np.empty(n * _WIDTH + (n // n_cols) * 6, dtype=np.uint8)
-    digits = np.empty(9, dtype=np.int64)
+def _pack(buf, starts, stops):
+    """Move the chunks buf[starts[c]:stops[c]] to the front, in order; returns the length.
+    Chunk c starts at or after where it lands, so a forward copy never overwrites unread bytes."""
     pos = 0
-    c = n_cols - 1
-    for q in range(n):
-        c = 0 if c == n_cols - 1 else c + 1
-        if c == 0:
-            if q > 0:
-                buf[pos] = 44  # ','
-                buf[pos + 1] = 10
-                pos += 2
-            buf[pos] = 32
-            buf[pos + 1] = 32
-            buf[pos + 2] = 60  # '<'
-            pos += 3
-        else:
-            buf[pos] = 44
+    for c in range(starts.size):
+        for k in range(starts[c], stops[c]):
+            buf[pos] = buf[k]
             pos += 1
-        pos = _put_g9(buf, pos, neg[q], D[q], X[q], digits)
-        if c == n_cols - 1:
+    return pos
+
+
+@njit(cache=True, parallel=True)
+def _float_rows(neg, D, X, n_cols):
+    """`,\\n`-joined `  <a,b,c>` rows of the flattened (n_rows * n_cols,) numbers, as bytes:
+    chunks of _CHUNK_ROWS rows laid out in parallel at fixed offsets, then packed."""
+    n_rows = D.size // n_cols
+    row_width = n_cols * (_WIDTH + 1) + 5
+    n_chunks = (n_rows + _CHUNK_ROWS - 1) // _CHUNK_ROWS
+    buf = np.empty(n_rows * row_width, dtype=np.uint8)
+    starts = np.empty(n_chunks, dtype=np.int64)
+    stops = np.empty(n_chunks, dtype=np.int64)
+    for chunk in prange(n_chunks):
+        digits = np.empty(9, dtype=np.int64)
+        first = chunk * _CHUNK_ROWS
+        pos = first * row_width
+        starts[chunk] = pos
+        for row in range(first, min(n_rows, first + _CHUNK_ROWS)):
+            pos = _row_start(buf, pos, row)
+            for c in range(n_cols):
+                if c > 0:
+                    buf[pos] = 44
+                    pos += 1
+                q = row * n_cols + c
+                pos = _put_g9(buf, pos, neg[q], D[q], X[q], digits)
             buf[pos] = 62  # '>'
             pos += 1
-    return buf[:pos]
+        stops[chunk] = pos
+    return buf[: _pack(buf, starts, stops)]
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _int_rows(values, n_cols):
     """As _float_rows for `%d` of int64 values (n_rows * n_cols,)."""
-    n = values.size
-    buf = np.empty(n * 21 + (n // n_cols) * 6, dtype=np.uint8)
-    pos = 0
-    c = n_cols - 1
-    for q in range(n):
-        c = 0 if c == n_cols - 1 else c + 1
-        if c == 0:
-            if q > 0:
-                buf[pos] = 44
-                buf[pos + 1] = 10
-                pos += 2
-            buf[pos] = 32
-            buf[pos + 1] = 32
-            buf[pos + 2] = 60
-            pos += 3
-        else:
-            buf[pos] = 44
-            pos += 1
-        v = values[q]
-        if v < 0:
-            buf[pos] = 45
-            pos += 1
-            v = -v
-        pos = _put_uint(buf, pos, v)
-        if c == n_cols - 1:
+    n_rows = values.size // n_cols
+    row_width = n_cols * 21 + 5
+    n_chunks = (n_rows + _CHUNK_ROWS - 1) // _CHUNK_ROWS
+    buf = np.empty(n_rows * row_width, dtype=np.uint8)
+    starts = np.empty(n_chunks, dtype=np.int64)
+    stops = np.empty(n_chunks, dtype=np.int64)
+    for chunk in prange(n_chunks):
+        first = chunk * _CHUNK_ROWS
+        pos = first * row_width
+        starts[chunk] = pos
+        for row in range(first, min(n_rows, first + _CHUNK_ROWS)):
+            pos = _row_start(buf, pos, row)
+            for c in range(n_cols):
+                if c > 0:
+                    buf[pos] = 44
+                    pos += 1
+                v = values[row * n_cols + c]
+                if v < 0:
+                    buf[pos] = 45
+                    pos += 1
+                    v = -v
+                pos = _put_uint(buf, pos, v)
             buf[pos] = 62
             pos += 1
-    return buf[:pos]
+        stops[chunk] = pos
+    return buf[: _pack(buf, starts, stops)]
 
 
 def float_rows_bytes(array: np.ndarray) -> memoryview:

@@ -28,6 +28,8 @@ def random_obj(rng, n_vertices=400, n_faces=700, unused=0) -> str:
     v = rng.normal(size=(n_vertices + unused, 3)) * 10.0 ** rng.integers(-6, 6, size=(1, 3))
     f = rng.integers(0, n_vertices, size=(n_faces, 3)) + 1
     f[:5, 1] = f[:5, 0]  # repeated index: zero area
+    v[f[5:40, 2] - 1] = v[f[5:40, 0] - 1] + 1e-3 * (v[f[5:40, 1] - 1] - v[f[5:40, 0] - 1])
+    v[f[5:20, 2] - 1] += 1e-9  # slivers: a corner angle below trimesh's merge tolerance
     lines = ["# random mesh", ""]
     forms = ["%.17g", "%.3e", "%s", "%.9f", "%+.6g", "%.0f."]
     for i, row in enumerate(v):

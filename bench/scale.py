@@ -120,7 +120,10 @@ def main(max_triangles: int = SIZES[-1]) -> None:
             ratio = f"{per_m / per_m_100k:.2f}" if per_m_100k and size > 100_000 else "-"
             per_tri = (rss - idle_rss) / size
             goal = (f"<= {GOALS[size]:g} s, <= 250 B/tri" if size in GOALS else "linear")
-            stages = " ".join(f"{k} {v:.2f}" for k, v in entry["seconds"].items() if v >= 0.01)
+            seconds = entry["seconds"]
+            rest = wall - sum(seconds.values())  # start-up, imports, loading, emit, writing
+            stages = " ".join(f"{k} {v:.2f}" for k, v in seconds.items() if v >= 0.01)
+            stages += f" other {rest:.2f}"
             print(f"{size:>10,} {wall:>7.2f} {per_m:>8.2f} {ratio:>8} {rss / 2**20:>8.0f} "
                   f"{per_tri:>6.0f}  {goal:<24} {stages} (out {m:,})")
 

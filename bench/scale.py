@@ -80,24 +80,24 @@ def obj_file(triangles: int) -> Path:
     return path
 
 
-def run(argv: list[str]) -> tuple[float, int, int]:
-    """(wall seconds, peak RSS bytes, exit status) of one child process."""
+def run(argv: list[str]) -> tuple[float, int, int, float]:
+    """(wall seconds, peak RSS bytes, exit status, CPU seconds) of one child process."""
     start = time.perf_counter()
     proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    err = proc.stderr.read().decode(errors="replace")  # before waiting: a full pipe blocks
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
     proc.returncode = os.waitstatus_to_exitcode(status)
-    err = proc.stderr.read().decode(errors="replace")
     if proc.returncode:
         print(err, file=sys.stderr)
-    return wall, usage.ru_maxrss * 1024, proc.returncode
+    return wall, usage.ru_maxrss * 1024, proc.returncode, usage.ru_utime + usage.ru_stime
 
 
 def main(max_triangles: int = SIZES[-1]) -> None:
     python = sys.executable
-    _, idle_rss, _ = run([python, "-c", "import scenec.compile, scenec.lang.resolve, numpy"])
+    _, idle_rss, _, _ = run([python, "-c", "import scenec.compile, scenec.lang.resolve, numpy"])
     print(f"fixed cost (a process that imports the compiler): {idle_rss / 2**20:.0f} MB")
-    print(f"{'triangles':>10} {'wall s':>7} {'s/M tri':>8} {'vs 100k':>8} {'peak MB':>8} "
+    print(f"{'triangles':>10} {'wall s':>7} {'CPU s':>6} {'s/M tri':>8} {'vs 100k':>8} {'peak MB':>8} "
           f"{'B/tri':>6}  {'goal':<24} stages (s)")
     per_m_100k = None
     with tempfile.TemporaryDirectory() as tmp:
@@ -106,7 +106,7 @@ def main(max_triangles: int = SIZES[-1]) -> None:
             scene = Path(tmp) / f"tube_{size}.place"
             scene.write_text(SCENE.format(obj=obj))
             out = Path(tmp) / f"out_{size}"
-            wall, rss, rc = run([python, "-m", "scenec", "compile", str(scene), "-o", str(out),
+            wall, rss, rc, cpu = run([python, "-m", "scenec", "compile", str(scene), "-o", str(out),
                                   "--memory", "64G"])
             if rc:
                 print(f"{size:>10,} compile failed ({rc})")
@@ -124,7 +124,7 @@ def main(max_triangles: int = SIZES[-1]) -> None:
             rest = wall - sum(seconds.values())  # start-up, imports, loading, emit, writing
             stages = " ".join(f"{k} {v:.2f}" for k, v in seconds.items() if v >= 0.01)
             stages += f" other {rest:.2f}"
-            print(f"{size:>10,} {wall:>7.2f} {per_m:>8.2f} {ratio:>8} {rss / 2**20:>8.0f} "
+            print(f"{size:>10,} {wall:>7.2f} {cpu:>6.2f} {per_m:>8.2f} {ratio:>8} {rss / 2**20:>8.0f} "
                   f"{per_tri:>6.0f}  {goal:<24} {stages} (out {m:,})")
 
 

@@ -154,18 +154,28 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         rounds += 1
         edges_split += int(mark.sum())
     mesh, out_uvw = state.mesh()
-    report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged)
+    known = None
+    if options.method == "maxerror":  # the last round bounded every edge of the result
+        hit, cached = cache.lookup(key)
+        known = np.where(hit, cached, value)
+    report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged,
+                     known)
     report["edges_split_by_closure"] = by_closure  # within tolerance, split to keep shape
     report["seconds"] = round(time.perf_counter() - clock, 4)
     return mesh, out_uvw, report
 
 
 def _report(volume: Trivariate, state: MeshState, options: RefineOptions, model: Mesh, rounds: int,
-            edges_split: int, faces_split: int, converged: bool) -> dict:
-    """The maxerror bound over the result's edges (and faces), whichever method refined it."""
+            edges_split: int, faces_split: int, converged: bool,
+            known: np.ndarray | None = None) -> dict:
+    """The maxerror bound over the result's edges (and faces), whichever method refined it;
+    known: those bounds already, in edge_table's order (the last maxerror round computed them:
+    at 1M triangles a second pass was a fifth of the compile)."""
     _, lo, hi, _ = edge_table(state.faces, state.canon)
-    bound, _ = edge_bounds(volume, state.c_uvw[lo], state.c_uvw[hi], state.c_world[lo],
-                           state.c_world[hi], options.merge_tol)
+    if known is None:
+        known, _ = edge_bounds(volume, state.c_uvw[lo], state.c_uvw[hi], state.c_world[lo],
+                               state.c_world[hi], options.merge_tol)
+    bound = known
     tol = options.tolerance
     report = {
         "method": options.method, "tolerance": tol,

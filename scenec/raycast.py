@@ -16,6 +16,9 @@ from numba import njit
 
 from .geometry.mesh import Mesh
 
+#: Points per block of offset_bounds' probes (bounded memory; the rays are independent).
+_PROBE_BLOCK = 1 << 18
+
 
 @dataclass(frozen=True)
 class Hits:
@@ -156,7 +159,13 @@ class Raycaster:
         Outside the terrain it is minus the distance down to it (-inf with nothing below);
         inside a solid it is the distance up to its surface, so s >= bound keeps a point out of
         the terrain along its line. directions: (n, 3) unit. Both probes start a hair above the
-        point (1e-7 of the scene's size), so a point lying exactly on a face is not missed."""
+        point (1e-7 of the scene's size), so a point lying exactly on a face is not missed.
+        Runs in blocks of _PROBE_BLOCK points (each ray is independent, so the result is the
+        same), keeping the two probes' hits from growing with the model (1.6 GB at 1M faces)."""
+        if len(points) > _PROBE_BLOCK:
+            return np.concatenate([
+                self.offset_bounds(points[i : i + _PROBE_BLOCK], directions[i : i + _PROBE_BLOCK])
+                for i in range(0, len(points), _PROBE_BLOCK)])
         eps = 1e-7 * max(1.0, self.size)
         start = points + eps * directions
         up = self.first_hits(start, directions)

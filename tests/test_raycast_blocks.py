@@ -1,0 +1,33 @@
+"""Raycaster.offset_bounds in blocks (bounded memory) gives what one call over all points gives,
+and the bounds a sphere's closed form gives."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+import scenec.raycast as raycast
+from scenec.geometry.mesh import Mesh
+
+
+@pytest.fixture(scope="module")
+def ball():
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=1.0)
+    return raycast.Raycaster([Mesh(sphere.vertices, sphere.faces, sphere.vertex_normals)])
+
+
+def test_blocks_match_one_pass_and_the_sphere(ball, monkeypatch):
+    rng = np.random.default_rng(2)
+    points = rng.uniform(-1.5, 1.5, size=(5000, 3))
+    points[:, 1] = np.abs(points[:, 1])  # above the equator: the way down meets the sphere
+    up = np.tile([0.0, 1.0, 0.0], (len(points), 1))
+    whole = ball.offset_bounds(points, up)
+    monkeypatch.setattr(raycast, "_PROBE_BLOCK", 777)
+    np.testing.assert_array_equal(ball.offset_bounds(points, up), whole)
+    # closed form: over the sphere's top, the surface is at y = sqrt(1 - x^2 - z^2)
+    r2 = points[:, 0] ** 2 + points[:, 2] ** 2
+    over = r2 < 0.8
+    top = np.sqrt(1.0 - r2[over])
+    np.testing.assert_allclose(whole[over], top - points[over, 1], atol=2e-3)  # the facets
+    assert np.all(whole[r2 > 1.05] == -np.inf)  # nothing below

@@ -129,28 +129,29 @@ def main(max_triangles: int = SIZES[-1]) -> None:
 
 
 def load_rows(size: int = 1_000_000, repeats: int = 2) -> None:
-    """Mesh loading alone, in this process: load_mesh (vectorised OBJ reader, normals without a
-    Trimesh) against trimesh.load and its vertex_normals (the path before it), same results."""
-    import trimesh
-
-    from scenec.geometry.load import load_mesh
+    """Mesh loading alone, in this process: load_mesh (the vectorised OBJ reader) against the
+    same function's trimesh path (trimesh.load_scene), both with the same crease normals."""
+    from scenec.geometry import ops
+    from scenec.geometry.load import _trimesh_pieces, load_mesh
+    from scenec.geometry.mesh import Mesh
 
     path = obj_file(size)
 
-    def old():
-        mesh = trimesh.load(path, force="mesh", process=False)
-        return mesh.vertices, mesh.faces, mesh.vertex_normals
+    def through_trimesh():
+        vertices, faces, parts, materials = _trimesh_pieces(path)
+        return ops.crease_normals(Mesh(vertices, faces, np.zeros_like(vertices), parts,
+                                       materials), 30.0)
 
     times = []
-    for fn in (lambda: load_mesh(path), old):
+    for fn in (lambda: load_mesh(path), through_trimesh):
         best = np.inf
         for _ in range(repeats):
             start = time.perf_counter()
             fn()
             best = min(best, time.perf_counter() - start)
         times.append(best)
-    print(f"\nOBJ load {size:,} triangles: load_mesh {times[0]:.2f} s, trimesh.load + "
-          f"vertex_normals {times[1]:.2f} s, {times[1] / times[0]:.1f}x (min of {repeats})")
+    print(f"\nOBJ load {size:,} triangles: load_mesh {times[0]:.2f} s, through trimesh "
+          f"{times[1]:.2f} s, {times[1] / times[0]:.1f}x (min of {repeats}; both with crease normals)")
 
 
 if __name__ == "__main__":

@@ -19,16 +19,36 @@ def load_mesh(path: Path, smooth: float = 30.0) -> Mesh:
     Normals come from the geometry by crease angle (`ops.crease_normals`, `smooth` degrees;
     0 or less: flat faces), not from the file. Each material of the file (an OBJ's MTL, a
     GLB's materials) becomes one part (`Mesh.parts`); faces without one take the object's
-    pigment.
+    pigment. An OBJ of plain `v` / `f` lines is read by read_plain_obj (numpy, no per-line
+    Python: trimesh's parser spent 19 s on 4M triangles), with the vertices and faces trimesh
+    gives; anything else goes through trimesh.
     """
-    import trimesh  # imported here: it is slow to import and only mesh scenes need it
-
     path = Path(path)
     if not path.is_file():
         raise ValueError("no such file" if not path.exists() else "not a file")
     if path.suffix.lower() not in SUFFIXES:
         raise ValueError(f"unsupported format `{path.suffix}`; use one of {', '.join(SUFFIXES)}")
     sniff_mesh_file(path)
+    plain = read_plain_obj(path.read_bytes()) if path.suffix.lower() == ".obj" else None
+    if plain is not None:
+        (vertices, faces), parts, materials = plain, None, ()
+    else:
+        vertices, faces, parts, materials = _trimesh_pieces(path)
+    if not np.isfinite(vertices).all():
+        raise ValueError("the file has vertex coordinates that are not finite numbers (nan or inf)")
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    if not (np.linalg.norm(np.cross(b - a, c - a), axis=1) > 0).any():
+        raise ValueError(f"all {len(faces)} triangles are degenerate (zero area)")
+    del a, b, c
+    mesh = Mesh(vertices, faces, np.zeros_like(vertices), parts, materials)
+    return ops.flat_mesh(mesh) if smooth <= 0 else ops.crease_normals(mesh, smooth)
+
+
+def _trimesh_pieces(path: Path):
+    """(vertices (n, 3) float64, faces (m, 3) int64, parts (m,) int64 or None, materials) of
+    every piece of the file through trimesh, unprocessed, concatenated."""
+    import trimesh  # imported here: it is slow to import and only mesh scenes need it
+
     try:
         with np.errstate(all="ignore"):
             scene = trimesh.load_scene(path, process=False)
@@ -53,14 +73,72 @@ def load_mesh(path: Path, smooth: float = 30.0) -> Mesh:
         offset += len(vertices)
     vertices = np.concatenate([c[0] for c in chunks])
     faces = np.concatenate([c[1] for c in chunks])
-    if not np.isfinite(vertices).all():
-        raise ValueError("the file has vertex coordinates that are not finite numbers (nan or inf)")
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
-    if not (np.linalg.norm(np.cross(b - a, c - a), axis=1) > 0).any():
-        raise ValueError(f"all {len(faces)} triangles are degenerate (zero area)")
-    mesh = Mesh(vertices, faces, np.zeros_like(vertices),
-                np.concatenate(parts) if materials else None, tuple(materials))
-    return ops.flat_mesh(mesh) if smooth <= 0 else ops.crease_normals(mesh, smooth)
+    return vertices, faces, (np.concatenate(parts) if materials else None), tuple(materials)
+
+
+def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices (n, 3) float64, faces (m, 3) int64) of an OBJ file whose lines are all `v x y z`,
+    `f i j k` (1-based, positive), `#` comments or blank; None for anything else, which the
+    caller hands to trimesh. The result is what trimesh.load_scene(..., process=False) gives: the same
+    number parser (numpy's fromstring, which trimesh uses too), unreferenced vertices dropped
+    and the rest renumbered in file order. Vectorised over lines: the only Python loop runs over
+    runs of consecutive lines of one kind (two in a typical file)."""
+    if not data or b"\r" in data or b"\t" in data:
+        return None
+    arr = np.frombuffer(data + b"\n\n", dtype=np.uint8)
+    ends = np.flatnonzero(arr == 10)
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    keep = starts < len(data)
+    starts, ends = starts[keep], ends[keep]
+    first, second = arr[starts], arr[starts + 1]
+    kind = np.full(len(starts), -1, dtype=np.int8)
+    kind[(first == ord("v")) & (second == ord(" "))] = 0
+    kind[(first == ord("f")) & (second == ord(" "))] = 1
+    kind[(first == ord("#")) | (first == 10)] = 2
+    if (kind < 0).any():
+        return None
+    blocks = []
+    for k, letter, dtype in ((0, b"v", np.float64), (1, b"f", np.int64)):
+        lines = np.flatnonzero(kind == k)
+        if not lines.size:
+            return None
+        # runs of consecutive lines of this kind: one byte slice each
+        cut = np.flatnonzero(np.diff(lines) != 1)
+        run_first = lines[np.concatenate([[0], cut + 1])]
+        run_last = lines[np.concatenate([cut, [lines.size - 1]])]
+        chunk = b"".join([data[starts[a] : ends[b] + 1] for a, b in zip(run_first, run_last, strict=True)])
+        text = np.frombuffer(chunk, dtype=np.uint8)
+        # exactly three tokens per line: count token starts (a non-blank after a blank)
+        blank = text <= 32  # space or newline (tabs and CR were sent to trimesh above)
+        token = np.empty(text.size, dtype=bool)
+        token[0] = not blank[0]
+        np.greater(blank[:-1], blank[1:], out=token[1:])
+        line_start = np.concatenate([[0], np.flatnonzero(text == 10)[:-1] + 1])
+        # uint8 sums (16x faster than int64 from bool); a line of 260 tokens would wrap to 4,
+        # but then the number count below is off
+        if not (np.add.reduceat(token.view(np.uint8), line_start, dtype=np.uint8) == 4).all():
+            return None
+        del blank, token
+        body = chunk.replace(letter, b" ")
+        if k == 0:
+            body = body.replace(b"+e", b"e").replace(b"-e", b"e")  # as trimesh does
+        try:
+            values = np.fromstring(body, dtype=dtype, sep=" ")
+        except ValueError:
+            return None
+        if values.size != 3 * lines.size:
+            return None
+        blocks.append(values.reshape(-1, 3))
+    vertices, faces = blocks
+    if faces.min() < 1 or faces.max() > len(vertices):
+        return None
+    faces -= 1
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces] = True
+    if not used.all():  # trimesh keeps only referenced vertices, in file order
+        renumber = np.cumsum(used) - 1
+        vertices, faces = vertices[used], renumber[faces]
+    return vertices, faces
 
 
 def missing_material_files(path: Path) -> list[str]:

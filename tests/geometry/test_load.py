@@ -1,6 +1,6 @@
-"""Mesh loading: the vectorised plain-OBJ reader and the vertex normals give exactly what trimesh
-gives for the same file (vertices, faces and normals bit for bit), and anything past the plain
-subset is left to trimesh."""
+"""Mesh loading: the vectorised plain-OBJ reader gives exactly what trimesh gives for the same
+file (vertices and faces bit for bit, so the same normals), and anything past the plain subset is
+left to trimesh."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from scenec.geometry.load import load_mesh, read_plain_obj, vertex_normals
+from scenec.geometry import ops
+from scenec.geometry.load import load_mesh, read_plain_obj
+from scenec.geometry.mesh import Mesh
 
 ROOT = Path(__file__).resolve().parents[2]
 TUBE = ROOT / "tests" / "assets" / "tube.obj"
@@ -18,8 +20,18 @@ BAD = Path(__file__).parent / "bad_meshes"
 
 
 def trimesh_reference(path: Path):
-    mesh = trimesh.load(path, force="mesh", process=False)
-    return np.asarray(mesh.vertices), np.asarray(mesh.faces), np.asarray(mesh.vertex_normals)
+    """(vertices, faces) as trimesh reads the file (its pieces, unprocessed), and the Mesh the
+    trimesh path of load_mesh makes of them (normals by the same crease angle)."""
+    pieces = trimesh.load_scene(path, process=False).dump()
+    assert len(pieces) == 1
+    vertices, faces = np.asarray(pieces[0].vertices), np.asarray(pieces[0].faces)
+    return vertices, faces, ops.crease_normals(Mesh(vertices, faces, np.zeros_like(vertices)), 30.0)
+
+
+def assert_same_mesh(mesh: Mesh, reference: Mesh) -> None:
+    np.testing.assert_array_equal(mesh.vertices, reference.vertices)
+    np.testing.assert_array_equal(mesh.faces, reference.faces)
+    np.testing.assert_array_equal(mesh.normals, reference.normals)
 
 
 def random_obj(rng, n_vertices=400, n_faces=700, unused=0) -> str:
@@ -42,31 +54,19 @@ def random_obj(rng, n_vertices=400, n_faces=700, unused=0) -> str:
 def test_random_obj_matches_trimesh_bit_for_bit(tmp_path, unused):
     path = tmp_path / "r.obj"
     path.write_text(random_obj(np.random.default_rng(unused), unused=unused))
-    assert read_plain_obj(path.read_bytes()) is not None  # the fast path ran
-    mesh = load_mesh(path)
-    vertices, faces, normals = trimesh_reference(path)
-    assert len(mesh.vertices) == len(vertices)  # unreferenced vertices dropped, as trimesh does
-    np.testing.assert_array_equal(mesh.vertices, vertices)
-    np.testing.assert_array_equal(mesh.faces, faces)
-    finite = np.linalg.norm(normals, axis=1) > 0
-    np.testing.assert_array_equal(mesh.normals[finite], normals[finite])
-    np.testing.assert_array_equal(mesh.normals[~finite], np.tile([0.0, 1.0, 0.0], (int((~finite).sum()), 1)))
+    plain = read_plain_obj(path.read_bytes())
+    assert plain is not None  # the fast path ran
+    vertices, faces, reference = trimesh_reference(path)
+    assert len(plain[0]) == len(vertices)  # unreferenced vertices dropped, as trimesh does
+    np.testing.assert_array_equal(plain[0], vertices)
+    np.testing.assert_array_equal(plain[1], faces)
+    assert_same_mesh(load_mesh(path), reference)
 
 
 def test_tube_asset_matches_trimesh():
-    mesh = load_mesh(TUBE)
-    vertices, faces, normals = trimesh_reference(TUBE)
-    np.testing.assert_array_equal(mesh.vertices, vertices)
-    np.testing.assert_array_equal(mesh.faces, faces)
-    np.testing.assert_array_equal(mesh.normals, normals)
-
-
-def test_vertex_normals_of_a_closed_form_shape():
-    """A cube's corner normal (angle weights: 3 faces of 90 degrees each, whatever the
-    triangulation) is (+-1, +-1, +-1) / sqrt(3); an independent check of the weighting."""
-    box = trimesh.creation.box()
-    normals, _ = vertex_normals(np.asarray(box.vertices), np.asarray(box.faces))
-    np.testing.assert_allclose(normals, np.sign(box.vertices) / np.sqrt(3.0), atol=1e-15)
+    vertices, faces, reference = trimesh_reference(TUBE)
+    np.testing.assert_array_equal(read_plain_obj(TUBE.read_bytes())[0], vertices)
+    assert_same_mesh(load_mesh(TUBE), reference)
 
 
 @pytest.mark.parametrize("text", [
@@ -86,13 +86,11 @@ def test_anything_past_the_plain_subset_goes_to_trimesh(tmp_path, text):
     path = tmp_path / "m.obj"
     path.write_text(text)
     try:
-        vertices, faces, _ = trimesh_reference(path)
+        _, faces, reference = trimesh_reference(path)
     except Exception:
         return  # trimesh cannot read it either: load_mesh's error path (test_bad_meshes)
     if len(faces):
-        mesh = load_mesh(path)
-        np.testing.assert_array_equal(mesh.vertices, vertices)
-        np.testing.assert_array_equal(mesh.faces, faces)
+        assert_same_mesh(load_mesh(path), reference)
 
 
 @pytest.mark.parametrize("name", ["nan.obj", "inf.obj", "degenerate.obj", "bad_index.obj",

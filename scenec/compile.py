@@ -72,7 +72,12 @@ def ffd_npz(placed) -> bytes:
 
 def compile_scene(scene: Scene, outdir: Path, scene_file: str,
                   progress: Progress | None = None, export_ffd: bool = False) -> CompileResult:
-    """Build every object and write the scene's files atomically (all or none)."""
+    """Build every object and write the scene's files atomically (all or none); an animated
+    scene writes its frames too (animate/compile.py)."""
+    if scene.animation is not None:
+        from .animate.compile import compile_animation
+
+        return compile_animation(scene, outdir, scene_file, progress)
     start = time.perf_counter()
     placed, warnings = [], []
     if scene.placements:

@@ -82,6 +82,16 @@ class Placement:
     appearance: Appearance
     loc: Loc
     setting_locs: dict[str, Loc] = field(default_factory=dict)
+    keyed: tuple = ()  # animate.keys.Track per keyed setting (empty: the same in every frame)
+
+
+@dataclass(frozen=True)
+class Animation:
+    """`animate { frames N fps F }`: frames 0 .. N-1, shown at F per second."""
+
+    frames: int
+    fps: float
+    loc: Loc
 
 
 @dataclass(frozen=True)
@@ -99,3 +109,4 @@ class Scene:
     paths: tuple[Path2D, ...]
     placements: tuple[Placement, ...]
     warnings: tuple[Diagnostic, ...] = ()
+    animation: Animation | None = None

@@ -21,7 +21,8 @@ from pathlib import Path
 
 # Files a compile, render, preview or export writes: a real output folder holding nothing else
 # may be turned into a link to a set (it is moved into the sets as the old set, then removed).
-OUR_SUFFIXES = (".pov", ".inc", ".json", ".png", ".npz", ".ini", ".obj", ".ply", ".glb", ".tmp")
+OUR_SUFFIXES = (".pov", ".inc", ".json", ".png", ".npz", ".ini", ".obj", ".ply", ".glb", ".tmp",
+                ".gif", ".mp4")
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)

@@ -31,13 +31,24 @@ class Value:
 
 
 @dataclass(frozen=True)
+class Keyframe:
+    """`VALUE* at FRAME` of a keyed item (scenec/animate/keys.py gives it meaning)."""
+
+    values: tuple[Value, ...]
+    frame: Value
+    loc: Loc  # the `VALUE* at FRAME` text
+
+
+@dataclass(frozen=True)
 class Item:
-    """`KEY VALUE*` or `KEY { ITEM* }` inside a block."""
+    """`KEY VALUE*` or `KEY { ITEM* }` inside a block; a keyed item `KEY VALUE* at F, ...` has
+    its keyframes in `keys` and the first keyframe's values in `values`."""
 
     key: str
     loc: Loc
     values: tuple[Value, ...] = ()
     block: tuple[Item, ...] | None = None
+    keys: tuple[Keyframe, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -131,7 +142,25 @@ class _Builder:
         key = node.children[0]
         if node.data == "block_item":
             return Item(str(key), self.tok_loc(key), block=tuple(self.items(node.children[1:])))
-        return Item(str(key), self.tok_loc(key), values=tuple(self.value(c) for c in node.children[1:]))
+        rest = node.children[1:]
+        if rest and isinstance(rest[-1], Tree) and rest[-1].data == "keys":
+            return self.keyed_item(key, rest[:-1], rest[-1])
+        return Item(str(key), self.tok_loc(key), values=tuple(self.value(c) for c in rest))
+
+    def keyed_item(self, key: Token, first: list, keys: Tree) -> Item:
+        """`KEY V* at F (, V* at F)*`: the first values come with the item; `keys` holds the
+        first `frame`, then per further key its values and its `frame`."""
+        frames: list[Keyframe] = []
+        values = [self.value(c) for c in first]
+        for child in keys.children:
+            if child.data != "frame":
+                values.append(self.value(child))
+                continue
+            frame = self.value(child.children[0])
+            start = values[0].loc if values else frame.loc
+            frames.append(Keyframe(tuple(values), frame, start))
+            values = []
+        return Item(str(key), self.tok_loc(key), values=frames[0].values, keys=tuple(frames))
 
     def items(self, nodes) -> list[Item]:
         return [self.item(n) for n in nodes if isinstance(n, Tree)]
@@ -171,9 +200,9 @@ _TOKEN_NAMES = {
     "NAME": "a name", "SIGNED_NUMBER": "a number", "STRING": "a \"string\"",
     "WORD": "a word value", "LBRACE": "`{`", "RBRACE": "`}`", "LESSTHAN": "`<`",
     "MORETHAN": "`>`", "COMMA": "`,`", "$END": "end of file",
-    "BLOCK_KW": "`image`, `camera` or `light`", "MESH": "`mesh`",
+    "BLOCK_KW": "`image`, `camera`, `light` or `animate`", "MESH": "`mesh`",
 }
-_STATEMENT_WORDS = ("image", "camera", "light", "background", "solid", "model", "path",
+_STATEMENT_WORDS = ("image", "camera", "light", "animate", "background", "solid", "model", "path",
                     "place", "include")
 
 
@@ -216,7 +245,7 @@ def _unclosed_brace(text: str) -> tuple[int, int] | None:
     return _line_col(stripped, stack[0]) if stack else None
 
 
-_STATEMENT_START = re.compile(r"[{}]|(?<![A-Za-z0-9_])(?:image|camera|light|background|solid|model"
+_STATEMENT_START = re.compile(r"[{}]|(?<![A-Za-z0-9_])(?:image|camera|light|animate|background|solid|model"
                               r"|path|place|include)(?![A-Za-z0-9_])")
 
 

@@ -47,7 +47,7 @@ def resolve(sf: SceneFile, overrides: Overrides = Overrides()) -> ir.Scene:
     return r.finish(overrides)
 
 
-_SINGLE = ("image", "camera", "background")
+_SINGLE = ("image", "camera", "background", "animate")
 MAX_PATH_POINTS = 10_000
 REFINE_GROWTH = 16  # refinement may split a model's triangles this many times over (its caps)
 
@@ -73,6 +73,7 @@ class _Resolver:
         self.names: dict[str, Loc] = {}
         self.path_kinds: dict[str, str] = {}
         self.model_statements: dict[str, Statement] = {}
+        self.animation: ir.Animation | None = None
 
     # ---- statements ---------------------------------------------------------------------
 
@@ -83,7 +84,16 @@ class _Resolver:
                                f"the first is at {self.first[st.kind].loc}; keep one")
                 return
             self.first[st.kind] = st
+        if st.kind not in ("place", "animate"):  # only place keys take values at frames
+            from ..animate.keys import reject_keys
+
+            reject_keys(st.items + (st.shape.items if st.shape else ()), f"`{st.kind}`", self.out)
         getattr(self, f"st_{st.kind}")(st)
+
+    def st_animate(self, st: Statement) -> None:
+        from ..animate.keys import read_animate
+
+        self.animation = read_animate(st, self.out)
 
     def st_image(self, st: Statement) -> None:
         self.image = schema.read_block("image", st.items, schema.IMAGE, self.out, st.loc)
@@ -353,7 +363,8 @@ class _Resolver:
             camera=camera, camera_loc=self.camera_loc, lights=tuple(self.lights),
             background=self.background, solids=tuple(self.solids.values()),
             models=tuple(self.models.values()), paths=tuple(paths.values()),
-            placements=tuple(placements), warnings=tuple(self.out.warnings))
+            placements=tuple(placements), warnings=tuple(self.out.warnings),
+            animation=self.animation)
 
     def _check_budget(self) -> None:
         """The whole scene's estimate against the memory budget, named by its largest part."""
@@ -391,6 +402,7 @@ class _Resolver:
         return out
 
     def _placements(self, paths: dict[str, ir.Path2D]) -> list[ir.Placement]:
+        from ..animate.keys import keyed_placement
         from ..place.settings import read_placement  # the placement stage owns its keys
 
         placements = []
@@ -415,6 +427,7 @@ class _Resolver:
                     and placement.appearance.smooth != model.appearance.smooth):
                 placement = replace(placement, model=replace(
                     model, mesh=self._model_mesh(model, placement.appearance.smooth)))
+            placement = keyed_placement(st, placement, self.animation, self.out)
             if placement is not None and model is not None and path is not None:
                 placements.append(placement)
                 self._estimate_placement(placement)

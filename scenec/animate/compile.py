@@ -1,0 +1,189 @@
+"""The per-frame compile: every frame's placements, each distinct one computed and written once.
+
+A placement changes between frames when it is keyed, or when it rests on an earlier `solid yes`
+placement that changes. Unchanged placements and the solids are placed and written once, as in
+a still compile (`OBJECT.inc`). A changing placement gets one `OBJECT.fNNN.inc` per distinct
+mesh (frames whose settings are equal share the computation and the file, named for the first
+of them) and an `OBJECT.inc` that picks the frame's file with POV-Ray's `#switch` on
+`frame_number`. `NAME.pov` is the still scene's, unchanged, and `NAME.ini` holds the frame range,
+so `povray NAME.ini` renders the animation by hand (frame_number 0 .. N-1, clock 0 .. 1).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from .. import __version__
+from ..compile import CompileResult, Progress, check_emittable, emit_objects
+from ..emit.files import write_set
+from ..emit.pov import EmitObject, mesh2_include_bytes, scene_files
+from ..ir import Scene
+from ..lang.errors import Collector
+from .keys import at_frame
+
+
+def frame_digits(frames: int) -> int:
+    return max(3, len(str(frames - 1)))
+
+
+def frame_inc_name(name: str, frame: int, frames: int) -> str:
+    return f"{name}.f{frame:0{frame_digits(frames)}d}.inc"
+
+
+def changing(scene: Scene) -> list[bool]:
+    """Per placement: does it change between frames (keyed, or on a changing `solid yes`)?"""
+    out, below = [], False
+    for p in scene.placements:
+        moves = bool(p.keyed) or below
+        out.append(moves)
+        below = below or (moves and p.settings.solid)
+    return out
+
+
+def frame_key(scene: Scene, index: int, frame: int) -> str:
+    """What placement `index` depends on at `frame`: its settings and those of the placements
+    before it (they may be terrain under it). Equal keys give equal meshes."""
+    return repr([at_frame(p, frame).settings for p in scene.placements[:index + 1]])
+
+
+def place_frames(scene: Scene, progress: Progress | None = None):
+    """(static, frames, warnings): `static[i]` is placement i's Placed when it does not change,
+    else None; `frames[i][k]` is its Placed at frame k (the same object for equal frame keys)."""
+    from ..place.stage import place_one
+    from ..raycast import Raycaster
+
+    n = scene.animation.frames
+    moves = changing(scene)
+    out = Collector()
+    base = Raycaster([solid.mesh for solid in scene.solids])
+    static: list = [None] * len(scene.placements)
+    frames: list[list] = [[] for _ in scene.placements]
+    done: dict[str, object] = {}
+    start = time.perf_counter()
+    for k in range(n):
+        raycaster = base
+        for i, placement in enumerate(scene.placements):
+            if not moves[i]:
+                if static[i] is None:
+                    static[i] = place_one(scene.camera, raycaster, placement, out)
+                placed = static[i]
+            else:
+                key = frame_key(scene, i, k)
+                if key not in done:
+                    here = Collector()
+                    done[key] = place_one(scene.camera, raycaster, at_frame(placement, k), here)
+                    out.warnings += [replace(w, message=f"frame {k}: {w.message}")
+                                     for w in here.warnings]
+                placed = done[key]
+                frames[i].append(placed)
+            if placement.settings.solid:
+                raycaster = raycaster.with_mesh(placed.mesh)
+        if progress:
+            elapsed = time.perf_counter() - start
+            eta = elapsed / (k + 1) * (n - k - 1)
+            progress(f"scenec: placed frame {k + 1}/{n} ({len(done)} distinct), ETA {eta:.0f} s")
+    return static, frames, _unique(out.warnings)
+
+
+def _unique(warnings: list) -> list:
+    """Each warning once: a frame that repeats an earlier frame's message adds nothing."""
+    seen, out = set(), []
+    for w in warnings:
+        key = (w.loc, w.message)
+        if key not in seen:
+            seen.add(key)
+            out.append(w)
+    return out
+
+
+def dispatcher_inc(name: str, ident: str, files: list[str], frames: int, origin: str) -> str:
+    """`OBJECT.inc` of a changing placement: one `#include` per run of frames that share a file."""
+    lines = [f"// scenec {__version__}: {origin}, {frames} frames",
+             "// Generated: picks this frame's mesh by POV-Ray's frame_number (0 when not animating).",
+             f"#ifndef (scenec_inc_{ident[len('scenec_'):]}_frames)",
+             f"#declare scenec_inc_{ident[len('scenec_'):]}_frames = 1;",
+             "#switch (frame_number)"]
+    k = 0
+    while k < frames:
+        j = k
+        while j + 1 < frames and files[j + 1] == files[k]:
+            j += 1
+        case = f"#case ({k})" if j == k else f"#range ({k}, {j})"
+        lines.append(f'  {case} #include "{files[k]}" #break')
+        k = j + 1
+    lines += [f'  #else #error concat("scenec: `{name}` has frames 0 to {frames - 1}, not ", '
+              'str(frame_number, 0, 0))', "#end", "#end", ""]
+    return "\n".join(lines)
+
+
+def scene_ini(scene: Scene, scene_file: str) -> str:
+    """`NAME.ini`: `povray NAME.ini` renders frames 0 .. N-1 to NAME0.png ... (clock 0 .. 1),
+    with the settings `scenec render` uses (one thread and no jitter keep frames deterministic)."""
+    a = scene.animation
+    return "\n".join([
+        f"; scenec {__version__}: animation of `{scene.name}` from {scene_file}, {a.frames} frames "
+        f"at {a.fps:g} fps",
+        "; render it by hand with `povray " + f"{scene.name}.ini`",
+        f"Input_File_Name={scene.name}.pov",
+        f"Width={scene.width}", f"Height={scene.height}",
+        "Initial_Frame=0", f"Final_Frame={a.frames - 1}",
+        "Initial_Clock=0", "Final_Clock=1", "Cyclic_Animation=off",
+        "Output_File_Type=N", "Display=off", "Work_Threads=1",
+        "Antialias=on", "Antialias_Threshold=0.1", "Sampling_Method=2", "Antialias_Depth=2",
+        "Jitter=off", ""])
+
+
+def compile_animation(scene: Scene, outdir: Path, scene_file: str,
+                      progress: Progress | None = None) -> CompileResult:
+    """Place every frame and write the animation's files atomically (all or none)."""
+    start = time.perf_counter()
+    n = scene.animation.frames
+    static, frames, warnings = place_frames(scene, progress)
+    frame0 = [static[i] if static[i] is not None else frames[i][0]
+              for i in range(len(scene.placements))]
+    objects = emit_objects(scene, scene_file, frame0)
+    files: dict[Path, str | bytes] = {}
+    frame_reports: dict[str, dict] = {}
+    for i, placement in enumerate(scene.placements):
+        if static[i] is not None:
+            continue
+        obj = objects[len(scene.solids) + i]
+        names: list[str] = []
+        written: dict[int, str] = {}  # id of a Placed -> its file
+        reports: dict[str, dict] = {}
+        for k, placed in enumerate(frames[i]):
+            if id(placed) not in written:
+                check_emittable(scene, [placed])
+                name = frame_inc_name(placement.name, k, n)
+                written[id(placed)] = name
+                files[outdir / name] = mesh2_include_bytes(
+                    replace(obj, mesh=placed.mesh, origin=f"{obj.origin}, frame {k}"), scene_file)
+                reports[name] = {"frames": [], "span": placed.report["span"],
+                                 "warnings": placed.report["warnings"]}
+            names.append(written[id(placed)])
+            reports[written[id(placed)]]["frames"].append(k)
+        frame_reports[placement.name] = reports
+        files[outdir / f"{placement.name}.inc"] = dispatcher_inc(
+            placement.name, _ident(obj), names, n, obj.origin)
+    check_emittable(scene, [p for p in static if p is not None])
+    still = scene_files(scene, objects, outdir, scene_file)
+    for path, data in still.items():
+        files.setdefault(path, data)  # a changing placement's OBJECT.inc is its dispatcher
+    files[outdir / f"{scene.name}.ini"] = scene_ini(scene, scene_file)
+    report = {
+        "scene": scene_file, "seconds": round(time.perf_counter() - start, 4),
+        "animation": {"frames": n, "fps": scene.animation.fps, "changing": frame_reports},
+        "placements": {p.placement.name: p.report for p in static if p is not None},
+    }
+    files[outdir / "report.json"] = json.dumps(report, indent=2, sort_keys=True) + "\n"
+    write_set(outdir, files)
+    return CompileResult(outdir / f"{scene.name}.pov", sorted(files), report, frame0, warnings)
+
+
+def _ident(obj: EmitObject) -> str:
+    from ..emit.pov import identifier
+
+    return identifier(obj.name)

@@ -1,0 +1,172 @@
+"""`scenec render --frames`: every frame rendered by its own povray process, a pool of them over
+the machine's cores, then assembled into an animated GIF and an MP4.
+
+Each frame is rendered with POV-Ray's own animation options narrowed to that one frame
+(`+KFI0 +KFF{N-1} +KI0 +KF1 +SF{k} +EF{k}`), so `frame_number` and `clock` are exactly what
+`povray NAME.ini` gives frame k. The pool is threads that each wait on one povray subprocess
+(+WT1, deterministic): the work runs in the povray processes, one per core. GIF and MP4 come
+from imageio (Pillow writes the GIF; imageio-ffmpeg ships its own ffmpeg binary for the MP4).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..emit.files import usual_mode, write_atomic
+from ..render import PovrayError, _die_with_parent, povray_command, povray_messages
+from .compile import frame_digits
+
+
+@dataclass(frozen=True)
+class FramesResult:
+    pngs: tuple[Path, ...]
+    gif: Path
+    mp4: Path | None  # None when imageio-ffmpeg is not installed
+    warnings: tuple[str, ...]
+    seconds: float
+
+
+def frame_png(outdir: Path, name: str, frame: int, frames: int) -> Path:
+    return outdir / f"{name}.f{frame:0{frame_digits(frames)}d}.png"
+
+
+def frame_command(pov: Path, png: Path, frame: int, frames: int, width: int, height: int,
+                  antialias: bool = True) -> list[str]:
+    """povray's command line for frame `frame` of 0 .. frames-1 (clock 0 .. 1)."""
+    return povray_command(pov, png, width, height, antialias) + [
+        "+KFI0", f"+KFF{frames - 1}", "+KI0", "+KF1", f"+SF{frame}", f"+EF{frame}"]
+
+
+def render_frame(pov: Path, png: Path, frame: int, frames: int, width: int, height: int,
+                 antialias: bool = True, timeout: float | None = None) -> tuple[str, ...]:
+    """Render one frame to `png` atomically; returns POV-Ray's warnings. POV-Ray appends the
+    frame number to its output name, so it writes into a private folder, moved into place."""
+    pov, png = Path(pov).absolute(), Path(png).absolute()
+    work = Path(tempfile.mkdtemp(prefix=f".{png.name}.", dir=png.parent))
+    try:
+        cmd = frame_command(pov, work / "frame.png", frame, frames, width, height, antialias)
+        try:
+            proc = subprocess.run(cmd, cwd=pov.parent, capture_output=True, text=True,
+                                  timeout=timeout, errors="replace",
+                                  preexec_fn=_die_with_parent(os.getpid()))
+        except subprocess.TimeoutExpired:
+            raise PovrayError(f"povray took longer than {timeout:g} s on frame {frame} of {pov}") from None
+        output = proc.stdout + proc.stderr
+        messages = povray_messages(output)
+        made = sorted(work.glob("*.png"))
+        if proc.returncode != 0 or len(made) != 1 or made[0].stat().st_size == 0:
+            detail = "\n".join(messages or output.strip().splitlines()[-1:])
+            raise PovrayError(f"povray failed on frame {frame} of {pov} (exit {proc.returncode}):"
+                              f"\n{detail}")
+        usual_mode(made[0])
+        os.replace(made[0], png)
+        return tuple(m for m in messages if "Warning" in m)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def render_frames(pov: Path, outdir: Path, name: str, frames: int, fps: float, width: int,
+                  height: int, antialias: bool = True, jobs: int | None = None,
+                  gif: Path | None = None, progress: Callable[[str], None] | None = None
+                  ) -> FramesResult:
+    """Every frame to `NAME.fNNN.png` in `outdir` on `jobs` povray processes (default: the
+    machine's cores), then `NAME.gif` (or `gif`) and, with imageio-ffmpeg, the MP4 beside it."""
+    start = time.perf_counter()
+    jobs = max(1, min(jobs or os.cpu_count() or 1, frames))
+    pngs = [frame_png(outdir, name, k, frames) for k in range(frames)]
+    warnings: set[str] = set()
+    done = 0
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(render_frame, pov, pngs[k], k, frames, width, height, antialias)
+                   for k in range(frames)]
+        try:
+            for future in as_completed(futures):
+                warnings.update(future.result())
+                done += 1
+                if progress:
+                    elapsed = time.perf_counter() - start
+                    eta = elapsed / done * (frames - done)
+                    progress(f"scenec: rendered {done}/{frames} frames, {elapsed:.0f} s, "
+                             f"ETA {eta:.0f} s")
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+    gif = gif or outdir / f"{name}.gif"
+    images = [_read_rgb(p) for p in pngs]
+    write_atomic(gif, gif_bytes(images, fps))
+    mp4 = write_mp4(gif.with_suffix(".mp4"), images, fps)
+    return FramesResult(tuple(pngs), gif, mp4, tuple(sorted(warnings)),
+                        time.perf_counter() - start)
+
+
+def _read_rgb(png: Path) -> np.ndarray:
+    import imageio.v3 as iio
+
+    image = iio.imread(png)
+    if image.ndim == 2:
+        image = np.stack([image] * 3, axis=-1)
+    if image.dtype != np.uint8:  # 16-bit PNGs
+        image = (image.astype(np.float64) / np.iinfo(image.dtype).max * 255 + 0.5).astype(np.uint8)
+    return image[..., :3]
+
+
+def gif_bytes(images: list[np.ndarray], fps: float) -> bytes:
+    """An animated GIF that loops forever, each frame shown 1/fps s (Pillow, through imageio)."""
+    import imageio.v3 as iio
+
+    return iio.imwrite("<bytes>", np.stack(images), extension=".gif",
+                       duration=round(1000.0 / fps), loop=0)
+
+
+def write_mp4(path: Path, images: list[np.ndarray], fps: float) -> Path | None:
+    """An H.264 MP4 (yuv420p, so players everywhere take it) through imageio-ffmpeg's own
+    ffmpeg binary, written atomically; None when imageio-ffmpeg is missing. Odd sizes are
+    padded by one edge row or column (4:2:0 needs even ones)."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return None
+    h, w = images[0].shape[:2]
+    pad = ((0, h % 2), (0, w % 2), (0, 0))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".mp4", dir=path.parent)
+    os.close(fd)
+    try:
+        writer = imageio_ffmpeg.write_frames(
+            tmp, (w + w % 2, h + h % 2), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+            macro_block_size=1, ffmpeg_log_level="error",
+            output_params=["-fflags", "+bitexact", "-flags:v", "+bitexact", "-threads", "1"])
+        writer.send(None)
+        for image in images:
+            writer.send(np.ascontiguousarray(np.pad(image, pad, mode="edge")))
+        writer.close()
+        usual_mode(tmp)
+        os.replace(tmp, path)
+        tmp = None
+    finally:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def terminal_progress(stream=None) -> Callable[[str], None] | None:
+    """A progress line rewritten in place on a terminal (`\\r`); None when not a terminal."""
+    stream = stream or sys.stderr
+    if not stream.isatty():
+        return None
+
+    def show(text: str) -> None:
+        stream.write("\r\033[K" + text)
+        stream.flush()
+    return show

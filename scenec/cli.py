@@ -87,6 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, help="the PNG (default build/NAME/NAME.png)")
     p.add_argument("--outdir", type=Path, help="folder for the compiled files (default build/NAME)")
     p.add_argument("--no-antialias", action="store_true", help="faster, jagged render")
+    p.add_argument("--frames", action="store_true",
+                   help="render every frame of an animated scene (`animate { ... }`) to "
+                   "NAME.fNNN.png and assemble NAME.gif and NAME.mp4 (-o names the GIF)")
+    p.add_argument("--jobs", "-j", type=_positive, metavar="N",
+                   help="povray processes at once for --frames (default: the machine's cores)")
     p = scene_command("preview", "draw the camera view without POV-Ray, with each placement's "
                       "path, offsets, ray hits (misses in red) and contact net overlaid")
     p.add_argument("-o", "--output", type=Path, help="the PNG (default build/NAME/NAME.preview.png)")
@@ -171,6 +176,7 @@ def _display(path: Path) -> str:
 
 def list_keys() -> str:
     """Every block and shape with its keys, types, defaults and docs (the language's tables)."""
+    from .animate import keys as animate_keys
     from .geometry import shapes
     from .lang import schema
     from .place import settings
@@ -179,7 +185,8 @@ def list_keys() -> str:
               "path": schema.PATH, "finish": schema.FINISH,
               "solid/model": {**schema.APPEARANCE, **schema.OBJECT_EXTRA},
               "place": {**settings.PLACE, **schema.APPEARANCE},
-              "springs (in place)": settings.SPRINGS, "refine (in place)": settings.REFINE}
+              "springs (in place)": settings.SPRINGS, "refine (in place)": settings.REFINE,
+              "animate": animate_keys.ANIMATE}
     blocks.update({f"shape {n}" + (" (model)" if s.model else ""): schema.shape_keys(s)
                    for n, s in shapes.SHAPES.items()})
     lines = []
@@ -251,9 +258,17 @@ def run(args) -> int:
         return preview(args, scene, outdir)
     if args.command == "export":
         return export(args, scene, outdir)
+    if getattr(args, "frames", False) and scene.animation is None:
+        print(f"scenec: error: {args.scene} has no `animate {{ frames N }}` block: --frames renders "
+              "animations", file=sys.stderr)
+        return EXIT_USAGE
     result = _compile(args, scene, outdir)
     if args.command == "compile":
         return EXIT_OK
+    if getattr(args, "frames", False):
+        from .animate.cli import render_frames_command
+
+        return render_frames_command(args, scene, result, outdir)
     from .render import render
 
     png = args.output or outdir / f"{scene.name}.png"

@@ -1,0 +1,31 @@
+"""`scenec render --frames`: the command's output for an animated scene (frames.py does the work)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def render_frames_command(args, scene, result, outdir: Path) -> int:
+    from .frames import render_frames, terminal_progress
+
+    n = scene.animation.frames
+    if not args.quiet:
+        print(f"scenec: rendering {n} frames at {scene.width}x{scene.height} with povray ...",
+              file=sys.stderr)
+    show = None if args.quiet else terminal_progress()
+    gif = args.output if args.output is not None else None
+    if gif is not None and gif.suffix != ".gif":
+        gif = gif.with_suffix(".gif")
+    frames = render_frames(result.pov, outdir, scene.name, n, scene.animation.fps, scene.width,
+                           scene.height, antialias=not args.no_antialias, jobs=args.jobs,
+                           gif=gif, progress=show)
+    if show is not None:
+        sys.stderr.write("\n")
+    for message in frames.warnings:
+        print(message, file=sys.stderr)
+    made = f"{frames.gif}" + (f" and {frames.mp4}" if frames.mp4 else " (no MP4: imageio-ffmpeg "
+                              "is not installed)")
+    print(f"scenec: rendered {n} frames to {frames.pngs[0].parent} and {made} in "
+          f"{frames.seconds:.1f} s ({n / max(frames.seconds, 1e-9):.2f} frames/s)")
+    return 0

@@ -12,6 +12,7 @@ so `povray NAME.ini` renders the animation by hand (frame_number 0 .. N-1, clock
 from __future__ import annotations
 
 import json
+import re
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -62,6 +63,7 @@ def place_frames(scene: Scene, progress: Progress | None = None):
     static: list = [None] * len(scene.placements)
     frames: list[list] = [[] for _ in scene.placements]
     done: dict[str, object] = {}
+    framed: list = []  # (frame, warning) of the changing placements
     start = time.perf_counter()
     for k in range(n):
         raycaster = base
@@ -75,8 +77,7 @@ def place_frames(scene: Scene, progress: Progress | None = None):
                 if key not in done:
                     here = Collector()
                     done[key] = place_one(scene.camera, raycaster, at_frame(placement, k), here)
-                    out.warnings += [replace(w, message=f"frame {k}: {w.message}")
-                                     for w in here.warnings]
+                    framed += [(k, w) for w in here.warnings]
                 placed = done[key]
                 frames[i].append(placed)
             if placement.settings.solid:
@@ -85,18 +86,33 @@ def place_frames(scene: Scene, progress: Progress | None = None):
             elapsed = time.perf_counter() - start
             eta = elapsed / (k + 1) * (n - k - 1)
             progress(f"scenec: placed frame {k + 1}/{n} ({len(done)} distinct), ETA {eta:.0f} s")
-    return static, frames, _unique(out.warnings)
+    return static, frames, out.warnings + per_frame_warnings(framed)
 
 
-def _unique(warnings: list) -> list:
-    """Each warning once: a frame that repeats an earlier frame's message adds nothing."""
-    seen, out = set(), []
-    for w in warnings:
-        key = (w.loc, w.message)
-        if key not in seen:
-            seen.add(key)
-            out.append(w)
-    return out
+def per_frame_warnings(framed: list) -> list:
+    """One warning per kind and place over the frames: those whose texts differ only in their
+    numbers are one, printed with the frames it holds for and the first such frame's text."""
+    groups: dict[tuple, list] = {}
+    for k, w in framed:
+        groups.setdefault((w.loc, re.sub(r"[-+]?\d[\d.]*", "#", w.message)), []).append((k, w))
+    merged = []
+    for items in groups.values():
+        frames = sorted({k for k, _ in items})
+        k, first = items[0]
+        which = f"frame {k}" if len(frames) == 1 else f"frames {frame_ranges(frames)} (figures of frame {k})"
+        merged.append(replace(first, message=f"{which}: {first.message}"))
+    return merged
+
+
+def frame_ranges(frames: list[int]) -> str:
+    """[0, 1, 2, 5, 7, 8] -> "0-2, 5, 7-8"."""
+    runs: list[list[int]] = []
+    for f in frames:
+        if runs and f == runs[-1][1] + 1:
+            runs[-1][1] = f
+        else:
+            runs.append([f, f])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
 
 
 def dispatcher_inc(name: str, ident: str, files: list[str], frames: int, origin: str) -> str:
@@ -114,8 +130,8 @@ def dispatcher_inc(name: str, ident: str, files: list[str], frames: int, origin:
         case = f"#case ({k})" if j == k else f"#range ({k}, {j})"
         lines.append(f'  {case} #include "{files[k]}" #break')
         k = j + 1
-    lines += [f'  #else #error concat("scenec: `{name}` has frames 0 to {frames - 1}, not ", '
-              'str(frame_number, 0, 0))', "#end", "#end", ""]
+    lines += [(f'  #else #error concat("scenec: `{name}` has frames 0 to {frames - 1}, not ", '
+              'str(frame_number, 0, 0))'), "#end", "#end", ""]
     return "\n".join(lines)
 
 
@@ -124,8 +140,8 @@ def scene_ini(scene: Scene, scene_file: str) -> str:
     with the settings `scenec render` uses (one thread and no jitter keep frames deterministic)."""
     a = scene.animation
     return "\n".join([
-        f"; scenec {__version__}: animation of `{scene.name}` from {scene_file}, {a.frames} frames "
-        f"at {a.fps:g} fps",
+        (f"; scenec {__version__}: animation of `{scene.name}` from {scene_file}, {a.frames} frames "
+        f"at {a.fps:g} fps"),
         "; render it by hand with `povray " + f"{scene.name}.ini`",
         f"Input_File_Name={scene.name}.pov",
         f"Width={scene.width}", f"Height={scene.height}",

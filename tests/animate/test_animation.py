@@ -14,7 +14,7 @@ import pytest
 from scenec.animate import compile as anim_compile
 from scenec.compile import compile_scene
 from scenec.imagecmp import compare, read_pixels
-from scenec.lang.resolve import Overrides, load_scene
+from scenec.lang.resolve import load_scene
 
 SCENE = """\
 image   {{ width 160 height 120 }}

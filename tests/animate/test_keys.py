@@ -46,3 +46,18 @@ def test_one_key_is_a_constant_and_width_keeps_its_unit():
     assert [track.setting(k) for k in (0, 3, 9)] == [("px", 12.0)] * 3
     span = Track("span", (0, 4), ((0.0, 0.5), (0.5, 1.0)), None, None)
     assert span.setting(2) == (0.25, 0.75)
+
+
+def test_warnings_repeated_over_frames_are_printed_once_with_their_frames():
+    from scenec.animate.compile import per_frame_warnings
+    from scenec.lang.errors import Diagnostic, Loc
+
+    at, other = Loc("s.place", 3, 1), Loc("s.place", 9, 1)
+    framed = [(0, Diagnostic(at, "distorted by 60% (u 0.39..0.49)", severity="warning")),
+              (1, Diagnostic(at, "distorted by 51% (u 0.39..0.66)", severity="warning")),
+              (3, Diagnostic(at, "distorted by 50% (u 0.4..0.8)", severity="warning")),
+              (2, Diagnostic(at, "the model floats", severity="warning")),
+              (2, Diagnostic(other, "distorted by 10% (u 0.1..0.2)", severity="warning"))]
+    got = [w.message for w in per_frame_warnings(framed)]
+    assert got == ["frames 0-1, 3 (figures of frame 0): distorted by 60% (u 0.39..0.49)",
+                   "frame 2: the model floats", "frame 2: distorted by 10% (u 0.1..0.2)"]

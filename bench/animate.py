@@ -1,0 +1,64 @@
+"""Animation (issue 14): the per-frame compile's cost, and frames per second of the frame pool
+with 1 and with 2 povray processes, measured in the same run on scenes/snake_slide.place made
+N frames long (the machine is shared, so read the ratios).
+
+    .venv/bin/python bench/animate.py            # 8 frames at 320x240
+    .venv/bin/python bench/animate.py 12 160 120 # frames, width, height
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from scenec.animate.frames import render_frames
+from scenec.animate.keys import at_frame
+from scenec.compile import compile_scene
+from scenec.lang.resolve import Overrides, load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(frames: int = 8, width: int = 320, height: int = 240) -> None:
+    text = (ROOT / "scenes" / "snake_slide.place").read_text()
+    text = re.sub(r"frames \d+", f"frames {frames}", text)
+    text = text.replace("at 3\n", f"at {frames - 1}\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        scene_path = tmp / "snake_slide.place"
+        scene_path.write_text(text)
+        scene = load_scene(scene_path, Overrides(width, height))
+        still = load_scene(scene_path, Overrides(width, height))
+        start = time.perf_counter()
+        result = compile_scene(scene, tmp / "out", scene_path.name)
+        animated = time.perf_counter() - start
+        stills = []
+        for k in range(frames):  # each frame as a still scene: the baseline per frame
+            frame_k = replace(still, animation=None,
+                              placements=tuple(at_frame(p, k) for p in still.placements))
+            start = time.perf_counter()
+            compile_scene(frame_k, tmp / f"still{k}", scene_path.name)
+            stills.append(time.perf_counter() - start)
+        one = sum(stills)
+        print(f"compile: {frames} frames as one animation {animated:.2f} s "
+              f"({animated / frames:.2f} s/frame); as {frames} still scenes {one:.2f} s; "
+              f"ratio {animated / one:.2f}")
+        rows = []
+        for jobs in (1, 2):
+            r = render_frames(result.pov, tmp / "out", scene.name, frames, scene.animation.fps,
+                              width, height, jobs=jobs)
+            rows.append((jobs, r.seconds, frames / r.seconds))
+        base = rows[0][2]
+        print(f"render {frames} frames at {width}x{height} ({os.cpu_count()} cores), incl. GIF+MP4:")
+        print(f"{'jobs':>5} {'seconds':>8} {'frames/s':>9} {'vs 1 job':>9}")
+        for jobs, seconds, fps in rows:
+            print(f"{jobs:>5} {seconds:8.2f} {fps:9.2f} {fps / base:9.2f}")
+
+
+if __name__ == "__main__":
+    main(*[int(a) for a in sys.argv[1:]])

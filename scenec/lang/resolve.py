@@ -402,6 +402,7 @@ class _Resolver:
         return out
 
     def _placements(self, paths: dict[str, ir.Path2D]) -> list[ir.Placement]:
+        from ..animate.copies import expand_copies
         from ..animate.keys import keyed_placement
         from ..place.settings import read_placement  # the placement stage owns its keys
 
@@ -429,7 +430,8 @@ class _Resolver:
                     model, mesh=self._model_mesh(model, placement.appearance.smooth)))
             placement = keyed_placement(st, placement, self.animation, self.out)
             if placement is not None and model is not None and path is not None:
-                placements.append(placement)
-                self._estimate_placement(placement)
+                for copy in expand_copies(placement, self.animation, self.out):
+                    placements.append(copy)
+                    self._estimate_placement(copy)
         return placements
 

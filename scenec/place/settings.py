@@ -30,6 +30,10 @@ PLACE = {
     "solid": Key("bool", False, doc="the placed model joins the terrain for later placements"),
     "clearance": Key("float", 0.01, 0.0, 10.0, doc="largest penetration of the contact surface into the "
                      "terrain allowed, as a fraction of `height`"),
+    "copies": Key("int", 1, 1, 64, "N copies of the model in a row along the path, each with its "
+                  "own span (needs `span`: the first copy's)"),
+    "spacing": Key("float", None, 1e-6, 1.0, doc="u from one copy's start to the next's (default: "
+                   "the span's length, end to end)"),
 }
 SPRINGS = {
     "stiffness": Key("float", 4.0, 0.0, doc="the sheet's stiffness in multiples of `height` h, "
@@ -77,6 +81,8 @@ class PlaceSettings:
     clearance: float
     springs: dict[str, Any] | None = None
     refine: dict[str, Any] | None = None
+    copies: int = 1
+    spacing: float | None = None
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> PlaceSettings:

@@ -1,0 +1,55 @@
+"""`copies N spacing D`: N copies of a placement in a row along its path (the paper's row of
+ants, §4.3), copy i with the span moved D along u from copy i-1's (default D: the span's
+length, end to end). Each copy is a placement of its own, in order, so with `solid yes` a later
+copy rests on the earlier ones; keyed spans move every copy together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from .. import ir
+from ..lang.errors import Collector
+
+
+def expand_copies(placement: ir.Placement, animation: ir.Animation | None,
+                  out: Collector) -> list[ir.Placement]:
+    """The placement as its copies, named `NAME_c1` ... (itself when `copies` is 1)."""
+    s = placement.settings
+    n = s.copies or 1
+    at = placement.setting_locs.get("copies", placement.loc)
+    if n == 1:
+        if s.spacing is not None:
+            out.warn(placement.setting_locs.get("spacing", at), "`spacing` without `copies` "
+                     "does nothing", "add `copies N`")
+        return [placement]
+    track = next((t for t in placement.keyed if t.key == "span"), None)
+    if s.span is None and track is None:
+        out.error(at, f"`copies {n}` needs the first copy's `span`",
+                  "write e.g. `span 0 0.2` (the copies follow it along the path)")
+        return []
+    frames = np.arange(animation.frames) if animation is not None and track else np.array([0])
+    spans = track.numbers(frames) if track else np.array([s.span], dtype=np.float64)
+    spacing = s.spacing if s.spacing is not None else float(np.min(spans[:, 1] - spans[:, 0]))
+    last = spans + (n - 1) * spacing
+    if last[:, 1].max() > 1.0 + 1e-12:
+        k = int(np.argmax(last[:, 1]))
+        when = f" at frame {int(frames[k])}" if track else ""
+        out.error(at, f"the last of {n} copies would end at u = {last[k, 1]:.4g}{when}, past the "
+                  "path's end (1)", "use fewer `copies`, a smaller `spacing` or `span`, or "
+                  "sketch a longer path")
+        return []
+    copies = []
+    for i in range(n):
+        d = i * spacing
+        keyed = tuple(replace(t, values=tuple((a + d, b + d) for a, b in t.values))
+                      if t.key == "span" else t for t in placement.keyed)
+        span = None if s.span is None else (s.span[0] + d, s.span[1] + d)
+        copies.append(replace(placement, name=f"{placement.name}_c{i + 1}", keyed=keyed,
+                              settings=replace(s, span=span)))
+    return copies
+
+
+

@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "NAME.fNNN.png and assemble NAME.gif and NAME.mp4 (-o names the GIF)")
     p.add_argument("--jobs", "-j", type=_positive, metavar="N",
                    help="povray processes at once for --frames (default: the machine's cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="with --frames: render the frames on the Dask distributed cluster whose "
+                   "scheduler is at ADDRESS (e.g. tcp://10.0.0.5:8786) instead of locally")
     p = scene_command("preview", "draw the camera view without POV-Ray, with each placement's "
                       "path, offsets, ray hits (misses in red) and contact net overlaid")
     p.add_argument("-o", "--output", type=Path, help="the PNG (default build/NAME/NAME.preview.png)")
@@ -258,6 +261,10 @@ def run(args) -> int:
         return preview(args, scene, outdir)
     if args.command == "export":
         return export(args, scene, outdir)
+    if getattr(args, "scheduler", None) and not args.frames:
+        print("scenec: error: --scheduler sends frames to a cluster: use it with --frames",
+              file=sys.stderr)
+        return EXIT_USAGE
     if getattr(args, "frames", False) and scene.animation is None:
         print(f"scenec: error: {args.scene} has no `animate {{ frames N }}` block: --frames renders "
               "animations", file=sys.stderr)

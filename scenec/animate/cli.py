@@ -19,13 +19,15 @@ def render_frames_command(args, scene, result, outdir: Path) -> int:
         gif = gif.with_suffix(".gif")
     frames = render_frames(result.pov, outdir, scene.name, n, scene.animation.fps, scene.width,
                            scene.height, antialias=not args.no_antialias, jobs=args.jobs,
-                           gif=gif, progress=show)
+                           gif=gif, progress=show, scheduler=args.scheduler,
+                           report=result.report)
     if show is not None:
         sys.stderr.write("\n")
     for message in frames.warnings:
         print(message, file=sys.stderr)
     made = f"{frames.gif}" + (f" and {frames.mp4}" if frames.mp4 else " (no MP4: imageio-ffmpeg "
                               "is not installed)")
-    print(f"scenec: rendered {n} frames to {frames.pngs[0].parent} and {made} in "
+    where = f" on the Dask cluster at {args.scheduler}" if args.scheduler else ""
+    print(f"scenec: rendered {n} frames{where} to {frames.pngs[0].parent} and {made} in "
           f"{frames.seconds:.1f} s ({n / max(frames.seconds, 1e-9):.2f} frames/s)")
     return 0

@@ -78,14 +78,34 @@ def render_frame(pov: Path, png: Path, frame: int, frames: int, width: int, heig
 
 def render_frames(pov: Path, outdir: Path, name: str, frames: int, fps: float, width: int,
                   height: int, antialias: bool = True, jobs: int | None = None,
-                  gif: Path | None = None, progress: Callable[[str], None] | None = None
-                  ) -> FramesResult:
+                  gif: Path | None = None, progress: Callable[[str], None] | None = None,
+                  scheduler=None, report: dict | None = None) -> FramesResult:
     """Every frame to `NAME.fNNN.png` in `outdir` on `jobs` povray processes (default: the
-    machine's cores), then `NAME.gif` (or `gif`) and, with imageio-ffmpeg, the MP4 beside it."""
+    machine's cores), or on the Dask cluster at `scheduler` (an address or a Client; `report`
+    is the compile's report.json, which names each frame's files), then `NAME.gif` (or `gif`)
+    and, with imageio-ffmpeg, the MP4 beside it."""
     start = time.perf_counter()
-    jobs = max(1, min(jobs or os.cpu_count() or 1, frames))
     pngs = [frame_png(outdir, name, k, frames) for k in range(frames)]
     warnings: set[str] = set()
+    if scheduler is not None:
+        from .cluster import render_on_cluster
+
+        render_on_cluster(scheduler, Path(pov), outdir, report, frames, width, height,
+                          antialias, pngs, progress, warnings=warnings)
+    else:
+        _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress)
+    gif = gif or outdir / f"{name}.gif"
+    images = [_read_rgb(p) for p in pngs]
+    write_atomic(gif, gif_bytes(images, fps))
+    mp4 = write_mp4(gif.with_suffix(".mp4"), images, fps)
+    return FramesResult(tuple(pngs), gif, mp4, tuple(sorted(warnings)),
+                        time.perf_counter() - start)
+
+
+def _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress) -> None:
+    """The local pool: `jobs` threads, each waiting on one povray process at a time."""
+    start = time.perf_counter()
+    jobs = max(1, min(jobs or os.cpu_count() or 1, frames))
     done = 0
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [pool.submit(render_frame, pov, pngs[k], k, frames, width, height, antialias)
@@ -103,12 +123,6 @@ def render_frames(pov: Path, outdir: Path, name: str, frames: int, fps: float, w
             for f in futures:
                 f.cancel()
             raise
-    gif = gif or outdir / f"{name}.gif"
-    images = [_read_rgb(p) for p in pngs]
-    write_atomic(gif, gif_bytes(images, fps))
-    mp4 = write_mp4(gif.with_suffix(".mp4"), images, fps)
-    return FramesResult(tuple(pngs), gif, mp4, tuple(sorted(warnings)),
-                        time.perf_counter() - start)
 
 
 def _read_rgb(png: Path) -> np.ndarray:

@@ -29,10 +29,10 @@ def _compile(tmp_path, name, animate, places):
 
 
 def test_copies_are_the_row_written_by_hand(tmp_path):
-    row = _compile(tmp_path, "row", "", "place worm along climb { %s  copies 3 spacing 0.3  "
-                   "span 0.02 0.22 }" % SETTINGS)
+    row = _compile(tmp_path, "row", "", f"place worm along climb {{ {SETTINGS}  copies 3 spacing 0.3  "
+                   "span 0.02 0.22 }")
     by_hand = _compile(tmp_path, "hand", "", "\n".join(
-        "place worm along climb { %s  span %r %r }" % (SETTINGS, 0.02 + 0.3 * i, 0.22 + 0.3 * i)
+        f"place worm along climb {{ {SETTINGS}  span {0.02 + 0.3 * i!r} {0.22 + 0.3 * i!r} }}"
         for i in range(3)))
     assert [p.placement.name for p in row.placed] == [f"worm_along_climb_c{i}" for i in (1, 2, 3)]
     for ours, want in zip(row.placed, by_hand.placed, strict=True):
@@ -46,8 +46,8 @@ def test_copies_slide_together_when_the_span_is_keyed(tmp_path):
     from scenec.animate.compile import place_frames
 
     path = tmp_path / "slide.place"
-    path.write_text(SCENE % ("animate { frames 3 }", "place worm along climb { %s  copies 2  "
-                             "span 0.1 0.3 at 0, 0.3 0.5 at 2 }" % SETTINGS))
+    path.write_text(SCENE % ("animate { frames 3 }", (f"place worm along climb {{ {SETTINGS}  copies 2  "
+                             "span 0.1 0.3 at 0, 0.3 0.5 at 2 }")))
     scene = load_scene(path)
     _, frames, _ = place_frames(scene)
     # copy 2 follows end to end (default spacing: the span's length, 0.2); frame 1 is halfway

@@ -1,0 +1,124 @@
+"""`scenec render --frames --scheduler ADDRESS`: frames rendered as tasks on a Dask distributed
+cluster instead of the local pool (frames.py).
+
+A task carries everything its frame needs, so workers need no shared folder: the bytes of the
+scene's still files (scattered to the cluster once) and of the frame's own `.fNNN.inc` files;
+it renders with the same povray command as the local pool and returns the PNG's bytes. The task
+key is the SHA-256 of those bytes and the render settings, so a frame whose inputs did not
+change is the same task: Dask computes one result per key while a client holds it (not across
+runs: there is no cache on disk yet). A worker that dies takes its task back to the scheduler,
+which runs it on another worker (Dask's own retry); a povray failure is retried `retries`
+times, then reported.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from ..render import PovrayError
+
+CONNECT_TIMEOUT = "20s"  # how long to try reaching a scheduler
+
+
+class ClusterError(PovrayError):
+    """The cluster cannot be used (not installed, not reachable); exit 3 like povray's failures."""
+
+
+def frame_inputs(outdir: Path, report: dict, frames: int) -> tuple[dict[str, bytes], list[dict[str, bytes]]]:
+    """(still, per_frame): the bytes of the files every frame reads (the .pov, the solids', the
+    unchanged placements' and the dispatchers' .inc), and per frame its own .fNNN.inc files."""
+    changing = report["animation"]["changing"]
+    frame_files = {name for files in changing.values() for name in files}
+    still = {p.name: p.read_bytes() for p in sorted(Path(outdir).iterdir())
+             if p.suffix in (".pov", ".inc") and p.name not in frame_files}
+    per_frame: list[dict[str, bytes]] = [{} for _ in range(frames)]
+    for files in changing.values():
+        for name, info in files.items():
+            data = (Path(outdir) / name).read_bytes()
+            for k in info["frames"]:
+                per_frame[k][name] = data
+    return still, per_frame
+
+
+def frame_digest(still: dict[str, bytes], own: dict[str, bytes], pov: str, frame: int,
+                 frames: int, width: int, height: int, antialias: bool) -> str:
+    """SHA-256 over a frame's input files (names and bytes, sorted) and its render settings."""
+    h = hashlib.sha256()
+    for name, data in sorted({**still, **own}.items()):
+        h.update(name.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
+    h.update(repr((pov, frame, frames, width, height, antialias)).encode())
+    return h.hexdigest()
+
+
+def _inputs(files: dict[str, bytes]) -> dict[str, bytes]:
+    return files
+
+
+def render_task(still: dict[str, bytes], own: dict[str, bytes], pov: str, frame: int,
+                frames: int, width: int, height: int, antialias: bool) -> tuple[bytes, tuple]:
+    """On a worker: write the inputs into a private folder, render the frame; (the PNG's
+    bytes, POV-Ray's warnings)."""
+    from .frames import render_frame
+
+    with tempfile.TemporaryDirectory(prefix="scenec-frame-") as tmp:
+        tmp = Path(tmp)
+        for name, data in {**still, **own}.items():
+            (tmp / name).write_bytes(data)
+        warnings = render_frame(tmp / pov, tmp / "out.png", frame, frames, width, height,
+                                antialias)
+        return (tmp / "out.png").read_bytes(), warnings
+
+
+def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: int, width: int,
+                      height: int, antialias: bool, pngs: list[Path],
+                      progress: Callable[[str], None] | None = None, retries: int = 2,
+                      warnings: set | None = None) -> None:
+    """Render every frame on the cluster at `address` (a scheduler address or a Client) into
+    `pngs`, atomically each; POV-Ray's warnings go into `warnings`."""
+    import time
+
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ClusterError("--scheduler needs Dask's `distributed` package: "
+                           "pip install 'scenec[cluster]' (or pip install distributed)") from None
+
+    from ..emit.files import write_atomic
+
+    if isinstance(address, Client):
+        client = address
+    else:
+        try:
+            client = Client(address, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ClusterError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    try:
+        still, per_frame = frame_inputs(outdir, report, frames)
+        # one task holds the still files for every frame's task: unlike scattered data, a task's
+        # result lost with its worker is recomputed (the bytes travel in the task, once)
+        still_key = "scenec-still-" + frame_digest(still, {}, pov.name, -1, frames, 0, 0, False)
+        still_future = client.submit(_inputs, still, key=still_key, pure=True)
+        futures = {}
+        for k in range(frames):
+            key = "scenec-frame-" + frame_digest(still, per_frame[k], pov.name, k, frames, width,
+                                                 height, antialias)
+            future = client.submit(render_task, still_future, per_frame[k], pov.name, k, frames,
+                                   width, height, antialias, key=key, retries=retries, pure=True)
+            futures[future] = k
+        start, done = time.perf_counter(), 0
+        for future in as_completed(list(futures)):
+            png, said = future.result()
+            write_atomic(pngs[futures[future]], png)
+            if warnings is not None:
+                warnings.update(said)
+            done += 1
+            if progress:
+                elapsed = time.perf_counter() - start
+                progress(f"scenec: rendered {done}/{frames} frames on the cluster, "
+                         f"ETA {elapsed / done * (frames - done):.0f} s")
+    finally:
+        if client is not address:
+            client.close()

@@ -1,5 +1,5 @@
-"""Animation (issue 14): the per-frame compile's cost, and frames per second of the frame pool
-with 1 and with 2 povray processes, measured in the same run on scenes/snake_slide.place made
+"""Animation (issue 14): the per-frame compile's cost, and frames per second of the local pool
+with 1 and with 2 povray processes and of a 2-worker Dask LocalCluster, measured in the same run on scenes/snake_slide.place made
 N frames long (the machine is shared, so read the ratios).
 
     .venv/bin/python bench/animate.py            # 8 frames at 320x240
@@ -34,6 +34,8 @@ def main(frames: int = 8, width: int = 320, height: int = 240) -> None:
         scene_path.write_text(text)
         scene = load_scene(scene_path, Overrides(width, height))
         still = load_scene(scene_path, Overrides(width, height))
+        # warm up (imports, numba's cached kernels) so that neither side pays for it
+        compile_scene(replace(still, animation=None), tmp / "warm", scene_path.name)
         start = time.perf_counter()
         result = compile_scene(scene, tmp / "out", scene_path.name)
         animated = time.perf_counter() - start
@@ -52,12 +54,23 @@ def main(frames: int = 8, width: int = 320, height: int = 240) -> None:
         for jobs in (1, 2):
             r = render_frames(result.pov, tmp / "out", scene.name, frames, scene.animation.fps,
                               width, height, jobs=jobs)
-            rows.append((jobs, r.seconds, frames / r.seconds))
+            rows.append((f"local, {jobs} povray", r.seconds, frames / r.seconds))
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            LocalCluster = None
+        if LocalCluster is not None:
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                              dashboard_address=None) as cluster, Client(cluster) as client:
+                r = render_frames(result.pov, tmp / "out", scene.name, frames,
+                                  scene.animation.fps, width, height, scheduler=client,
+                                  report=result.report)
+                rows.append(("dask, 2 workers", r.seconds, frames / r.seconds))
         base = rows[0][2]
         print(f"render {frames} frames at {width}x{height} ({os.cpu_count()} cores), incl. GIF+MP4:")
-        print(f"{'jobs':>5} {'seconds':>8} {'frames/s':>9} {'vs 1 job':>9}")
-        for jobs, seconds, fps in rows:
-            print(f"{jobs:>5} {seconds:8.2f} {fps:9.2f} {fps / base:9.2f}")
+        print(f"{'':<16} {'seconds':>8} {'frames/s':>9} {'vs local 1':>11}")
+        for what, seconds, fps in rows:
+            print(f"{what:<16} {seconds:8.2f} {fps:9.2f} {fps / base:11.2f}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Animation (issue 14): the per-frame compile's cost, and frames per second of the local pool
-with 1 and with 2 povray processes and of a 2-worker Dask LocalCluster, measured in the same run on scenes/snake_slide.place made
-N frames long (the machine is shared, so read the ratios).
+with 1 and with 2 povray processes and of a 2-worker Dask LocalCluster, measured in the same
+run on scenes/snake_slide.place made N frames long (the machine is shared: read the ratios).
 
     .venv/bin/python bench/animate.py            # 8 frames at 320x240
     .venv/bin/python bench/animate.py 12 160 120 # frames, width, height

@@ -28,6 +28,7 @@ def render_frames_command(args, scene, result, outdir: Path) -> int:
     made = f"{frames.gif}" + (f" and {frames.mp4}" if frames.mp4 else " (no MP4: imageio-ffmpeg "
                               "is not installed)")
     where = f" on the Dask cluster at {args.scheduler}" if args.scheduler else ""
-    print(f"scenec: rendered {n} frames{where} to {frames.pngs[0].parent} and {made} in "
-          f"{frames.seconds:.1f} s ({n / max(frames.seconds, 1e-9):.2f} frames/s)")
+    reused = f", {frames.reused} unchanged since the last run" if frames.reused else ""
+    print(f"scenec: rendered {n} frames{where}{reused} to {frames.pngs[0].parent} and {made} in "
+          f"{frames.seconds:.1f} s")
     return 0

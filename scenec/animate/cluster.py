@@ -2,13 +2,13 @@
 cluster instead of the local pool (frames.py).
 
 A task carries everything its frame needs, so workers need no shared folder: the bytes of the
-scene's still files (scattered to the cluster once) and of the frame's own `.fNNN.inc` files;
-it renders with the same povray command as the local pool and returns the PNG's bytes. The task
-key is the SHA-256 of those bytes and the render settings, so a frame whose inputs did not
-change is the same task: Dask computes one result per key while a client holds it (not across
-runs: there is no cache on disk yet). A worker that dies takes its task back to the scheduler,
-which runs it on another worker (Dask's own retry); a povray failure is retried `retries`
-times, then reported.
+scene's still files (sent once, as one task all frames depend on) and of the frame's own
+`.fNNN.inc` files; it renders with the same povray command as the local pool and returns the
+PNG's bytes. The task key is the SHA-256 of those bytes and the render settings, so a frame
+whose inputs did not change is the same task: Dask computes one result per key while a client
+holds it, and across runs frames.FrameCache keeps the rendered frames by the same digest. A
+worker that dies takes its task back to the scheduler, which runs it on another worker (Dask's
+own retry); a povray failure is retried `retries` times, then reported.
 """
 
 from __future__ import annotations
@@ -75,9 +75,10 @@ def render_task(still: dict[str, bytes], own: dict[str, bytes], pov: str, frame:
 def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: int, width: int,
                       height: int, antialias: bool, pngs: list[Path],
                       progress: Callable[[str], None] | None = None, retries: int = 2,
-                      warnings: set | None = None) -> None:
+                      warnings: set | None = None, todo: list[int] | None = None) -> None:
     """Render every frame on the cluster at `address` (a scheduler address or a Client) into
-    `pngs`, atomically each; POV-Ray's warnings go into `warnings`."""
+    `pngs`, atomically each (only the frames `todo`, when given); POV-Ray's warnings go into
+    `warnings`."""
     import time
 
     try:
@@ -102,7 +103,10 @@ def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: in
         still_key = "scenec-still-" + frame_digest(still, {}, pov.name, -1, frames, 0, 0, False)
         still_future = client.submit(_inputs, still, key=still_key, pure=True)
         futures = {}
-        for k in range(frames):
+        todo = list(range(frames)) if todo is None else todo
+        if not todo:
+            return
+        for k in todo:
             key = "scenec-frame-" + frame_digest(still, per_frame[k], pov.name, k, frames, width,
                                                  height, antialias)
             future = client.submit(render_task, still_future, per_frame[k], pov.name, k, frames,
@@ -117,8 +121,8 @@ def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: in
             done += 1
             if progress:
                 elapsed = time.perf_counter() - start
-                progress(f"scenec: rendered {done}/{frames} frames on the cluster, "
-                         f"ETA {elapsed / done * (frames - done):.0f} s")
+                progress(f"scenec: rendered {done}/{len(todo)} frames on the cluster, "
+                         f"ETA {elapsed / done * (len(todo) - done):.0f} s")
     finally:
         if client is not address:
             client.close()

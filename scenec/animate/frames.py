@@ -35,6 +35,51 @@ class FramesResult:
     mp4: Path | None  # None when imageio-ffmpeg is not installed
     warnings: tuple[str, ...]
     seconds: float
+    reused: int = 0  # frames whose inputs an earlier run rendered already (FrameCache)
+
+
+class FrameCache:
+    """Rendered frames by the SHA-256 of their inputs (cluster.frame_digest: the frame's files
+    and render settings), in `.OUTDIR.frames/` beside the output folder, outside the compile's
+    sets: a frame whose inputs did not change since the last run is copied, not rendered. Only
+    the current run's frames are kept. Without a compile report (which names each frame's
+    files) nothing is cached."""
+
+    def __init__(self, outdir: Path, name: str, report: dict | None, frames: int, pov: str,
+                 width: int, height: int, antialias: bool):
+        real = Path(os.path.abspath(outdir))
+        self.folder = real.parent / f".{real.name}.frames"  # beside .NAME.sets (emit/files.py)
+        self.digests: list[str] | None = None
+        if report is not None and "animation" in report:
+            from .cluster import frame_digest, frame_inputs
+
+            still, own = frame_inputs(outdir, report, frames)
+            self.digests = [frame_digest(still, own[k], pov, k, frames, width, height, antialias)
+                            for k in range(frames)]
+
+    def restore(self, pngs: list[Path]) -> list[int]:
+        """Copy the cached frames into `pngs`; returns the frames still to render."""
+        if self.digests is None:
+            return list(range(len(pngs)))
+        todo = []
+        for k, digest in enumerate(self.digests):
+            cached = self.folder / f"{digest}.png"
+            if cached.is_file():
+                write_atomic(pngs[k], cached.read_bytes())
+            else:
+                todo.append(k)
+        return todo
+
+    def store(self, pngs: list[Path], rendered: list[int]) -> None:
+        if self.digests is None:
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        for k in rendered:
+            write_atomic(self.folder / f"{self.digests[k]}.png", pngs[k].read_bytes())
+        keep = {f"{d}.png" for d in self.digests}
+        for old in self.folder.glob("*.png"):
+            if old.name not in keep:
+                old.unlink(missing_ok=True)
 
 
 def frame_png(outdir: Path, name: str, frame: int, frames: int) -> Path:
@@ -87,37 +132,44 @@ def render_frames(pov: Path, outdir: Path, name: str, frames: int, fps: float, w
     start = time.perf_counter()
     pngs = [frame_png(outdir, name, k, frames) for k in range(frames)]
     warnings: set[str] = set()
+    cache = FrameCache(outdir, name, report, frames, Path(pov).name, width, height, antialias)
+    todo = cache.restore(pngs)
     if scheduler is not None:
         from .cluster import render_on_cluster
 
         render_on_cluster(scheduler, Path(pov), outdir, report, frames, width, height,
-                          antialias, pngs, progress, warnings=warnings)
+                          antialias, pngs, progress, warnings=warnings, todo=todo)
     else:
-        _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress)
+        _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress, todo)
+    cache.store(pngs, todo)
     gif = gif or outdir / f"{name}.gif"
     images = [_read_rgb(p) for p in pngs]
     write_atomic(gif, gif_bytes(images, fps))
     mp4 = write_mp4(gif.with_suffix(".mp4"), images, fps)
     return FramesResult(tuple(pngs), gif, mp4, tuple(sorted(warnings)),
-                        time.perf_counter() - start)
+                        time.perf_counter() - start, frames - len(todo))
 
 
-def _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress) -> None:
-    """The local pool: `jobs` threads, each waiting on one povray process at a time."""
+def _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress,
+                  todo: list[int]) -> None:
+    """The local pool: `jobs` threads, each waiting on one povray process at a time, render
+    the frames `todo`."""
     start = time.perf_counter()
-    jobs = max(1, min(jobs or os.cpu_count() or 1, frames))
-    done = 0
+    if not todo:
+        return
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo)))
+    done, frames_left = 0, len(todo)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [pool.submit(render_frame, pov, pngs[k], k, frames, width, height, antialias)
-                   for k in range(frames)]
+                   for k in todo]
         try:
             for future in as_completed(futures):
                 warnings.update(future.result())
                 done += 1
                 if progress:
                     elapsed = time.perf_counter() - start
-                    eta = elapsed / done * (frames - done)
-                    progress(f"scenec: rendered {done}/{frames} frames, {elapsed:.0f} s, "
+                    eta = elapsed / done * (frames_left - done)
+                    progress(f"scenec: rendered {done}/{frames_left} frames, {elapsed:.0f} s, "
                              f"ETA {eta:.0f} s")
         except BaseException:
             for f in futures:

@@ -71,8 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text, epilog=EPILOG,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         p.add_argument("scene", type=Path, help="the .place file")
-        p.add_argument("--width", type=_positive, help="image width in pixels (overrides `image`)")
-        p.add_argument("--height", type=_positive, help="image height in pixels (overrides `image`)")
+        p.add_argument("--width", type=_positive, help="render width in pixels; the height follows "
+                       "the `image` aspect ratio (the scene's geometry does not change)")
+        p.add_argument("--height", type=_positive, help="render height in pixels (with --width: "
+                       "the same aspect ratio as `image`)")
+        p.add_argument("--camera", metavar="NAME", help="render from this camera (default: the "
+                       "scene's first); paths keep the camera they were sketched in")
         p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
         p.add_argument("--memory", type=_memory, metavar="SIZE",
                        help="refuse scenes estimated to need more memory than this (default 4G)")
@@ -117,7 +121,7 @@ def _load(args):
 
     if args.scene.suffix != ".place":
         _say(args, f"scenec: warning: {args.scene} does not end in .place")
-    scene = load_scene(args.scene, Overrides(args.width, args.height, args.memory))
+    scene = load_scene(args.scene, Overrides(args.width, args.height, args.memory, args.camera))
     for warning in scene.warnings:
         print(warning.format(), file=sys.stderr)
     return scene
@@ -281,7 +285,8 @@ def run(args) -> int:
     png = args.output or outdir / f"{scene.name}.png"
     start = time.perf_counter()
     _say(args, f"scenec: rendering {scene.width}x{scene.height} with povray ...")
-    rendered = render(result.pov, png, scene.width, scene.height, antialias=not args.no_antialias)
+    rendered = render(result.pov, png, scene.width, scene.height, antialias=not args.no_antialias,
+                      sources=result.sources)
     for message in rendered.warnings:
         print(message, file=sys.stderr)
     print(f"scenec: rendered {png} in {time.perf_counter() - start:.1f} s")
@@ -292,6 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from .lang.errors import SceneError
+    from .lang.resolve import OverrideError
     from .render import PovrayError
 
     try:
@@ -302,6 +308,9 @@ def main(argv: list[str] | None = None) -> int:
     except OutputError as exc:
         print(f"scenec: error: {exc}", file=sys.stderr)
         return EXIT_SCENE
+    except OverrideError as exc:
+        print(f"scenec: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except SceneError as exc:
         print(exc.format(), file=sys.stderr)
         return EXIT_SCENE

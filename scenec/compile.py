@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .emit.files import write_set
-from .emit.pov import EmitObject, scene_files
+from .emit.pov import EmitObject, scene_files, scene_pov_and_sources
 from .ir import Scene
 
 Progress = Callable[[str], None]
@@ -25,6 +25,7 @@ class CompileResult:
     report: dict = field(default_factory=dict)
     placed: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    sources: object = None  # emit.pov_scene.SourceMap: which .place line made each .pov line
 
 
 def emit_objects(scene: Scene, scene_file: str, placed: list) -> list[EmitObject]:
@@ -97,4 +98,5 @@ def compile_scene(scene: Scene, outdir: Path, scene_file: str,
             files[outdir / f"{p.placement.name}.ffd.npz"] = ffd_npz(p)
     write_set(outdir, files)
     pov = outdir / f"{scene.name}.pov"
-    return CompileResult(pov, sorted(files), report, placed, warnings)
+    sources = scene_pov_and_sources(scene, objects, scene_file)[1]
+    return CompileResult(pov, sorted(files), report, placed, warnings, sources)

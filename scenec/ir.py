@@ -63,12 +63,14 @@ class Model:
 
 @dataclass(frozen=True)
 class Path2D:
-    """A sketched path: (n, 2) float image points in pixels (x right, y down, top-left origin)."""
+    """A sketched path: (n, 2) float image points in pixels (x right, y down, top-left origin)
+    of the scene's own `image` size, seen through the camera named `camera`."""
 
     name: str
     pixels: np.ndarray
     loc: Loc
     point_locs: tuple[Loc, ...] = ()
+    camera: str = ""
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,35 @@ class Animation:
 
 
 @dataclass(frozen=True)
+class SceneCamera:
+    """A `camera` statement: `name` is "default" for an unnamed one; `camera` is built at the
+    scene's `image` size (placement rays are cast in it whatever the render size)."""
+
+    name: str
+    camera: Camera
+    loc: Loc
+
+
+@dataclass(frozen=True)
+class RawPov:
+    """`pov "..."` (`text`, one line per string, `line_locs` where each was written) or
+    `pov_include "file"` (`include`: the name it gets in the output folder; `data`: its bytes)."""
+
+    loc: Loc
+    text: str = ""
+    line_locs: tuple[Loc, ...] = ()
+    include: str = ""
+    data: bytes = b""
+    written: str = ""  # the pov_include path as the scene wrote it
+
+
+@dataclass(frozen=True)
 class Scene:
+    """A resolved scene. `width` x `height` is the render size (the `image` size or the
+    command line's, same aspect ratio); `image_size` is the `image` size, in which paths and
+    `px` widths are given and placement works, so geometry does not depend on the render size.
+    `camera` is the one that renders (`camera_name`); each path names the one it was sketched in."""
+
     source: Path
     name: str
     width: int
@@ -110,3 +140,15 @@ class Scene:
     placements: tuple[Placement, ...]
     warnings: tuple[Diagnostic, ...] = ()
     animation: Animation | None = None
+    image_size: tuple[int, int] = (0, 0)
+    cameras: tuple[SceneCamera, ...] = ()
+    camera_name: str = "default"
+    raw: tuple[RawPov, ...] = ()
+    background_loc: Loc | None = None
+
+    def sketch_camera(self, path: Path2D) -> Camera:
+        """The camera `path` was sketched in (its rays place the models along it)."""
+        for named in self.cameras:
+            if named.name == path.camera:
+                return named.camera
+        return self.camera

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import posixpath
 import re
 import shutil
 import signal
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .emit.files import usual_mode
+from .lang.errors import Diagnostic, SceneError
 
 # One render thread: POV-Ray's output is pixel-deterministic with +WT1 (DESIGN.md). Antialiasing
 # uses the non-jittered adaptive method, so it is deterministic too.
@@ -50,18 +52,72 @@ def povray_command(pov: Path, png: Path, width: int, height: int, antialias: boo
 _MESSAGE = re.compile(r"^File '(?P<file>[^']*)' line (?P<line>\d+): (?P<msg>.*)$")
 
 
-def povray_messages(output: str) -> list[str]:
-    """POV-Ray's own parse errors and warnings as `file:line: message` lines."""
-    out: list[str] = []
+@dataclass(frozen=True)
+class PovMessage:
+    """One message of POV-Ray's: `file` and `line` as it printed them (None for a message
+    about no line, e.g. "Fatal error in parser")."""
+
+    file: str | None
+    line: int | None
+    text: str
+
+    @property
+    def is_warning(self) -> bool:
+        return "Warning" in self.text and "Error" not in self.text
+
+    def __str__(self) -> str:
+        where = f"{self.file}:{self.line}: " if self.file is not None else ""
+        return f"{where}povray: {self.text}"
+
+
+def parse_messages(output: str) -> list[PovMessage]:
+    """POV-Ray's own parse errors and warnings, continuation lines joined."""
+    out: list[PovMessage] = []
     for raw in output.splitlines():
         m = _MESSAGE.match(raw)
         if m:
-            out.append(f"{m['file']}:{m['line']}: povray: {m['msg']}")
-        elif out and raw.startswith(" ") and not raw.startswith("  "):
-            out[-1] += raw
+            out.append(PovMessage(m["file"], int(m["line"]), m["msg"]))
+        elif out and raw.startswith(" ") and not raw.startswith("  ") and out[-1].file is not None:
+            out[-1] = PovMessage(out[-1].file, out[-1].line, out[-1].text + raw)
         elif raw.startswith(("Fatal error", "Possible Parse Error", "Parse Error")):
-            out.append(f"povray: {raw.strip()}")
+            out.append(PovMessage(None, None, raw.strip()))
     return out
+
+
+def povray_messages(output: str) -> list[str]:
+    """POV-Ray's own parse errors and warnings as `file:line: povray: message` lines."""
+    return [str(m) for m in parse_messages(output)]
+
+
+def _mapped(message: PovMessage, sources, pov: Path) -> tuple[Diagnostic, bool] | None:
+    """The message as a Diagnostic at the .place line that produced its line (and whether
+    that text is the user's own SDL), or None where the source map does not know the line."""
+    if sources is None or message.file is None:
+        return None
+    found = sources.locate(message.file, message.line)
+    if found is None:
+        return None
+    block, loc = found
+    name = posixpath.basename(message.file)
+    shown = f"{_shown(pov.parent / name)}:{message.line}"
+    if name == sources.pov:
+        note = f"generated {shown}"
+    elif block.raw:
+        note = f"in {shown}, scenec's copy of the {block.what}"
+    else:
+        note = f"in {shown}, which scenec writes for the {block.what}"
+    hint = (f"POV-Ray reads the {block.what} as written: fix its POV-Ray SDL" if block.raw else
+            f"scenec generated this text for the {block.what}: please report it")
+    severity = "warning" if message.is_warning else "error"
+    return Diagnostic(loc, f"povray: {message.text}", hint, severity, note), block.raw
+
+
+def _shown(path: Path) -> str:
+    """A path as the user would type it: relative to the working folder when inside it."""
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
 
 
 def _die_with_parent(parent: int):
@@ -100,8 +156,13 @@ def _alive(pid: int) -> bool:
 
 
 def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True,
-           timeout: float | None = None) -> RenderResult:
-    """Render `pov` to `png` atomically (POV-Ray writes a temp file that replaces `png`)."""
+           timeout: float | None = None, sources=None) -> RenderResult:
+    """Render `pov` to `png` atomically (POV-Ray writes a temp file that replaces `png`).
+
+    `sources` (emit.pov_scene.SourceMap, from the compile) maps POV-Ray's messages back to
+    the .place lines: an error in the user's own SDL (`pov`, `pov_include`, `texture "..."`)
+    is raised as a SceneError at that line, any other failure as a PovrayError; warnings come
+    back located too."""
     pov = Path(pov).absolute()  # not resolved: messages name build/NAME, not the set behind it
     png = Path(png).absolute()
     png.parent.mkdir(parents=True, exist_ok=True)
@@ -118,14 +179,22 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
         except subprocess.TimeoutExpired:
             raise PovrayError(f"povray took longer than {timeout:g} s on {pov}") from None
         output = proc.stdout + proc.stderr
-        messages = povray_messages(output)
+        messages = parse_messages(output)
+        mapped = [_mapped(m, sources, pov) for m in messages]
         if proc.returncode != 0 or os.path.getsize(tmp) == 0:
+            errors = [found for m, found in zip(messages, mapped, strict=True)
+                      if found is not None and not m.is_warning]
+            if any(raw for _, raw in errors):
+                raise SceneError([d for d, _ in errors])
             tail = output.strip().splitlines()[-1:]
-            detail = "\n".join(messages or tail)
-            raise PovrayError(f"povray failed on {pov} (exit {proc.returncode}):\n{detail}")
+            detail = "\n".join([found[0].format() if found else str(m)
+                                for m, found in zip(messages, mapped, strict=True)] or tail)
+            raise PovrayError(f"povray failed on {_shown(pov)} (exit {proc.returncode}):\n{detail}")
         os.replace(tmp, png)
         tmp = None
-        return RenderResult(png, tuple(m for m in messages if "Warning" in m))
+        return RenderResult(png, tuple(found[0].format() if found else str(m)
+                                       for m, found in zip(messages, mapped, strict=True)
+                                       if m.is_warning))
     finally:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)

@@ -1,5 +1,6 @@
 // $header
 // Generated: edit the scene file and recompile instead of editing this file.
+// Each block below follows a comment naming the .place line it came from.
 #version 3.7;
 
 global_settings {
@@ -10,8 +11,10 @@ global_settings {
 $camera
 
 $lights
-background { color rgb $background }
+$background
 
 $includes
+
+$raw
 
 $objects

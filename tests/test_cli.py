@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -130,11 +131,19 @@ def test_render_writes_png_of_requested_size(scene, capsys, tmp_path):
 
 
 @pytest.mark.povray
-def test_povray_error_is_relayed_with_file_and_line(scene, capsys, tmp_path):
+def test_povray_error_in_a_texture_is_located_at_its_solid(scene, capsys, tmp_path):
+    """POV-Ray's error at a line of the generated .pov is reported at the solid whose raw
+    texture it is (exit 1: the scene's to fix), with the generated file and line as a note."""
     scene.write_text(SCENE.replace("<0.8, 0.8, 0.8>", "<0.8, 0.8, 0.8>\n  texture \"pigment { colr }\""))
     code, _, err = run_cli(capsys, "render", scene, "-o", tmp_path / "x.png", "--outdir", tmp_path / "b")
-    assert code == 3, err
-    assert "cube.pov:" in err and "povray:" in err
+    assert code == 1, err
+    assert f"{scene}:5:1: error: povray: Parse Error:" in err and "colr" in err
+    assert "    solid floor { plane { size 10 } pigment <0.8, 0.8, 0.8>" in err
+    note = re.search(r"note: generated (\S+\.pov):(\d+)", err)
+    assert note, err
+    generated = Path(note[1]).read_text().splitlines()
+    assert "colr" in generated[int(note[2]) - 1]  # the line POV-Ray named holds the bad text
+    assert generated[int(note[2]) - 2] == f"// {scene.name}:5"
     assert not (tmp_path / "x.png").exists()
 
 

@@ -7,9 +7,7 @@ comes from `pov_camera`, the one place that knows POV-Ray's camera conventions.
 from __future__ import annotations
 
 import re
-import string
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +17,7 @@ from .. import __version__
 from ..geometry.mesh import Material, Mesh
 from ..ir import Appearance, Light, Scene
 from ._text import float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
-from .pov_camera import pov_camera
+from .pov_scene import scene_pov_text
 
 
 @dataclass(frozen=True)
@@ -164,31 +162,29 @@ def light_text(light: Light) -> str:
     return f"light_source {{ {vec(light.location)} color rgb {vec(light.color)}{shadowless} }}"
 
 
-def _template(name: str) -> string.Template:
-    return string.Template(resources.files("scenec").joinpath("templates", name).read_text())
+def object_text(obj: EmitObject) -> str:
+    """The .pov line that places an object: its declared mesh2 with its texture."""
+    return f"object {{ {identifier(obj.name)} {texture_text(obj.appearance)} }}"
+
+
+def scene_pov_and_sources(scene: Scene, objects: list[EmitObject], scene_file: str):
+    """(the text of `NAME.pov`, its pov_scene.SourceMap): camera, lights, background,
+    includes, the scene's `pov` text, objects, each block after a `// FILE.place:LINE` comment."""
+    return scene_pov_text(scene, objects, scene_file, light_text, vec, object_text)
 
 
 def scene_pov(scene: Scene, objects: list[EmitObject], scene_file: str) -> str:
-    """The text of `NAME.pov`: camera, lights, background, includes and objects."""
-    includes = "\n".join(f'#include "{o.name}.inc"' for o in objects)
-    objs = "\n".join(f"object {{ {identifier(o.name)} {texture_text(o.appearance)} }}"
-                     for o in objects)
-    return _template("scene.pov").substitute(
-        header=f"scenec {__version__}: scene `{scene.name}` from {scene_file}, "
-               f"{scene.width}x{scene.height}",
-        camera=pov_camera(scene.camera),
-        lights="\n".join(light_text(light) for light in scene.lights),
-        background=vec(scene.background),
-        includes=includes,
-        objects=objs,
-    )
+    """The text of `NAME.pov` (see scene_pov_and_sources)."""
+    return scene_pov_and_sources(scene, objects, scene_file)[0]
 
 
 def scene_files(scene: Scene, objects: list[EmitObject], outdir: Path,
                 scene_file: str) -> dict[Path, str | bytes]:
     """Every file of a compiled scene, by path: the .inc files as bytes, the .pov as text
-    (written by the caller, atomically)."""
+    (written by the caller, atomically), and each `pov_include` file's bytes, copied so the
+    output folder is complete on its own."""
     files: dict[Path, str | bytes] = {outdir / f"{o.name}.inc": mesh2_include_bytes(o, scene_file)
                                       for o in objects}
+    files |= {outdir / raw.include: raw.data for raw in scene.raw if raw.include}
     files[outdir / f"{scene.name}.pov"] = scene_pov(scene, objects, scene_file)
     return files

@@ -25,12 +25,14 @@ class Loc:
 
 @dataclass(frozen=True)
 class Diagnostic:
-    """One message about one place; `severity` is "error" or "warning"."""
+    """One message about one place; `severity` is "error" or "warning"; `note` says more
+    (e.g. the generated file and line behind a POV-Ray error)."""
 
     loc: Loc | None
     message: str
     hint: str = ""
     severity: str = "error"
+    note: str = ""
 
     def format(self) -> str:
         """The compiler-style text: location, message, the source line, a caret, the hint."""
@@ -44,6 +46,8 @@ class Diagnostic:
             lines.append("    " + " " * (self.loc.col - 1) + "^" + "~" * (width - 1))
         if self.hint:
             lines.append(f"  hint: {self.hint}")
+        if self.note:
+            lines.append(f"  note: {self.note}")
         return "\n".join(lines)
 
 

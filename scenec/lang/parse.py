@@ -65,12 +65,13 @@ class Shape:
 class Statement:
     """A top-level statement. `names` holds NAME, or MODEL and PATH for `place`."""
 
-    kind: str  # image camera light background solid model path place
+    kind: str  # image camera light background solid model path place pov pov_include
     loc: Loc
-    names: tuple[tuple[str, Loc], ...] = ()
+    names: tuple[tuple[str, Loc], ...] = ()  # a named camera's NAME too
     shape: Shape | None = None
     items: tuple[Item, ...] = ()
     value: Value | None = None
+    strings: tuple[Value, ...] = ()  # a `pov` statement's strings, one per line of SDL
 
 
 @dataclass(frozen=True)
@@ -178,6 +179,15 @@ class _Builder:
         loc = self.loc(loc.line, loc.col, len(kind) if kind != "block_stmt" else len(ch[0]))
         if kind == "block_stmt":
             return Statement(str(ch[0]), loc, items=tuple(self.items(ch[1:])))
+        if kind == "camera":
+            named = len(ch) > 1 and isinstance(ch[1], Token) and ch[1].type == "NAME"
+            names = ((str(ch[1]), self.tok_loc(ch[1])),) if named else ()
+            return Statement(kind, loc, names=names, items=tuple(self.items(ch[1 + named:])))
+        if kind == "pov":
+            return Statement(kind, loc, strings=tuple(
+                Value("string", _unquote(str(t)), self.tok_loc(t)) for t in ch[1:]))
+        if kind == "pov_include":
+            return Statement(kind, loc, value=Value("string", _unquote(str(ch[1])), self.tok_loc(ch[1])))
         if kind == "background":
             return Statement(kind, loc, value=self.value(ch[0]))
         if kind in ("solid", "model"):
@@ -200,10 +210,11 @@ _TOKEN_NAMES = {
     "NAME": "a name", "SIGNED_NUMBER": "a number", "STRING": "a \"string\"",
     "WORD": "a word value", "LBRACE": "`{`", "RBRACE": "`}`", "LESSTHAN": "`<`",
     "MORETHAN": "`>`", "COMMA": "`,`", "$END": "end of file",
-    "BLOCK_KW": "`image`, `camera`, `light` or `animate`", "MESH": "`mesh`",
+    "BLOCK_KW": "`image`, `light` or `animate`", "CAMERA": "`camera`", "MESH": "`mesh`",
+    "POV": "`pov`", "POV_INCLUDE": "`pov_include`",
 }
 _STATEMENT_WORDS = ("image", "camera", "light", "animate", "background", "solid", "model", "path",
-                    "place", "include")
+                    "place", "include", "pov", "pov_include")
 
 
 def _describe(expected: set[str]) -> list[str]:
@@ -246,7 +257,7 @@ def _unclosed_brace(text: str) -> tuple[int, int] | None:
 
 
 _STATEMENT_START = re.compile(r"[{}]|(?<![A-Za-z0-9_])(?:image|camera|light|animate|background|solid|model"
-                              r"|path|place|include)(?![A-Za-z0-9_])")
+                              r"|path|place|include|pov_include|pov)(?![A-Za-z0-9_])")
 
 
 def statement_spans(text: str) -> list[tuple[int, int]]:

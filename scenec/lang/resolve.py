@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -28,11 +29,54 @@ from .parse import Item, SceneFile, Statement, parse_file
 
 @dataclass(frozen=True)
 class Overrides:
-    """Command-line settings that win over the scene file."""
+    """Command-line settings that win over the scene file. A render size keeps the `image`
+    aspect ratio (one of width and height gives the other); `camera` names the camera that
+    renders (default: the first)."""
 
     width: int | None = None
     height: int | None = None
     memory: int | None = None  # bytes a compile may use (limits.DEFAULT_MEMORY when None)
+    camera: str | None = None
+
+
+class OverrideError(ValueError):
+    """A command-line setting that does not fit the scene (a usage error, exit 2)."""
+
+    def __init__(self, message: str, hint: str = ""):
+        self.message, self.hint = message, hint
+        super().__init__(message + (f"\n  hint: {hint}" if hint else ""))
+
+
+MAX_SIZE = 16384  # pixels, as the `image` keys and --width/--height allow
+
+
+def render_size(image: tuple[int, int], width: int | None, height: int | None) -> tuple[int, int]:
+    """The render size for `--width`/`--height` over an `image` of size `image`: one of them
+    alone scales the other by the image's aspect ratio (rounded); both must keep it (to the
+    pixel), else OverrideError: another aspect would show the scene through another frame."""
+    w0, h0 = image
+    if width and height:
+        if round(width * h0 / w0) != height and round(height * w0 / h0) != width:
+            from math import gcd
+
+            g = gcd(w0, h0)
+            raise OverrideError(
+                f"--width {width} --height {height} does not keep the scene's aspect ratio "
+                f"{w0 // g}:{h0 // g} (its image is {w0}x{h0})",
+                f"give only --width (the height follows: --width {width} makes "
+                f"{width}x{max(1, round(width * h0 / w0))}), or only --height; to change the "
+                "framing, change `image` in the scene")
+        return width, height
+    if width:
+        size = (width, max(1, round(width * h0 / w0)))
+    elif height:
+        size = (max(1, round(height * w0 / h0)), height)
+    else:
+        return w0, h0
+    if max(size) > MAX_SIZE:
+        raise OverrideError(f"the render size {size[0]}x{size[1]} (the scene's aspect ratio) is "
+                            f"over the limit of {MAX_SIZE} pixels", "give a smaller size")
+    return size
 
 
 def load_scene(path: str | Path, overrides: Overrides = Overrides()) -> ir.Scene:
@@ -47,7 +91,12 @@ def resolve(sf: SceneFile, overrides: Overrides = Overrides()) -> ir.Scene:
     return r.finish(overrides)
 
 
-_SINGLE = ("image", "camera", "background", "animate")
+def _short(text: str, n: int = 40) -> str:
+    return text if len(text) <= n else text[:n] + "..."
+
+
+_SINGLE = ("image", "background", "animate")
+DEFAULT_CAMERA = "default"  # the name of an unnamed `camera { }`
 MAX_PATH_POINTS = 10_000
 REFINE_GROWTH = 16  # refinement may split a model's triangles this many times over (its caps)
 
@@ -62,9 +111,11 @@ class _Resolver:
         self.estimates: list[tuple[int, Loc, str]] = []  # (bytes, where, what) per big item
         self.first: dict[str, Statement] = {}
         self.image = {"width": 640, "height": 480}
-        self.camera_values: dict | None = None
-        self.camera_loc: Loc | None = None
+        self.cameras: list[tuple[str, dict, Statement]] = []  # (name, values, statement)
+        self.camera_names: dict[str, Loc] = {}
         self.background = (0.0, 0.0, 0.0)
+        self.background_loc: Loc | None = None
+        self.raw: list[ir.RawPov] = []
         self.lights: list[ir.Light] = []
         self.solids: dict[str, ir.Solid] = {}
         self.models: dict[str, ir.Model] = {}
@@ -74,6 +125,7 @@ class _Resolver:
         self.path_kinds: dict[str, str] = {}
         self.model_statements: dict[str, Statement] = {}
         self.animation: ir.Animation | None = None
+        self.path_cameras: dict[str, tuple[str | None, Loc | None]] = {}
 
     # ---- statements ---------------------------------------------------------------------
 
@@ -99,11 +151,55 @@ class _Resolver:
         self.image = schema.read_block("image", st.items, schema.IMAGE, self.out, st.loc)
 
     def st_camera(self, st: Statement) -> None:
-        self.camera_values = schema.read_block("camera", st.items, schema.CAMERA, self.out, st.loc)
-        self.camera_loc = st.loc
-        self.camera_items = st.items
-        if self.camera_values.get("orthographic") and self.camera_values.get("perspective"):
-            self.out.error(st.loc, "camera is both `orthographic` and `perspective`", "keep one")
+        name, name_loc = st.names[0] if st.names else (DEFAULT_CAMERA, st.loc)
+        what = f"camera `{name}`" if st.names else "camera"
+        values = schema.read_block(what, st.items, schema.CAMERA, self.out, st.loc)
+        if values.get("orthographic") and values.get("perspective"):
+            self.out.error(st.loc, f"{what} is both `orthographic` and `perspective`", "keep one")
+        if name in self.camera_names:
+            first = self.camera_names[name]
+            if st.names:
+                self.out.error(name_loc, f"a second camera named `{name}`",
+                               f"the first is at {first}; pick another name")
+            else:
+                self.out.error(st.loc, "a second unnamed `camera` statement",
+                               f"the first is at {first}; to have several cameras, name them "
+                               "(`camera top { ... }`) and say in each path which one it was "
+                               "sketched in (`camera top`)")
+            return
+        if len(name) > limits.MAX_NAME:
+            self.out.error(name_loc, f"the name is {len(name)} characters long; the limit is "
+                           f"{limits.MAX_NAME}", "pick a shorter name")
+            return
+        self.camera_names[name] = name_loc
+        self.cameras.append((name, values, st))
+
+    def st_pov(self, st: Statement) -> None:
+        text = "\n".join(v.value for v in st.strings)
+        if "\0" in text:
+            self.out.error(st.loc, "`pov` text contains a NUL character")
+            return
+        self.raw.append(ir.RawPov(st.loc, text=text, line_locs=tuple(v.loc for v in st.strings)))
+
+    def st_pov_include(self, st: Statement) -> None:
+        val = st.value
+        name = Path(val.value).name
+        if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*\.inc", name):
+            self.out.error(val.loc, "`pov_include` takes a POV-Ray file named like `lights.inc`, "
+                           f"got `{_short(val.value)}`", 'letters, digits, `_`, `-` and `.`, '
+                           'ending in .inc; for POV-Ray\'s own include files write '
+                           '`pov "#include \\"colors.inc\\""`')
+            return
+        file = self.sf.path.parent / val.value
+        try:
+            data = file.read_bytes()
+        except (OSError, ValueError) as exc:
+            why = "no such file" if isinstance(exc, FileNotFoundError) else (
+                getattr(exc, "strerror", None) or str(exc))
+            self.out.error(val.loc, f"cannot read `{_short(val.value)}`: {why}",
+                           "pov_include paths are relative to the scene file")
+            return
+        self.raw.append(ir.RawPov(st.loc, include=name, data=data, written=val.value))
 
     def st_light(self, st: Statement) -> None:
         v = schema.read_block("light", st.items, schema.LIGHT, self.out, st.loc)
@@ -123,6 +219,7 @@ class _Resolver:
             self.out.error(val.loc, "background takes a colour <r, g, b> with components in [0, 1]")
             return
         self.background = tuple(float(c) for c in val.value)
+        self.background_loc = st.loc
 
     def _claim(self, name: str, loc: Loc) -> bool:
         if len(name) > limits.MAX_NAME:
@@ -313,6 +410,10 @@ class _Resolver:
             self.out.error(item.loc, f"path `{name}` has {len(points)} points; the limit is "
                            f"{MAX_PATH_POINTS}", "sketch it with fewer points")
             return
+        at = next((k for k, i in enumerate(st.items) if i.key == "camera"), None)
+        where = None if at is None else (st.items[at].values[0].loc if st.items[at].values else (
+            st.items[at + 1].loc if at + 1 < len(st.items) else st.items[at].loc))
+        self.path_cameras[name] = (v["camera"], where)
         self.paths[name] = ir.Path2D(name, np.array(points, dtype=float), st.loc,
                                      tuple(val.loc for val in item.values))
         self.path_kinds[name] = given[0]
@@ -323,48 +424,87 @@ class _Resolver:
     # ---- the whole scene ----------------------------------------------------------------
 
     def finish(self, overrides: Overrides) -> ir.Scene:
-        width = overrides.width or self.image["width"]
-        height = overrides.height or self.image["height"]
-        camera = None
-        if self.camera_values is None:
+        w0, h0 = self.image["width"], self.image["height"]
+        if not self.cameras:
             if not self.broken & {"camera", "*"} and (self.sf.statements or not self.sf.errors):
-                first = self.sf.statements[0].loc if self.sf.statements else Loc(
-                    self.sf.statements[0].loc.file if self.sf.statements else str(self.sf.path), 1, 1)
+                first = self.sf.statements[0].loc if self.sf.statements else Loc(str(self.sf.path), 1, 1)
                 what = "the scene has no camera" if self.sf.statements else (
                     "the file has no statements")
                 self.out.error(first, what,
                                "add `camera { location <0, 2, -5> look_at <0, 0, 0> angle 60 }`")
-        elif all(x is not None for x in self.camera_values.values()) and width and height:
-            v = self.camera_values
-            if max(abs(c) for c in v["location"]) > limits.MAX_COORDINATE:
-                self.out.error(self.camera_loc, f"the camera is farther than "
-                               f"{limits.MAX_COORDINATE:g} from the origin")
-            if v["angle"] < 5 and not v["orthographic"]:
-                item = next((i for i in self.camera_items if i.key == "angle"), None)
-                self.out.warn(item.loc if item else self.camera_loc,
-                              f"camera `angle {v['angle']:g}` is a very narrow view; angles are "
-                              "in degrees", f"for {v['angle']:g} radians write "
-                              f"`angle {math.degrees(v['angle']):.4g}`")
-            try:
-                camera = Camera(location=v["location"], look_at=v["look_at"], angle=v["angle"],
-                                width=int(width), height=int(height), sky=v["sky"],
-                                orthographic=bool(v["orthographic"]))
-            except ValueError as exc:
-                self.out.error(self.camera_loc, f"impossible camera: {exc}")
-        paths = self._paths_in_pixels(width, height) if width and height else {}
+        cameras = [c for c in (self._camera(name, v, st, w0, h0) for name, v, st in self.cameras)
+                   if c is not None] if w0 and h0 else []
+        paths = self._paths_in_pixels(w0, h0) if w0 and h0 else {}
         placements = self._placements(paths)
+        self._check_raw_names(placements)
         self._check_budget()
         self.out.raise_if_any()
+        width, height = render_size((w0, h0), overrides.width, overrides.height)
+        render = self._render_camera(cameras, overrides.camera)
         if not self.lights:
-            self.out.warn(self.camera_loc, "the scene has no light; objects show only their ambient colour",
+            self.out.warn(render.loc, "the scene has no light; objects show only their ambient colour",
                           "add `light { location <-20, 30, -20> }`")
         return ir.Scene(
             source=self.sf.path, name=self.sf.path.stem, width=int(width), height=int(height),
-            camera=camera, camera_loc=self.camera_loc, lights=tuple(self.lights),
+            camera=render.camera, camera_loc=render.loc, lights=tuple(self.lights),
             background=self.background, solids=tuple(self.solids.values()),
             models=tuple(self.models.values()), paths=tuple(paths.values()),
             placements=tuple(placements), warnings=tuple(self.out.warnings),
-            animation=self.animation)
+            animation=self.animation,
+            image_size=(int(w0), int(h0)), cameras=tuple(cameras), camera_name=render.name,
+            raw=tuple(self.raw), background_loc=self.background_loc)
+
+    def _camera(self, name: str, v: dict, st: Statement, width: int, height: int
+                ) -> ir.SceneCamera | None:
+        """One camera statement at the scene's image size (None after an error)."""
+        if any(x is None for x in v.values()):
+            return None
+        what = f"camera `{name}`" if st.names else "the camera"
+        if max(abs(c) for c in v["location"]) > limits.MAX_COORDINATE:
+            self.out.error(st.loc, f"{what} is farther than {limits.MAX_COORDINATE:g} from the origin")
+        if v["angle"] < 5 and not v["orthographic"]:
+            item = next((i for i in st.items if i.key == "angle"), None)
+            self.out.warn(item.loc if item else st.loc,
+                          f"camera `angle {v['angle']:g}` is a very narrow view; angles are "
+                          "in degrees", f"for {v['angle']:g} radians write "
+                          f"`angle {math.degrees(v['angle']):.4g}`")
+        try:
+            camera = Camera(location=v["location"], look_at=v["look_at"], angle=v["angle"],
+                            width=int(width), height=int(height), sky=v["sky"],
+                            orthographic=bool(v["orthographic"]))
+        except ValueError as exc:
+            self.out.error(st.loc, f"impossible {what.removeprefix('the ')}: {exc}")
+            return None
+        return ir.SceneCamera(name, camera, st.loc)
+
+    def _render_camera(self, cameras: list[ir.SceneCamera], name: str | None) -> ir.SceneCamera:
+        """The camera named on the command line (OverrideError if none is), else the first."""
+        if name is None:
+            return cameras[0]
+        for named in cameras:
+            if named.name == name:
+                return named
+        listed = ", ".join(f"`{c.name}` ({c.loc})" for c in cameras)
+        hint = did_you_mean(name, [c.name for c in cameras])
+        raise OverrideError(f"--camera {name}: the scene has no camera named `{name}`; it has "
+                            f"{listed}", hint)
+
+    def _check_raw_names(self, placements: list[ir.Placement]) -> None:
+        """A `pov_include`'s file keeps its name in the output folder: it must not be one that
+        scenec writes itself, nor a second file of the same name."""
+        ours = {f"{n}.inc" for n in self.solids} | {f"{p.name}.inc" for p in placements}
+        seen: dict[str, ir.RawPov] = {}
+        for raw in self.raw:
+            if not raw.include:
+                continue
+            if raw.include in ours:
+                self.out.error(raw.loc, f"`pov_include` of `{raw.include}`: scenec writes a file "
+                               "of that name for an object of the scene", "rename the file")
+            elif raw.include in seen and seen[raw.include].data != raw.data:
+                self.out.error(raw.loc, f"a second `pov_include` file named `{raw.include}`, with "
+                               f"other contents than the one at {seen[raw.include].loc}",
+                               "rename one of them")
+            seen.setdefault(raw.include, raw)
 
     def _check_budget(self) -> None:
         """The whole scene's estimate against the memory budget, named by its largest part."""
@@ -386,20 +526,40 @@ class _Resolver:
         self.estimates.append((need, placement.loc, f"placement `{placement.name}`"))
 
     def _paths_in_pixels(self, width: int, height: int) -> dict[str, ir.Path2D]:
+        """Every path in pixels of the `image` size (not the render size), with its camera."""
         out = {}
         for name, p in self.paths.items():
+            camera = self._path_camera(name)
+            if camera is None:
+                continue
             px = p.pixels * np.array([width, height]) if self.path_kinds[name] == "fractions" else p.pixels
             outside = (px[:, 0] < 0) | (px[:, 0] > width) | (px[:, 1] < 0) | (px[:, 1] > height)
             for i in np.flatnonzero(outside)[:5]:
                 self.out.error(p.point_locs[i], f"point {i + 1} of path `{name}` is outside the "
                                f"{width}x{height} image",
-                               "pixels run from <0, 0> (top left) to <width, height>")
+                               "pixels run from <0, 0> (top left) to <width, height> of the "
+                               "scene's `image` size, whatever size it is rendered at")
             if not outside.any() and np.linalg.norm(np.diff(px, axis=0), axis=1).sum() < 1.0:
                 self.out.error(p.loc, f"the points of path `{name}` are all in one place",
                                "a path needs at least two points a pixel or more apart")
                 continue
-            out[name] = replace(p, pixels=px)
+            out[name] = replace(p, pixels=px, camera=camera)
         return out
+
+    def _path_camera(self, path: str) -> str | None:
+        """The name of the camera `path` was sketched in: its `camera` key, or the first."""
+        name, loc = self.path_cameras.get(path, (None, None))
+        if name is None:
+            return self.cameras[0][0] if self.cameras else None
+        if name in self.camera_names:
+            return name
+        if self.cameras or not self.broken & {"camera", "*"}:
+            named = [n for n, _, _ in self.cameras]
+            hint = did_you_mean(name, named) if named else "the scene has no camera"
+            if name == DEFAULT_CAMERA and named:
+                hint = "the unnamed camera is `default` only when the scene has one"
+            self.out.error(loc, f"no camera named `{name}`", hint)
+        return None
 
     def _placements(self, paths: dict[str, ir.Path2D]) -> list[ir.Placement]:
         from ..animate.copies import expand_copies

@@ -23,6 +23,7 @@ _EXAMPLES = {
     "float": "1.5", "int": "8", "vec2": "<1, 2>", "vec3": "<1, 2, 3>", "vec2s": "<1, 2> <3, 4>",
     "vecs": "<0, 0.5, 1> <0.2, 0.4, 0.1>", "string": '"name"', "bool": "yes", "flag": "",
     "length": "0.5  or  24 px", "scale": "2  or  <1, 2, 1>", "crease": "30  or  flat",
+    "name": "top",
 }
 
 _NAMES = {"number": "a number", "vector": "a vector", "string": "a string", "word": "a word"}
@@ -35,7 +36,7 @@ def describe(key: Key) -> str:
         "vec3": "a 3-vector <x, y, z>", "vec2s": "one or more 2-vectors",
         "vecs": "one or more vectors", "string": "a string", "bool": "yes or no",
         "flag": "no value", "length": "a number, optionally followed by `px`",
-        "scale": "a number or a 3-vector",
+        "scale": "a number or a 3-vector", "name": "a name",
         "crease": "an angle in degrees or `flat`",
         "enum": " or ".join(f"`{c}`" for c in key.choices),
         "ints": f"{key.count} whole numbers", "floats": f"{key.count} numbers",
@@ -113,6 +114,10 @@ def convert(name: str, key: Key, item: Item, out: Collector) -> Any:
         if kinds != ["word"] or vals[0].value not in _BOOL_WORDS:
             return bad(vals[0] if vals else None)
         return _BOOL_WORDS[vals[0].value]
+    if k == "name":  # a bare NAME parses as a key of its own: _join_enum_words gives it back
+        if kinds != ["word"]:
+            return bad(vals[0] if vals else None)
+        return vals[0].value
     if k == "enum":
         if kinds != ["word"] or vals[0].value not in key.choices:
             v = vals[0] if vals else None
@@ -247,7 +252,8 @@ def _glued(item: Item, previous: Item | None) -> bool:
 
 def _join_enum_words(items: tuple[Item, ...], keys: Mapping[str, Key]) -> tuple[Item, ...]:
     """`volume extrued`: a misspelt choice is not a reserved word, so it parses as a second,
-    bare key. Give it back to the enum key before it, so the error names the real mistake."""
+    bare key. Give it back to the enum key before it, so the error names the real mistake.
+    A key that takes a name (`camera top` in a path) gets its value the same way."""
     out: list[Item] = []
     skip = False
     for i, item in enumerate(items):
@@ -256,7 +262,7 @@ def _join_enum_words(items: tuple[Item, ...], keys: Mapping[str, Key]) -> tuple[
             continue
         key = keys.get(item.key)
         nxt = items[i + 1] if i + 1 < len(items) else None
-        if (key is not None and key.kind in ("enum", "crease") and not item.values and item.block is None
+        if (key is not None and key.kind in ("enum", "crease", "name") and not item.values and item.block is None
                 and nxt is not None and not nxt.values and nxt.block is None and nxt.key not in keys):
             out.append(Item(item.key, item.loc, (Value("word", nxt.key, nxt.loc),)))
             skip = True
@@ -311,6 +317,7 @@ OBJECT_EXTRA = {
 }
 TRANSFORMS = {k: OBJECT_EXTRA[k] for k in ("scale", "rotate", "translate")}
 PATH = {
+    "camera": Key("name", None, doc="the camera the path was sketched in (default: the first)"),
     "pixels": Key("vec2s", None, 0.0, doc="points on the image, pixels from the top-left corner, y down"),
     "fractions": Key("vec2s", None, 0.0, 1.0, doc="points as fractions of the image width and height"),
 }

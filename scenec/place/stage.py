@@ -295,7 +295,7 @@ def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[l
     for i, placement in enumerate(scene.placements):
         if progress:
             progress(f"scenec: placing {placement.name} ({i + 1}/{len(scene.placements)})")
-        placed = place_one(scene.camera, raycaster, placement, out)
+        placed = place_one(scene.sketch_camera(placement.path), raycaster, placement, out)
         results.append(placed)
         if placement.settings.solid:
             raycaster = raycaster.with_mesh(placed.mesh)

@@ -1,0 +1,156 @@
+"""The scene file `NAME.pov` from templates/scene.pov, and the map from its lines back to the
+`.place` statements that produced them.
+
+Every block (the camera, each light, the background, each `#include`, each `pov` text, each
+object) is preceded by a comment `// FILE.place:LINE` naming its statement, so a reader of the
+.pov sees where each part came from; `SourceMap` holds the same facts for scenec itself, so a
+POV-Ray message at `NAME.pov` line N (or in an included file) is reported at the `.place` line
+(render.py). The line numbers are counted while the text is assembled, never read back from it,
+so user text that looks like such a comment cannot confuse the map.
+"""
+
+from __future__ import annotations
+
+import os
+import posixpath
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+
+from .. import __version__
+from ..ir import Scene
+from ..lang.errors import Loc
+
+
+@dataclass(frozen=True)
+class SourceBlock:
+    """Lines `first`..`last` (1-based, inclusive) of a generated file came from `loc`.
+
+    `raw`: the text is the user's own POV-Ray SDL (`pov`, `pov_include`, a `texture "..."`), so
+    an error in it is the scene's to fix. `line_locs`: for `pov` text, the string each line after
+    the marker comment came from."""
+
+    first: int
+    last: int
+    loc: Loc
+    what: str
+    raw: bool = False
+    line_locs: tuple[Loc, ...] = ()
+
+    def loc_of(self, line: int) -> Loc:
+        """The .place location of generated line `line` (inside this block)."""
+        i = line - self.first - 1  # the block's first line is its marker comment
+        return self.line_locs[i] if 0 <= i < len(self.line_locs) else self.loc
+
+
+@dataclass(frozen=True)
+class SourceMap:
+    """Where the lines of a compiled scene's files came from: `pov` is the .pov's file name;
+    `files` maps every other file it includes (by name) to the statement that produced it."""
+
+    pov: str
+    blocks: tuple[SourceBlock, ...] = ()
+    files: dict[str, SourceBlock] = field(default_factory=dict)
+
+    def locate(self, file: str, line: int) -> tuple[SourceBlock, Loc] | None:
+        """(block, .place location) of line `line` of `file` (a name POV-Ray printed), or None
+        where the line is the template's own text or the file is not one scenec wrote."""
+        name = posixpath.basename(file.replace("\\", "/"))
+        if name == self.pov:
+            for block in self.blocks:
+                if block.first <= line <= block.last:
+                    return block, block.loc_of(line)
+            return None
+        block = self.files.get(name)
+        return None if block is None else (block, block.loc)
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    text: str
+    loc: Loc | None
+    what: str
+    raw: bool = False
+    line_locs: tuple[Loc, ...] = ()
+
+
+def source_name(loc: Loc, scene: Scene, scene_file: str) -> str:
+    """`loc`'s file as the generated files name it: relative to the scene file's folder as
+    `scene_file` names it, so the bytes do not depend on how the scene's path was typed."""
+    rel = os.path.relpath(loc.file, os.path.dirname(str(scene.source)) or ".")
+    return posixpath.normpath(posixpath.join(posixpath.dirname(scene_file),
+                                             rel.replace(os.sep, "/")))
+
+
+def _template() -> str:
+    return resources.files("scenec").joinpath("templates", "scene.pov").read_text()
+
+
+def assemble(template: str, parts: dict[str, list[_Chunk]], scene: Scene, scene_file: str
+             ) -> tuple[str, list[SourceBlock]]:
+    """Fill the template's `$name` fields with their chunks, each with a marker comment before
+    it, counting lines as they are written: (text, the blocks with their line ranges)."""
+    out: list[str] = []
+    blocks: list[SourceBlock] = []
+    line = 1
+    for i, piece in enumerate(re.split(r"\$(\w+)", template)):
+        if i % 2 == 0:
+            out.append(piece)
+            line += piece.count("\n")
+            continue
+        texts = []
+        for chunk in parts[piece]:
+            text = chunk.text
+            if chunk.loc is not None:
+                text = f"// {source_name(chunk.loc, scene, scene_file)}:{chunk.loc.line}\n{text}"
+                n = text.count("\n") + 1
+                blocks.append(SourceBlock(line, line + n - 1, chunk.loc, chunk.what, chunk.raw,
+                                          chunk.line_locs))
+            line += text.count("\n") + 1
+            texts.append(text)
+        if texts:
+            line -= 1  # the last chunk's line goes on in the template's text
+        out.append("\n".join(texts))
+    return "".join(out), blocks
+
+
+def scene_pov_text(scene: Scene, objects: list, scene_file: str, light_text, vec, object_text
+                   ) -> tuple[str, SourceMap]:
+    """The .pov's text and its SourceMap. `objects` are emit.pov.EmitObjects; the three
+    functions write a light, a vector and an object line (emit.pov owns those formats)."""
+    locs = {s.name: (s.loc, f"solid `{s.name}`", s.appearance.texture is not None)
+            for s in scene.solids}
+    locs |= {p.name: (p.loc, f"placement `{p.name}`", p.appearance.texture is not None)
+             for p in scene.placements}
+    locs = {name: (loc, what + ("'s texture" if raw else ""), raw)
+            for name, (loc, what, raw) in locs.items()}
+    camera_what = f"camera `{scene.camera_name}`" if len(scene.cameras) > 1 else "camera"
+    from .pov_camera import pov_camera
+
+    w, h = scene.image_size
+    header = (f"scenec {__version__}: scene `{scene.name}` from {scene_file}, image {w}x{h}, "
+              f"camera `{scene.camera_name}`")
+    parts = {
+        "header": [_Chunk(header, None, "")],
+        "camera": [_Chunk(pov_camera(scene.camera).rstrip("\n"), scene.camera_loc, camera_what)],
+        "lights": [_Chunk(light_text(light), light.loc, "light") for light in scene.lights],
+        "background": [_Chunk(f"background {{ color rgb {vec(scene.background)} }}",
+                              scene.background_loc, "background")],
+        "includes": [_Chunk(f'#include "{o.name}.inc"', locs[o.name][0],
+                            locs[o.name][1].removesuffix("'s texture")) for o in objects if o.name in locs],
+        "raw": [_raw_chunk(raw) for raw in scene.raw],
+        "objects": [_Chunk(object_text(o), *locs[o.name]) for o in objects if o.name in locs],
+    }
+    text, blocks = assemble(_template(), parts, scene, scene_file)
+    files = {f"{o.name}.inc": SourceBlock(0, 0, locs[o.name][0],
+                                          locs[o.name][1].removesuffix("'s texture"))
+             for o in objects if o.name in locs}
+    files |= {raw.include: SourceBlock(0, 0, raw.loc, f"file `{raw.written}`", True)
+              for raw in scene.raw if raw.include}
+    return text, SourceMap(f"{scene.name}.pov", tuple(blocks), files)
+
+
+def _raw_chunk(raw) -> _Chunk:
+    if raw.include:
+        return _Chunk(f'#include "{raw.include}"', raw.loc, f"pov_include `{raw.include}`", True)
+    return _Chunk(raw.text, raw.loc, "`pov` text", True, raw.line_locs)

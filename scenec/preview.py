@@ -8,8 +8,11 @@ The quick way to see where a path falls before a long render.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from .camera import Camera
 from .ir import Scene
 from .raycast import Raycaster
 
@@ -17,9 +20,14 @@ YELLOW, CYAN, GREEN, RED, WHITE = (1, 0.9, 0.1), (0.2, 0.9, 1), (0.1, 0.9, 0.2),
 FOLD = (0.85, 0.0, 0.0)
 
 
+def view_camera(scene: Scene) -> Camera:
+    """The rendering camera at the render size (placement works in the `image` size)."""
+    return replace(scene.camera, width=scene.width, height=scene.height)
+
+
 def shade(scene: Scene, meshes: list, colours: list) -> np.ndarray:
     """(H, W, 3) float image: Lambert shading from the scene's lights, no shadows."""
-    cam = scene.camera
+    cam = view_camera(scene)
     origins, directions = cam.rays(cam.pixel_grid())
     hits = Raycaster(meshes).first_hits(origins, directions)
     image = np.tile(np.asarray(scene.background, float), (len(origins), 1))
@@ -88,13 +96,18 @@ def preview_image(scene: Scene, placed: list) -> np.ndarray:
     colours = [s.appearance.pigment for s in scene.solids] + [p.placement.appearance.pigment
                                                               for p in placed]
     image = shade(scene, meshes, colours)
-    cam = scene.camera
+    cam = view_camera(scene)
+    # image-plane overlays are in the `image` size of the camera each path was sketched in
+    scale = np.array([scene.width, scene.height], float) / np.asarray(scene.image_size, float)
     for path in scene.paths:
-        draw_dots(image, path.pixels, YELLOW, radius=2)
+        if scene.sketch_camera(path) is scene.camera:
+            draw_dots(image, path.pixels * scale, YELLOW, radius=2)
     for p in placed:
         g = p.contact
-        draw_dots(image, g.pixels[~g.missed], GREEN, radius=0)
-        draw_dots(image, g.pixels[g.missed], RED, radius=1)
+        here = scene.sketch_camera(p.placement.path) is scene.camera
+        hits = g.pixels * scale if here else cam.project(g.points.reshape(-1, 3))[0].reshape(g.pixels.shape)
+        draw_dots(image, hits[~g.missed], GREEN, radius=0)
+        draw_dots(image, hits[g.missed], RED, radius=1)
         net = p.volume.lattice[:, :, 0]
         projected = cam.project(net.reshape(-1, 3))[0].reshape(net.shape[0], net.shape[1], 2)
         for row in projected:  # loops over the lattice's lines, not its points
@@ -102,12 +115,14 @@ def preview_image(scene: Scene, placed: list) -> np.ndarray:
         for col in projected.transpose(1, 0, 2):
             draw_polyline(image, col, WHITE)
         draw_folds(image, cam, p.volume, p.span)
+        if not here:  # sketched through another camera: its image-plane curves do not apply
+            continue
         u = np.linspace(0, 1, 400)
         centre, normal, _ = p.sketch.evaluate(u)
         half = np.interp(u, g.u, g.half_width_px)[:, None]
-        draw_polyline(image, centre - half * normal, CYAN)
-        draw_polyline(image, centre + half * normal, CYAN)
-        draw_polyline(image, centre, YELLOW)
+        draw_polyline(image, (centre - half * normal) * scale, CYAN)
+        draw_polyline(image, (centre + half * normal) * scale, CYAN)
+        draw_polyline(image, centre * scale, YELLOW)
     return image
 
 

@@ -175,8 +175,8 @@ class _Builder:
     def statement(self, node: Tree) -> Statement:
         kind = node.data
         ch = node.children
-        loc = self.tree_loc(node)
-        loc = self.loc(loc.line, loc.col, len(kind) if kind != "block_stmt" else len(ch[0]))
+        # the statement's word, in the file's coordinates (node.meta is in the parsed text's)
+        loc = self.loc(node.meta.line, node.meta.column, len(kind) if kind != "block_stmt" else len(ch[0]))
         if kind == "block_stmt":
             return Statement(str(ch[0]), loc, items=tuple(self.items(ch[1:])))
         if kind == "camera":
@@ -211,7 +211,7 @@ _TOKEN_NAMES = {
     "WORD": "a word value", "LBRACE": "`{`", "RBRACE": "`}`", "LESSTHAN": "`<`",
     "MORETHAN": "`>`", "COMMA": "`,`", "$END": "end of file",
     "BLOCK_KW": "`image`, `light` or `animate`", "CAMERA": "`camera`", "MESH": "`mesh`",
-    "POV": "`pov`", "POV_INCLUDE": "`pov_include`",
+    "POV": "`pov`", "POV_INCLUDE": "`pov_include`", "_SOLID": "`solid`",
 }
 _STATEMENT_WORDS = ("image", "camera", "light", "animate", "background", "solid", "model", "path",
                     "place", "include", "pov", "pov_include")
@@ -327,13 +327,13 @@ def _syntax_error(b: _Builder, text: str, exc: lark.exceptions.LarkError) -> Sce
                 Diagnostic(loc, f"unexpected {got}: this is still inside the block opened at "
                            f"line {where[0]}")])
         hint = ""
-        if tok.type == "NAME" and {"BLOCK_KW", "SOLID"} & expected:
+        if tok.type == "NAME" and {"BLOCK_KW", "_SOLID"} & expected:
             hint = did_you_mean(str(tok), _STATEMENT_WORDS)
             return SceneError.at(loc, f"unknown statement {got}", hint)
         if tok.type == "WORD" and "NAME" in expected:
             return SceneError.at(loc, f"{got} is a reserved word and cannot be a key or a name",
                                  "pick another name")
-        if tok.type == "RBRACE" and "SOLID" in expected:
+        if tok.type == "RBRACE" and "_SOLID" in expected:
             return SceneError.at(loc, "unmatched `}`", "remove it, or open a block before it")
         description = _describe(expected)
         if expected and expected <= {"NAME", "MESH"}:

@@ -441,7 +441,8 @@ class _Resolver:
         self.out.raise_if_any()
         width, height = render_size((w0, h0), overrides.width, overrides.height)
         render = self._render_camera(cameras, overrides.camera)
-        if not self.lights:
+        if not self.lights and not any("light_source" in r.text or b"light_source" in r.data
+                                       for r in self.raw):
             self.out.warn(render.loc, "the scene has no light; objects show only their ambient colour",
                           "add `light { location <-20, 30, -20> }`")
         return ir.Scene(

@@ -241,3 +241,55 @@ def test_pov_camera_block_text():
     ortho = pov_camera(Camera((0, 0, -4), (0, 0, 0), 90, 200, 100, orthographic=True))
     assert "orthographic" in ortho and "right x*8\n" in ortho and "up y*4\n" in ortho
     assert "angle" not in ortho
+
+
+SKETCHED_ON_A_MAP = """
+image  { width 200 height 100 }
+camera front { location <-3, 4, -7>  look_at <0, 0, 0>  angle 50 }
+camera map   { location <0, 10, 0>  look_at <0, 0, 0>  sky <0, 0, 1>  angle 60  orthographic }
+light  { location <-5, 8, -5> }
+solid floor { plane { size 30 } }
+model worm  { snake { length 3  radius 0.1 } }
+path p { camera map  fractions <0.3, 0.3> <0.5, 0.5> <0.7, 0.6> }
+place worm along p { samples 64 9 }
+"""
+
+
+def _map_to_world(fractions: np.ndarray) -> np.ndarray:
+    """Closed form for the map camera: orthographic, straight down, image up = +z, 2:1. Its
+    image is 2 * 10 * tan(30 deg) wide at the look_at plane, half that high."""
+    width = 2.0 * 10.0 * math.tan(math.radians(30.0))
+    x = (fractions[:, 0] - 0.5) * width
+    z = (0.5 - fractions[:, 1]) * width / 2.0
+    return np.stack([x, z], axis=1)
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    t = np.clip(np.einsum("nkd,kd->nk", points[:, None] - a, ab) / (ab * ab).sum(1), 0, 1)
+    closest = a + t[..., None] * ab
+    return np.linalg.norm(points[:, None] - closest, axis=2).min(axis=1)
+
+
+@pytest.mark.parametrize("render_camera", ["front", "map"])
+def test_a_path_is_placed_through_the_camera_it_was_sketched_in(tmp_path, render_camera):
+    """The snake lies under the map's path in world x, z (closed form, not Camera), whichever
+    camera renders; read through the front camera the same fractions land elsewhere."""
+    from scenec.lang.resolve import Overrides, load_scene
+    from scenec.place.stage import run_placements
+
+    path = tmp_path / "s.place"
+    path.write_text(SKETCHED_ON_A_MAP)
+    scene = load_scene(path, Overrides(camera=render_camera))
+    (placed,), _ = run_placements(scene)
+    xz = placed.mesh.vertices[:, [0, 2]]
+    polyline = _map_to_world(np.array([[0.3, 0.3], [0.5, 0.5], [0.7, 0.6]]))
+    # within the snake's radius (0.1) of the sketched route (the fitted curve bows a little
+    # off the polyline through its three points) and lying on the floor
+    assert _distance_to_polyline(xz, polyline).max() < 0.2
+    assert placed.mesh.vertices[:, 1].min() > -0.01
+    front = scene.cameras[0].camera
+    origins, dirs = front.rays(np.array([[0.3, 0.3], [0.5, 0.5], [0.7, 0.6]]) * [200, 100])
+    on_floor = origins + dirs * (-origins[:, 1] / dirs[:, 1])[:, None]
+    assert _distance_to_polyline(on_floor[:, [0, 2]], polyline).max() > 1.0

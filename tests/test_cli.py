@@ -194,3 +194,62 @@ def test_missing_scene_file_names_it_without_the_include_hint(capsys, tmp_path):
     code, _, err = run_cli(capsys, "check", tmp_path / "nope.place")
     assert code == 1 and "no such file" in err and "nope.place" in err
     assert "include" not in err
+
+
+PLACED = """
+image  { width 320 height 240 }
+camera front { location <-2, 3, -5>  look_at <0.5, 0.3, 0>  angle 50 }
+camera top   { location <0.5, 8, 0>  look_at <0.5, 0, 0>  sky <0, 0, 1>  angle 60  orthographic }
+light  { location <-5, 8, -5> }
+solid floor { plane { size 12 } }
+solid step  { box { corner1 <0, 0, -1>  corner2 <1, 0.3, 1> } }
+model worm  { snake { length 2.5  radius 0.1 } }
+path p { pixels <60, 190> <150, 150> <230, 120> <290, 110> }
+path q { camera top  pixels <60, 100> <160, 130> <260, 110> }
+place worm along p { width 9 px  samples 64 9 }
+place worm along q { samples 64 9 }
+"""
+
+
+def _compiled(capsys, scene: Path, out: Path, *args: str) -> dict[str, bytes]:
+    code, _, err = run_cli(capsys, "compile", scene, "-o", out, *args)
+    assert code == 0, err
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.suffix in (".inc", ".pov")}
+
+
+def test_geometry_does_not_depend_on_the_render_size(capsys, tmp_path):
+    """Paths sketched in `pixels` (and a `px` width) of the scene's 320x240 image: the .inc
+    files, and the .pov, are the same bytes at 160x120, 320x240 and 1280x960."""
+    scene = tmp_path / "placed.place"
+    scene.write_text(PLACED)
+    sizes = [("--width", "160", "--height", "120"), (), ("--width", "1280", "--height", "960"),
+             ("--height", "960")]
+    sets = [_compiled(capsys, scene, tmp_path / f"out{i}", *size) for i, size in enumerate(sizes)]
+    assert sorted(sets[0]) == ["floor.inc", "placed.pov", "step.inc", "worm_along_p.inc",
+                               "worm_along_q.inc"]
+    for other in sets[1:]:
+        assert other == sets[0]
+
+
+def test_inc_files_do_not_depend_on_the_rendering_camera(capsys, tmp_path):
+    scene = tmp_path / "placed.place"
+    scene.write_text(PLACED)
+    front = _compiled(capsys, scene, tmp_path / "a")
+    top = _compiled(capsys, scene, tmp_path / "b", "--camera", "top")
+    assert {k: v for k, v in front.items() if k.endswith(".inc")} == {
+        k: v for k, v in top.items() if k.endswith(".inc")}
+    assert b"  orthographic\n" in top["placed.pov"] and b"orthographic" not in front["placed.pov"]
+
+
+@pytest.mark.povray
+def test_width_alone_keeps_the_aspect_ratio(scene, capsys, tmp_path):
+    from scenec.imagecmp import read_pixels
+
+    png = tmp_path / "w.png"
+    code, _, err = run_cli(capsys, "render", scene, "-o", png, "--outdir", tmp_path / "b",
+                           "--width", "80")
+    assert code == 0, err
+    assert "rendering 80x60" in err and read_pixels(png).shape == (60, 80, 3)
+    code, _, err = run_cli(capsys, "render", scene, "-o", png, "--outdir", tmp_path / "b",
+                           "--width", "80", "--height", "80")
+    assert code == 2 and "does not keep the scene's aspect ratio 4:3" in err

@@ -76,3 +76,15 @@ def test_export_obj_loads_back(scene, tmp_path, capsys):
     from scipy.spatial import cKDTree
 
     assert cKDTree(placed).query(exported)[0].max() < 1e-6  # OBJ keeps 8 decimals
+
+
+def test_preview_at_another_size_scales_the_overlays(scene, tmp_path, capsys):
+    """The scene is sketched at 160x120; a 320x240 preview draws the path at twice the pixels."""
+    png = tmp_path / "p.png"
+    code, _, err = run_cli(capsys, "preview", scene, "-o", png, "--width", "320")
+    assert code == 0, err
+    pixels = read_pixels(png)
+    assert pixels.shape == (240, 320, 3)
+    yellow = (pixels[..., 0] > 0.9) & (pixels[..., 1] > 0.8) & (pixels[..., 2] < 0.3)
+    assert yellow[202:206, 46:50].any()  # the first point, 15% / 85% of the image
+    assert not yellow[:80].any()

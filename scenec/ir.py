@@ -145,6 +145,7 @@ class Scene:
     camera_name: str = "default"
     raw: tuple[RawPov, ...] = ()
     background_loc: Loc | None = None
+    texture_locs: dict[str, Loc] = field(default_factory=dict)  # object name -> its `texture "..."`
 
     def sketch_camera(self, path: Path2D) -> Camera:
         """The camera `path` was sketched in (its rays place the models along it)."""

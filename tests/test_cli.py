@@ -131,14 +131,14 @@ def test_render_writes_png_of_requested_size(scene, capsys, tmp_path):
 
 
 @pytest.mark.povray
-def test_povray_error_in_a_texture_is_located_at_its_solid(scene, capsys, tmp_path):
-    """POV-Ray's error at a line of the generated .pov is reported at the solid whose raw
-    texture it is (exit 1: the scene's to fix), with the generated file and line as a note."""
+def test_povray_error_in_a_texture_is_located_at_its_string(scene, capsys, tmp_path):
+    """POV-Ray's error at a line of the generated .pov is reported at the solid's raw texture
+    string (exit 1: the scene's to fix), with the generated file and line as a note."""
     scene.write_text(SCENE.replace("<0.8, 0.8, 0.8>", "<0.8, 0.8, 0.8>\n  texture \"pigment { colr }\""))
     code, _, err = run_cli(capsys, "render", scene, "-o", tmp_path / "x.png", "--outdir", tmp_path / "b")
     assert code == 1, err
-    assert f"{scene}:5:1: error: povray: Parse Error:" in err and "colr" in err
-    assert "    solid floor { plane { size 10 } pigment <0.8, 0.8, 0.8>" in err
+    assert f"{scene}:6:11: error: povray: Parse Error:" in err and "colr" in err
+    assert '      texture "pigment { colr }" }\n' + " " * 14 + "^" + "~" * 17 + "\n" in err
     note = re.search(r"note: generated (\S+\.pov):(\d+)", err)
     assert note, err
     generated = Path(note[1]).read_text().splitlines()

@@ -139,7 +139,8 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str, light_text, vec
         "includes": [_Chunk(f'#include "{o.name}.inc"', locs[o.name][0],
                             locs[o.name][1].removesuffix("'s texture")) for o in objects if o.name in locs],
         "raw": [_raw_chunk(raw) for raw in scene.raw],
-        "objects": [_Chunk(object_text(o), *locs[o.name]) for o in objects if o.name in locs],
+        "objects": [_Chunk(object_text(o), *locs[o.name], _texture_at(scene, o.name))
+                    for o in objects if o.name in locs],
     }
     text, blocks = assemble(_template(), parts, scene, scene_file)
     files = {f"{o.name}.inc": SourceBlock(0, 0, locs[o.name][0],
@@ -148,6 +149,12 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str, light_text, vec
     files |= {raw.include: SourceBlock(0, 0, raw.loc, f"file `{raw.written}`", True)
               for raw in scene.raw if raw.include}
     return text, SourceMap(f"{scene.name}.pov", tuple(blocks), files)
+
+
+def _texture_at(scene: Scene, name: str) -> tuple[Loc, ...]:
+    """The object line's .place location when its texture is the user's text: that string."""
+    loc = scene.texture_locs.get(name)
+    return () if loc is None else (loc,)
 
 
 def _raw_chunk(raw) -> _Chunk:

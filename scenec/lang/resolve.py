@@ -126,6 +126,7 @@ class _Resolver:
         self.model_statements: dict[str, Statement] = {}
         self.animation: ir.Animation | None = None
         self.path_cameras: dict[str, tuple[str | None, Loc | None]] = {}
+        self.texture_locs: dict[str, Loc] = {}  # where each object's raw texture text is
 
     # ---- statements ---------------------------------------------------------------------
 
@@ -245,6 +246,7 @@ class _Resolver:
         values = schema.read_block(f"{kind} `{name}`", st.items, schema.APPEARANCE, self.out,
                                    st.loc, extra=schema.OBJECT_EXTRA)
         appearance = appearance_of(values, st.items, self.out)
+        self._texture_loc(name, st)
         mesh = self._shape(st, kind, appearance.smooth)
         matrix = self._transforms(st.items)
         if mesh is None or matrix is None or not claimed:
@@ -259,6 +261,15 @@ class _Resolver:
             self.solids[name] = ir.Solid(name, st.shape.kind, mesh, appearance, st.loc)
         else:
             self.models[name] = ir.Model(name, st.shape.kind, mesh, appearance, st.loc)
+
+    def _texture_loc(self, name: str, st: Statement, base: str | None = None) -> None:
+        """Remember where `name`'s `texture "..."` string is (or its model's, `base`), so a
+        POV-Ray error in that text is reported there."""
+        item = next((i for i in st.items if i.key == "texture" and i.values), None)
+        if item is not None:
+            self.texture_locs[name] = item.values[0].loc
+        elif base in self.texture_locs:
+            self.texture_locs[name] = self.texture_locs[base]
 
     def _plausible_mesh(self, mesh: Mesh, loc: Loc, what: str) -> bool:
         """A located error unless every vertex and normal is finite and the object's size is
@@ -453,7 +464,8 @@ class _Resolver:
             placements=tuple(placements), warnings=tuple(self.out.warnings),
             animation=self.animation,
             image_size=(int(w0), int(h0)), cameras=tuple(cameras), camera_name=render.name,
-            raw=tuple(self.raw), background_loc=self.background_loc)
+            raw=tuple(self.raw), background_loc=self.background_loc,
+            texture_locs=dict(self.texture_locs))
 
     def _camera(self, name: str, v: dict, st: Statement, width: int, height: int
                 ) -> ir.SceneCamera | None:
@@ -585,6 +597,7 @@ class _Resolver:
             used[base] = used.get(base, 0) + 1
             name = base if used[base] == 1 else f"{base}_{used[base]}"
             placement = read_placement(st, name, model, path, self.out)
+            self._texture_loc(name, st, base=mname)
             if (placement is not None and model is not None
                     and placement.appearance.smooth != model.appearance.smooth):
                 placement = replace(placement, model=replace(

@@ -122,3 +122,15 @@ def test_without_a_source_map_a_failure_is_povrays(tmp_path):
     _, result = _compile(tmp_path, text)
     with pytest.raises(PovrayError, match=r"s\.pov:\d+: povray: Parse Error"):
         render(result.pov, tmp_path / "x.png", 40, 30)
+
+
+def test_raw_textures_are_located_at_their_strings(tmp_path):
+    """A placement's texture is its own `texture` string, else its model's."""
+    path = tmp_path / "t.place"
+    path.write_text('camera { location <0, 2, -5> }\n'
+                    'model m { snake { } texture "pigment { rgb 1 }" }\n'
+                    'path p { pixels <1, 1> <50, 60> }\npath q { pixels <1, 1> <50, 60> }\n'
+                    'place m along p { }\nplace m along q { texture "pigment { rgb 0 }" }\n')
+    locs = load_scene(path).texture_locs
+    assert {k: (v.line, v.col) for k, v in locs.items()} == {
+        "m": (2, 29), "m_along_p": (2, 29), "m_along_q": (6, 27)}

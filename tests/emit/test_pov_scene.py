@@ -134,3 +134,19 @@ def test_raw_textures_are_located_at_their_strings(tmp_path):
     locs = load_scene(path).texture_locs
     assert {k: (v.line, v.col) for k, v in locs.items()} == {
         "m": (2, 29), "m_along_p": (2, 29), "m_along_q": (6, 27)}
+
+
+@pytest.mark.povray
+def test_radiosity_fog_and_area_lights_pass_through_without_warnings(tmp_path):
+    """What issue 12 asked to reach: a second global_settings (POV-Ray merges it with the
+    template's), radiosity, fog and an area light, parsed by POV-Ray with no warning."""
+    text = SCENE.split("pov ")[0] + (
+        'pov "global_settings { radiosity { count 20 recursion_limit 1 } }"\n'
+        'pov "fog { distance 20 color rgb <0.7, 0.7, 0.8> }"\n'
+        'pov "light_source { <2, 6, -3> color rgb 1 area_light <1, 0, 0>, <0, 0, 1>, 3, 3"\n'
+        '    "  adaptive 1 circular orient }"\n')
+    _, result = _compile(tmp_path, text)
+    pov = result.pov.read_text()
+    assert "radiosity { count 20" in pov and "area_light <1, 0, 0>" in pov
+    rendered = render(result.pov, tmp_path / "x.png", 24, 18, sources=result.sources)
+    assert rendered.warnings == ()

@@ -117,6 +117,7 @@ class RawPov:
     include: str = ""
     data: bytes = b""
     written: str = ""  # the pov_include path as the scene wrote it
+    open_braces: int = 0  # `{` minus `}` outside SDL strings and comments (0 when balanced)
 
 
 @dataclass(frozen=True)

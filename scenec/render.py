@@ -98,6 +98,12 @@ def _mapped(message: PovMessage, sources, pov: Path) -> tuple[Diagnostic, bool] 
     if found is None:
         return None
     block, loc = found
+    culprit = None if message.is_warning else sources.culprit(block)
+    if culprit is not None:  # an unclosed `{` of the user's, noticed in scenec's text after it
+        hint = (f"the {culprit.what} leaves {culprit.open_braces} `{{` open, so POV-Ray read on "
+                f"into the {block.what}; close it")
+        note = f"POV-Ray stopped at generated {_shown(pov)}:{message.line}"
+        return Diagnostic(culprit.loc, f"povray: {message.text}", hint, "error", note), True
     name = posixpath.basename(message.file)
     shown = f"{_shown(pov.parent / name)}:{message.line}"
     if name == sources.pov:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 import posixpath
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 
 from .. import __version__
@@ -36,6 +36,8 @@ class SourceBlock:
     what: str
     raw: bool = False
     line_locs: tuple[Loc, ...] = ()
+    open_braces: int = 0  # the user's text leaves this many blocks open
+    file: str = ""  # the file an `#include` block includes
 
     def loc_of(self, line: int) -> Loc:
         """The .place location of generated line `line` (inside this block)."""
@@ -46,11 +48,15 @@ class SourceBlock:
 @dataclass(frozen=True)
 class SourceMap:
     """Where the lines of a compiled scene's files came from: `pov` is the .pov's file name;
-    `files` maps every other file it includes (by name) to the statement that produced it."""
+    `blocks` in the order of their lines."""
 
     pov: str
     blocks: tuple[SourceBlock, ...] = ()
-    files: dict[str, SourceBlock] = field(default_factory=dict)
+
+    @property
+    def files(self) -> dict[str, SourceBlock]:
+        """Every file the .pov includes, by name, with its `#include` block."""
+        return {b.file: b for b in self.blocks if b.file}
 
     def locate(self, file: str, line: int) -> tuple[SourceBlock, Loc] | None:
         """(block, .place location) of line `line` of `file` (a name POV-Ray printed), or None
@@ -64,6 +70,12 @@ class SourceMap:
         block = self.files.get(name)
         return None if block is None else (block, block.loc)
 
+    def culprit(self, block: SourceBlock) -> SourceBlock | None:
+        """The user's text before `block` that leaves a `{` open: POV-Ray reports the missing
+        `}` only where the next text fails to fit, in whatever comes after it."""
+        before = [b for b in self.blocks if b.raw and b.open_braces > 0 and b.last < block.first]
+        return before[-1] if before else None
+
 
 @dataclass(frozen=True)
 class _Chunk:
@@ -72,6 +84,8 @@ class _Chunk:
     what: str
     raw: bool = False
     line_locs: tuple[Loc, ...] = ()
+    open_braces: int = 0
+    file: str = ""
 
 
 def source_name(loc: Loc, scene: Scene, scene_file: str) -> str:
@@ -105,7 +119,7 @@ def assemble(template: str, parts: dict[str, list[_Chunk]], scene: Scene, scene_
                 text = f"// {source_name(chunk.loc, scene, scene_file)}:{chunk.loc.line}\n{text}"
                 n = text.count("\n") + 1
                 blocks.append(SourceBlock(line, line + n - 1, chunk.loc, chunk.what, chunk.raw,
-                                          chunk.line_locs))
+                                          chunk.line_locs, chunk.open_braces, chunk.file))
             line += text.count("\n") + 1
             texts.append(text)
         if texts:
@@ -137,18 +151,14 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str, light_text, vec
         "background": [_Chunk(f"background {{ color rgb {vec(scene.background)} }}",
                               scene.background_loc, "background")],
         "includes": [_Chunk(f'#include "{o.name}.inc"', locs[o.name][0],
-                            locs[o.name][1].removesuffix("'s texture")) for o in objects if o.name in locs],
+                            locs[o.name][1].removesuffix("'s texture"), file=f"{o.name}.inc")
+                     for o in objects if o.name in locs],
         "raw": [_raw_chunk(raw) for raw in scene.raw],
         "objects": [_Chunk(object_text(o), *locs[o.name], _texture_at(scene, o.name))
                     for o in objects if o.name in locs],
     }
     text, blocks = assemble(_template(), parts, scene, scene_file)
-    files = {f"{o.name}.inc": SourceBlock(0, 0, locs[o.name][0],
-                                          locs[o.name][1].removesuffix("'s texture"))
-             for o in objects if o.name in locs}
-    files |= {raw.include: SourceBlock(0, 0, raw.loc, f"file `{raw.written}`", True)
-              for raw in scene.raw if raw.include}
-    return text, SourceMap(f"{scene.name}.pov", tuple(blocks), files)
+    return text, SourceMap(f"{scene.name}.pov", tuple(blocks))
 
 
 def _texture_at(scene: Scene, name: str) -> tuple[Loc, ...]:
@@ -159,5 +169,6 @@ def _texture_at(scene: Scene, name: str) -> tuple[Loc, ...]:
 
 def _raw_chunk(raw) -> _Chunk:
     if raw.include:
-        return _Chunk(f'#include "{raw.include}"', raw.loc, f"pov_include `{raw.include}`", True)
-    return _Chunk(raw.text, raw.loc, "`pov` text", True, raw.line_locs)
+        return _Chunk(f'#include "{raw.include}"', raw.loc, f"file `{raw.written}`", True,
+                      open_braces=raw.open_braces, file=raw.include)
+    return _Chunk(raw.text, raw.loc, "`pov` text", True, raw.line_locs, raw.open_braces)

@@ -91,6 +91,15 @@ def resolve(sf: SceneFile, overrides: Overrides = Overrides()) -> ir.Scene:
     return r.finish(overrides)
 
 
+_SDL_HIDDEN = re.compile(r'"([^"\\\n]|\\.)*"|//[^\n]*|/\*.*?\*/', re.S)
+
+
+def open_braces(sdl: str) -> int:
+    """`{` minus `}` in POV-Ray text, outside its strings and comments."""
+    bare = _SDL_HIDDEN.sub(" ", sdl)
+    return bare.count("{") - bare.count("}")
+
+
 def _short(text: str, n: int = 40) -> str:
     return text if len(text) <= n else text[:n] + "..."
 
@@ -180,7 +189,18 @@ class _Resolver:
         if "\0" in text:
             self.out.error(st.loc, "`pov` text contains a NUL character")
             return
-        self.raw.append(ir.RawPov(st.loc, text=text, line_locs=tuple(v.loc for v in st.strings)))
+        raw = ir.RawPov(st.loc, text=text, line_locs=tuple(v.loc for v in st.strings),
+                        open_braces=open_braces(text))
+        self._warn_unbalanced(raw, "the `pov` text")
+        self.raw.append(raw)
+
+    def _warn_unbalanced(self, raw: ir.RawPov, what: str) -> None:
+        """POV-Ray notices an unclosed `{` only at the text after it, which scenec wrote."""
+        n = raw.open_braces
+        if n:
+            more, fewer = ("`{`", "`}`") if n > 0 else ("`}`", "`{`")
+            self.out.warn(raw.loc, f"{what} has {abs(n)} more {more} than {fewer}",
+                          "POV-Ray reads it as written; an unclosed block swallows what follows")
 
     def st_pov_include(self, st: Statement) -> None:
         val = st.value
@@ -200,7 +220,10 @@ class _Resolver:
             self.out.error(val.loc, f"cannot read `{_short(val.value)}`: {why}",
                            "pov_include paths are relative to the scene file")
             return
-        self.raw.append(ir.RawPov(st.loc, include=name, data=data, written=val.value))
+        raw = ir.RawPov(st.loc, include=name, data=data, written=val.value,
+                        open_braces=open_braces(data.decode("utf-8", "replace")))
+        self._warn_unbalanced(raw, f"`{_short(val.value)}`")
+        self.raw.append(raw)
 
     def st_light(self, st: Statement) -> None:
         v = schema.read_block("light", st.items, schema.LIGHT, self.out, st.loc)

@@ -42,7 +42,7 @@ def test_every_block_follows_a_comment_naming_its_line(tmp_path):
     source = SCENE.splitlines()
     words = {"camera": "camera", "light": "light", "background": "background",
              "solid `floor`": "solid floor", "solid `ball`'s texture": "solid ball",
-             "solid `ball`": "solid ball", "`pov` text": "pov", "pov_include `extra.inc`": "pov_include"}
+             "solid `ball`": "solid ball", "`pov` text": "pov", "file `extra.inc`": "pov_include"}
     seen = set()
     for block in result.sources.blocks:
         marker = re.fullmatch(r"// s\.place:(\d+)", lines[block.first - 1])
@@ -150,3 +150,25 @@ def test_radiosity_fog_and_area_lights_pass_through_without_warnings(tmp_path):
     assert "radiosity { count 20" in pov and "area_light <1, 0, 0>" in pov
     rendered = render(result.pov, tmp_path / "x.png", 24, 18, sources=result.sources)
     assert rendered.warnings == ()
+
+
+def test_open_braces_ignore_strings_and_comments():
+    from scenec.lang.resolve import open_braces
+
+    assert open_braces('sphere { 0, 1 } #debug "{{" // {\n/* { */') == 0
+    assert open_braces("light_source { <0, 1, 0> color rgb 1") == 1
+    assert open_braces("}") == -1
+
+
+@pytest.mark.povray
+def test_an_unclosed_brace_in_pov_text_is_blamed_not_the_text_after_it(tmp_path):
+    """POV-Ray notices the missing `}` only in the object line scenec wrote after it: the
+    error goes to the `pov` text that left the block open (warned about when compiling)."""
+    text = SCENE.replace('"global_settings { max_trace_level 6 }"', '"sphere { 0, 1 pigment { rgb 1 }"')
+    scene, result = _compile(tmp_path, text)
+    assert any("has 1 more `{` than `}`" in w.message for w in scene.warnings)
+    with pytest.raises(SceneError) as caught:
+        render(result.pov, tmp_path / "x.png", 40, 30, sources=result.sources)
+    (d, *_) = caught.value.diagnostics
+    assert (d.loc.line, d.loc.col) == (6, 1) and "leaves 1 `{` open" in d.hint
+    assert d.note.startswith("POV-Ray stopped at generated")

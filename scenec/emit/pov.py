@@ -170,7 +170,7 @@ def object_text(obj: EmitObject) -> str:
 def scene_pov_and_sources(scene: Scene, objects: list[EmitObject], scene_file: str):
     """(the text of `NAME.pov`, its pov_scene.SourceMap): camera, lights, background,
     includes, the scene's `pov` text, objects, each block after a `// FILE.place:LINE` comment."""
-    return scene_pov_text(scene, objects, scene_file, light_text, vec, object_text)
+    return scene_pov_text(scene, objects, scene_file)
 
 
 def scene_pov(scene: Scene, objects: list[EmitObject], scene_file: str) -> str:

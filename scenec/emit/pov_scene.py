@@ -128,10 +128,12 @@ def assemble(template: str, parts: dict[str, list[_Chunk]], scene: Scene, scene_
     return "".join(out), blocks
 
 
-def scene_pov_text(scene: Scene, objects: list, scene_file: str, light_text, vec, object_text
-                   ) -> tuple[str, SourceMap]:
-    """The .pov's text and its SourceMap. `objects` are emit.pov.EmitObjects; the three
-    functions write a light, a vector and an object line (emit.pov owns those formats)."""
+def scene_pov_text(scene: Scene, objects: list, scene_file: str) -> tuple[str, SourceMap]:
+    """The .pov's text and its SourceMap. `objects` are emit.pov.EmitObjects; emit.pov owns
+    the formats of a light, a vector and an object line."""
+    from .pov import light_text, object_text, vec  # pov imports this module
+    from .pov_camera import pov_camera
+
     locs = {s.name: (s.loc, f"solid `{s.name}`", s.appearance.texture is not None)
             for s in scene.solids}
     locs |= {p.name: (p.loc, f"placement `{p.name}`", p.appearance.texture is not None)
@@ -139,7 +141,6 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str, light_text, vec
     locs = {name: (loc, what + ("'s texture" if raw else ""), raw)
             for name, (loc, what, raw) in locs.items()}
     camera_what = f"camera `{scene.camera_name}`" if len(scene.cameras) > 1 else "camera"
-    from .pov_camera import pov_camera
 
     w, h = scene.image_size
     header = (f"scenec {__version__}: scene `{scene.name}` from {scene_file}, image {w}x{h}, "

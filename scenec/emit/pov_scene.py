@@ -134,12 +134,19 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str) -> tuple[str, S
     from .pov import light_text, object_text, vec  # pov imports this module
     from .pov_camera import pov_camera
 
-    locs = {s.name: (s.loc, f"solid `{s.name}`", s.appearance.texture is not None)
-            for s in scene.solids}
-    locs |= {p.name: (p.loc, f"placement `{p.name}`", p.appearance.texture is not None)
-             for p in scene.placements}
-    locs = {name: (loc, what + ("'s texture" if raw else ""), raw)
-            for name, (loc, what, raw) in locs.items()}
+    origin = {s.name: (s.loc, f"solid `{s.name}`") for s in scene.solids}
+    origin |= {p.name: (p.loc, f"placement `{p.name}`") for p in scene.placements}
+
+    def include(o) -> _Chunk:
+        loc, what = origin.get(o.name, (None, f"object `{o.name}`"))
+        return _Chunk(f'#include "{o.name}.inc"', loc, what, file=f"{o.name}.inc")
+
+    def placed(o) -> _Chunk:
+        loc, what = origin.get(o.name, (None, f"object `{o.name}`"))
+        if o.appearance.texture is None:
+            return _Chunk(object_text(o), loc, what)
+        return _Chunk(object_text(o), loc, f"{what}'s texture", True, _texture_at(scene, o.name))
+
     camera_what = f"camera `{scene.camera_name}`" if len(scene.cameras) > 1 else "camera"
 
     w, h = scene.image_size
@@ -151,12 +158,9 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str) -> tuple[str, S
         "lights": [_Chunk(light_text(light), light.loc, "light") for light in scene.lights],
         "background": [_Chunk(f"background {{ color rgb {vec(scene.background)} }}",
                               scene.background_loc, "background")],
-        "includes": [_Chunk(f'#include "{o.name}.inc"', locs[o.name][0],
-                            locs[o.name][1].removesuffix("'s texture"), file=f"{o.name}.inc")
-                     for o in objects if o.name in locs],
+        "includes": [include(o) for o in objects],
         "raw": [_raw_chunk(raw) for raw in scene.raw],
-        "objects": [_Chunk(object_text(o), *locs[o.name], _texture_at(scene, o.name))
-                    for o in objects if o.name in locs],
+        "objects": [placed(o) for o in objects],
     }
     text, blocks = assemble(_template(), parts, scene, scene_file)
     return text, SourceMap(f"{scene.name}.pov", tuple(blocks))

@@ -262,7 +262,8 @@ def _join_enum_words(items: tuple[Item, ...], keys: Mapping[str, Key]) -> tuple[
             continue
         key = keys.get(item.key)
         nxt = items[i + 1] if i + 1 < len(items) else None
-        if (key is not None and key.kind in ("enum", "crease", "name") and not item.values and item.block is None
+        if (key is not None and key.kind in ("enum", "crease", "name") and not item.values
+                and item.block is None
                 and nxt is not None and not nxt.values and nxt.block is None and nxt.key not in keys):
             out.append(Item(item.key, item.loc, (Value("word", nxt.key, nxt.loc),)))
             skip = True

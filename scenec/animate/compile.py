@@ -70,13 +70,14 @@ def place_frames(scene: Scene, progress: Progress | None = None):
         for i, placement in enumerate(scene.placements):
             if not moves[i]:
                 if static[i] is None:
-                    static[i] = place_one(scene.camera, raycaster, placement, out)
+                    static[i] = place_one(scene.sketch_camera(placement.path), raycaster, placement, out)
                 placed = static[i]
             else:
                 key = frame_key(scene, i, k)
                 if key not in done:
                     here = Collector()
-                    done[key] = place_one(scene.camera, raycaster, at_frame(placement, k), here)
+                    done[key] = place_one(scene.sketch_camera(placement.path), raycaster,
+                                         at_frame(placement, k), here)
                     framed += [(k, w) for w in here.warnings]
                 placed = done[key]
                 frames[i].append(placed)

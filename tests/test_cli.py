@@ -253,3 +253,16 @@ def test_width_alone_keeps_the_aspect_ratio(scene, capsys, tmp_path):
     code, _, err = run_cli(capsys, "render", scene, "-o", png, "--outdir", tmp_path / "b",
                            "--width", "80", "--height", "80")
     assert code == 2 and "does not keep the scene's aspect ratio 4:3" in err
+
+
+def test_an_animation_places_paths_through_their_own_camera(capsys, tmp_path):
+    """Frames are placed like a still scene: the .inc files do not depend on which camera
+    renders (an animation once placed every path through the rendering camera)."""
+    scene = tmp_path / "placed.place"
+    scene.write_text(PLACED.replace("image ", "animate { frames 2 }\nimage ", 1)
+                     .replace("place worm along p { width 9 px  samples 64 9 }\n", ""))
+    front = _compiled(capsys, scene, tmp_path / "a")
+    top = _compiled(capsys, scene, tmp_path / "b", "--camera", "top")
+    assert "worm_along_q.inc" in front
+    assert {k: v for k, v in front.items() if k.endswith(".inc")} == {
+        k: v for k, v in top.items() if k.endswith(".inc")}

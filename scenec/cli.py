@@ -16,6 +16,7 @@ import warnings
 from pathlib import Path
 
 from . import __version__
+from .progress import Console
 
 EXIT_OK, EXIT_SCENE, EXIT_USAGE, EXIT_POVRAY, EXIT_INTERNAL = 0, 1, 2, 3, 70
 
@@ -77,7 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
                        "the same aspect ratio as `image`)")
         p.add_argument("--camera", metavar="NAME", help="render from this camera (default: the "
                        "scene's first); paths keep the camera they were sketched in")
-        p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+        talk = p.add_mutually_exclusive_group()
+        talk.add_argument("--quiet", "-q", action="store_true",
+                          help="print only errors (no progress, result lines or warnings; "
+                               "report.json still lists the warnings)")
+        talk.add_argument("--verbose", "-v", action="store_true",
+                          help="also print each stage's seconds")
         p.add_argument("--memory", type=_memory, metavar="SIZE",
                        help="refuse scenes estimated to need more memory than this (default 4G)")
         return p
@@ -112,18 +118,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _say(args, text: str) -> None:
-    if not args.quiet:
-        print(text, file=sys.stderr)
+    """News on stderr: progress and timings (not with --quiet)."""
+    args.console.message(text)
+
+
+def _result(args, text: str) -> None:
+    """The line naming what a command wrote, on stdout (not with --quiet)."""
+    if not args.console.quiet:
+        args.console.close()
+        print(text, flush=True)
+
+
+def _warn(args, warnings) -> None:
+    for warning in warnings:
+        args.console.warning(warning if isinstance(warning, str) else warning.format())
 
 
 def _load(args):
     from .lang.resolve import Overrides, load_scene
 
     if args.scene.suffix != ".place":
-        _say(args, f"scenec: warning: {args.scene} does not end in .place")
+        _warn(args, [f"scenec: warning: {args.scene} does not end in .place"])
+    start = time.perf_counter()
     scene = load_scene(args.scene, Overrides(args.width, args.height, args.memory, args.camera))
-    for warning in scene.warnings:
-        print(warning.format(), file=sys.stderr)
+    args.console.timing("load (parse, resolve, build shapes)", time.perf_counter() - start)
+    _warn(args, scene.warnings)
     return scene
 
 
@@ -131,10 +150,9 @@ def _compile(args, scene, outdir: Path):
     from .compile import compile_scene
 
     start = time.perf_counter()
-    result = compile_scene(scene, outdir, _display(args.scene), progress=lambda m: _say(args, m),
+    result = compile_scene(scene, outdir, _display(args.scene), progress=args.console,
                            export_ffd=getattr(args, "export_ffd", False))
-    for warning in result.warnings:
-        print(warning.format(), file=sys.stderr)
+    _warn(args, result.warnings)
     n_inc = sum(1 for f in result.files if f.suffix == ".inc")
     _say(args, f"scenec: wrote {result.pov}, {n_inc} include file(s) and report.json "
                f"in {time.perf_counter() - start:.2f} s")
@@ -144,9 +162,8 @@ def _compile(args, scene, outdir: Path):
 def _placed(args, scene):
     from .place.stage import run_placements
 
-    placed, warnings = run_placements(scene, progress=lambda m: _say(args, m))
-    for warning in warnings:
-        print(warning.format(), file=sys.stderr)
+    placed, warnings = run_placements(scene, progress=args.console)
+    _warn(args, warnings)
     return placed
 
 
@@ -156,7 +173,7 @@ def preview(args, scene, outdir: Path) -> int:
     png = args.output or outdir / f"{scene.name}.preview.png"
     png.parent.mkdir(parents=True, exist_ok=True)
     write_png(png, preview_image(scene, _placed(args, scene) if scene.placements else []))
-    print(f"scenec: preview {png}")
+    _result(args, f"scenec: preview {png}")
     return EXIT_OK
 
 
@@ -166,12 +183,12 @@ def export(args, scene, outdir: Path) -> int:
 
     placed = _placed(args, scene) if scene.placements else []
     if not placed:
-        print("scenec: the scene has no placements to export", file=sys.stderr)
+        args.console.error("scenec: error: the scene has no placements to export")
         return EXIT_SCENE
     files = export_files(placed, outdir, args.format)
     write_all(files)
     for path in sorted(files):
-        print(f"scenec: wrote {path}")
+        _result(args, f"scenec: wrote {path}")
     return EXIT_OK
 
 
@@ -286,10 +303,11 @@ def run(args) -> int:
     start = time.perf_counter()
     _say(args, f"scenec: rendering {scene.width}x{scene.height} with povray ...")
     rendered = render(result.pov, png, scene.width, scene.height, antialias=not args.no_antialias,
-                      sources=result.sources)
-    for message in rendered.warnings:
-        print(message, file=sys.stderr)
-    print(f"scenec: rendered {png} in {time.perf_counter() - start:.1f} s")
+                      sources=result.sources, progress=args.console)
+    seconds = time.perf_counter() - start
+    args.console.timing("render (POV-Ray)", seconds)
+    _warn(args, rendered.warnings)
+    _result(args, f"scenec: rendered {png} in {seconds:.1f} s")
     return EXIT_OK
 
 
@@ -300,33 +318,39 @@ def main(argv: list[str] | None = None) -> int:
     from .lang.resolve import OverrideError
     from .render import PovrayError
 
+    # stderr: bars (a terminal only), news and warnings unless -q, stage seconds with -v
+    console = args.console = Console(sys.stderr, quiet=getattr(args, "quiet", False),
+                                     verbose=getattr(args, "verbose", False))
     try:
         with warnings.catch_warnings():
             if not args.traceback:  # library warnings are not the user's business (issue 13)
                 warnings.simplefilter("ignore")
             return run(args)
     except OutputError as exc:
-        print(f"scenec: error: {exc}", file=sys.stderr)
+        console.error(f"scenec: error: {exc}")
         return EXIT_SCENE
     except OverrideError as exc:
         print(f"scenec: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except SceneError as exc:
-        print(exc.format(), file=sys.stderr)
+        console.error(exc.format())
         return EXIT_SCENE
     except PovrayError as exc:
-        print(f"scenec: {exc}", file=sys.stderr)
+        console.error(f"scenec: {exc}")
         return EXIT_POVRAY
     except KeyboardInterrupt:
-        print("scenec: interrupted", file=sys.stderr)
+        console.error("scenec: interrupted")
         return 130
     except Exception as exc:  # the one place that turns a bug into exit 70
+        console.close()
         if getattr(args, "traceback", False):
             traceback.print_exc()
         else:
             print(f"scenec: internal error: {type(exc).__name__}: {exc} (rerun with --traceback)",
                   file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        console.close()
 
 
 if __name__ == "__main__":

@@ -14,8 +14,7 @@ import numpy as np
 from .emit.files import write_set
 from .emit.pov import EmitObject, scene_files, scene_pov_and_sources
 from .ir import Scene
-
-Progress = Callable[[str], None]
+from .progress import Progress, as_progress
 
 
 @dataclass
@@ -72,22 +71,28 @@ def ffd_npz(placed) -> bytes:
 
 
 def compile_scene(scene: Scene, outdir: Path, scene_file: str,
-                  progress: Progress | None = None, export_ffd: bool = False) -> CompileResult:
+                  progress: Progress | Callable[[str], None] | None = None,
+                  export_ffd: bool = False) -> CompileResult:
     """Build every object and write the scene's files atomically (all or none); an animated
-    scene writes its frames too (animate/compile.py)."""
+    scene writes its frames too (animate/compile.py).
+    progress: a Progress (scenec/progress.py), a callable taking a message, or None."""
     if scene.animation is not None:
         from .animate.compile import compile_animation
 
         return compile_animation(scene, outdir, scene_file, progress)
+    progress = as_progress(progress)
     start = time.perf_counter()
     placed, warnings = [], []
     if scene.placements:
         from .place.stage import run_placements
 
         placed, warnings = run_placements(scene, progress)
+    clock = time.perf_counter()
     check_emittable(scene, placed)
     objects = emit_objects(scene, scene_file, placed)
-    files: dict[Path, str | bytes] = dict(scene_files(scene, objects, outdir, scene_file))
+    with progress.task("emit", total=len(objects), unit="file") as task:
+        files: dict[Path, str | bytes] = dict(scene_files(scene, objects, outdir, scene_file,
+                                                          tick=task.advance))
     report = {
         "scene": scene_file, "seconds": round(time.perf_counter() - start, 4),
         "placements": {p.placement.name: p.report for p in placed},
@@ -96,7 +101,10 @@ def compile_scene(scene: Scene, outdir: Path, scene_file: str,
     if export_ffd:
         for p in placed:
             files[outdir / f"{p.placement.name}.ffd.npz"] = ffd_npz(p)
+    progress.timing("emit (mesh2 text)", round(time.perf_counter() - clock, 4))
+    clock = time.perf_counter()
     write_set(outdir, files)
+    progress.timing("write files", round(time.perf_counter() - clock, 4))
     pov = outdir / f"{scene.name}.pov"
     sources = scene_pov_and_sources(scene, objects, scene_file)[1]
     return CompileResult(pov, sorted(files), report, placed, warnings, sources)

@@ -11,11 +11,13 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 from .emit.files import usual_mode
 from .lang.errors import Diagnostic, SceneError
+from .progress import NULL, Progress
 
 # One render thread: POV-Ray's output is pixel-deterministic with +WT1 (DESIGN.md). Antialiasing
 # uses the non-jittered adaptive method, so it is deterministic too.
@@ -41,10 +43,12 @@ def povray_executable() -> str:
     return exe
 
 
-def povray_command(pov: Path, png: Path, width: int, height: int, antialias: bool = True) -> list[str]:
-    """The exact command line: PNG output, no display, one thread, no jitter."""
+def povray_command(pov: Path, png: Path, width: int, height: int, antialias: bool = True,
+                   verbose: bool = False) -> list[str]:
+    """The exact command line: PNG output, no display, one thread, no jitter; `verbose` (+V)
+    adds only POV-Ray's "Rendered N of M pixels" lines, which follow_povray reads."""
     cmd = [povray_executable(), f"+I{pov.name}", f"+O{png}", f"+W{width}", f"+H{height}",
-           "+FN", "-D", "-V", "-P", f"+WT{THREADS}", f"+L{pov.parent}"]
+           "+FN", "-D", "+V" if verbose else "-V", "-P", f"+WT{THREADS}", f"+L{pov.parent}"]
     cmd += list(ANTIALIAS) if antialias else ["-A"]
     return cmd
 
@@ -161,14 +165,54 @@ def _alive(pid: int) -> bool:
     return True
 
 
+_RENDERED = re.compile(rb"Rendered (\d+) of (\d+) pixels")
+
+
+def follow_povray(cmd: list[str], cwd: Path, timeout: float | None,
+                  pixels=None) -> tuple[int, str, bool]:
+    """Run povray, reading its output as it comes: (exit code, all its output, timed out).
+    pixels(done, total) is called on each of its "Rendered N of M pixels" status lines."""
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            preexec_fn=_die_with_parent(os.getpid()))
+    expired = threading.Event()
+
+    def expire() -> None:
+        expired.set()
+        proc.kill()
+
+    timer = threading.Timer(timeout, expire) if timeout is not None else None
+    if timer:
+        timer.start()
+    chunks: list[bytes] = []
+    carry = b""
+    try:
+        while chunk := proc.stdout.read1(65536):
+            chunks.append(chunk)
+            if pixels is not None:
+                found = _RENDERED.findall(carry + chunk)
+                carry = (carry + chunk)[-64:]  # a status line split between two reads
+                if found:
+                    pixels(int(found[-1][0]), int(found[-1][1]))
+        code = proc.wait()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+    finally:
+        if timer:
+            timer.cancel()
+        proc.stdout.close()
+    return code, b"".join(chunks).decode(errors="replace"), expired.is_set()
+
+
 def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True,
-           timeout: float | None = None, sources=None) -> RenderResult:
+           timeout: float | None = None, sources=None, progress: Progress = NULL) -> RenderResult:
     """Render `pov` to `png` atomically (POV-Ray writes a temp file that replaces `png`).
 
     `sources` (emit.pov_scene.SourceMap, from the compile) maps POV-Ray's messages back to
     the .place lines: an error in the user's own SDL (`pov`, `pov_include`, `texture "..."`)
     is raised as a SceneError at that line, any other failure as a PovrayError; warnings come
-    back located too."""
+    back located too. progress: a task "render" counts the pixels as POV-Ray reports them."""
     pov = Path(pov).absolute()  # not resolved: messages name build/NAME, not the set behind it
     png = Path(png).absolute()
     png.parent.mkdir(parents=True, exist_ok=True)
@@ -177,17 +221,22 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
     os.close(fd)
     usual_mode(tmp)
     try:
-        cmd = povray_command(pov, Path(tmp), width, height, antialias)
-        try:
-            proc = subprocess.run(cmd, cwd=pov.parent, capture_output=True, text=True,
-                                  timeout=timeout, errors="replace",
-                                  preexec_fn=_die_with_parent(os.getpid()))
-        except subprocess.TimeoutExpired:
-            raise PovrayError(f"povray took longer than {timeout:g} s on {pov}") from None
-        output = proc.stdout + proc.stderr
+        following = progress is not NULL
+        cmd = povray_command(pov, Path(tmp), width, height, antialias, verbose=following)
+        with progress.task(f"render {width}x{height}", total=width * height, unit="px") as task:
+            shown = [0]
+
+            def pixels(done: int, total: int) -> None:
+                task.advance(done - shown[0])
+                shown[0] = done
+
+            returncode, output, expired = follow_povray(cmd, pov.parent, timeout,
+                                                        pixels if following else None)
+        if expired:
+            raise PovrayError(f"povray took longer than {timeout:g} s on {pov}")
         messages = parse_messages(output)
         mapped = [_mapped(m, sources, pov) for m in messages]
-        if proc.returncode != 0 or os.path.getsize(tmp) == 0:
+        if returncode != 0 or os.path.getsize(tmp) == 0:
             errors = [found for m, found in zip(messages, mapped, strict=True)
                       if found is not None and not m.is_warning]
             if any(raw for _, raw in errors):
@@ -195,7 +244,7 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
             tail = output.strip().splitlines()[-1:]
             detail = "\n".join([found[0].format() if found else str(m)
                                 for m, found in zip(messages, mapped, strict=True)] or tail)
-            raise PovrayError(f"povray failed on {_shown(pov)} (exit {proc.returncode}):\n{detail}")
+            raise PovrayError(f"povray failed on {_shown(pov)} (exit {returncode}):\n{detail}")
         os.replace(tmp, png)
         tmp = None
         return RenderResult(png, tuple(found[0].format() if found else str(m)

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import io
+import json
 import os
 import re
+import sys
 from pathlib import Path
 
 import pytest
 
 import scenec
 from scenec import cli
+from scenec.progress import Progress, Task
 from tests.helpers import files_under, run_cli
 
 SCENE = """
@@ -266,3 +270,186 @@ def test_an_animation_places_paths_through_their_own_camera(capsys, tmp_path):
     assert "worm_along_q.inc" in front
     assert {k: v for k, v in front.items() if k.endswith(".inc")} == {
         k: v for k, v in top.items() if k.endswith(".inc")}
+
+
+# --- progress, --verbose, --quiet (issue 12) ---------------------------------------------------
+
+SNAKE = """
+image  { width 160 height 120 }
+camera { location <-3, 3, -5>  look_at <1, 0, 0>  angle 55 }
+light  { location <-5, 8, -5> }
+solid floor { plane { size 20 } }
+model snake { snake { length 2  radius 0.1  rings 32  segments 8 } }
+path  crawl { fractions <0.2, 0.7> <0.5, 0.6> <0.8, 0.65> }
+place snake along crawl { samples 48 5 }
+"""
+
+BAR_MARKS = ("\r", "%|", "█", "stage/s", "\x1b[")
+
+
+@pytest.fixture
+def placed_scene(tmp_path) -> Path:
+    path = tmp_path / "snake.place"
+    path.write_text(SNAKE)
+    return path
+
+
+class _Terminal(io.StringIO):
+    """A stderr that says it is a terminal, as a user's is."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_no_bar_when_stderr_is_not_a_terminal(placed_scene, capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr("scenec.progress.DELAY", 0.0)  # a bar would show at once on a terminal
+    code, out, err = run_cli(capsys, "compile", placed_scene, "-o", tmp_path / "out")
+    assert code == 0, err
+    assert "scenec: placing snake_along_crawl (1/1)" in err
+    for mark in BAR_MARKS:
+        assert mark not in err + out, repr(mark)
+
+
+def test_a_terminal_gets_a_bar_per_stage(placed_scene, tmp_path, monkeypatch):
+    monkeypatch.setattr("scenec.progress.DELAY", 0.0)
+    monkeypatch.setattr("scenec.progress.REDRAW", 0.0)  # every step drawn
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert cli.main(["compile", str(placed_scene), "-o", str(tmp_path / "out")]) == 0
+    err = terminal.getvalue()
+    # the placement's bar counts its stages, names the one running and ends full
+    assert re.search(r"place snake_along_crawl: +\d+%\|.*\| 1/1[01] \[.*stage/s, contact\]", err), err
+    assert re.search(r"place snake_along_crawl: 100%\|.*\| 1[01]/1[01] ", err)
+    assert re.search(r"  clearance: +\d+%\|", err) and re.search(r"emit: 100%\|.*\| 2/2 ", err)
+    assert "scenec: placing snake_along_crawl (1/1)\n" in err  # a message is a line of its own
+    assert err.endswith("report.json in " + err.rsplit("report.json in ", 1)[1])  # bars cleared first
+
+
+def test_a_bar_waits_a_second(placed_scene, tmp_path, monkeypatch):
+    """Work under the delay draws nothing even on a terminal (compiling this scene takes less
+    than the 60 s set here)."""
+    monkeypatch.setattr("scenec.progress.DELAY", 60.0)
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert cli.main(["compile", str(placed_scene), "-o", str(tmp_path / "out")]) == 0
+    assert not any(mark in terminal.getvalue() for mark in BAR_MARKS)
+
+
+def test_verbose_lists_every_stage_with_its_seconds(placed_scene, capsys, tmp_path):
+    out_dir = tmp_path / "out"
+    code, _, err = run_cli(capsys, "compile", placed_scene, "-o", out_dir, "--verbose")
+    assert code == 0, err
+    printed = dict(re.findall(r"^scenec: (.+?) +(\d+\.\d{3}) s$", err, flags=re.M))
+    report = json.loads((out_dir / "report.json").read_text())
+    stages = report["placements"]["snake_along_crawl"]["seconds"]
+    assert {"contact", "clearance", "refine", "deform"} <= set(stages)
+    for stage, seconds in stages.items():  # the very timings report.json keeps
+        shown = float(printed.pop(f"place snake_along_crawl: {stage}"))
+        assert abs(shown - seconds) <= 6e-4  # %.3f of the same number
+    assert set(printed) == {"load (parse, resolve, build shapes)", "ray-cast scene (Embree)",
+                            "emit (mesh2 text)", "write files"}
+    code, _, err = run_cli(capsys, "compile", placed_scene, "-o", out_dir)
+    assert code == 0 and not re.search(r"^scenec: place .* s$", err, flags=re.M)  # not without -v
+
+
+def test_quiet_and_verbose_exclude_each_other(scene, capsys):
+    code, _, err = run_cli(capsys, "compile", scene, "-q", "-v")
+    assert code == 2 and "not allowed with" in err
+
+
+def test_quiet_prints_nothing_on_success_not_even_warnings(scene, capsys, tmp_path):
+    odd = tmp_path / "cube.txt"  # a scene not named .place: a warning
+    odd.write_text(SCENE)
+    code, _, err = run_cli(capsys, "check", odd)
+    assert code == 0 and "warning: " in err and "does not end in .place" in err
+    for argv in (["check", odd], ["compile", odd, "-o", tmp_path / "c"],
+                 ["preview", odd, "-o", tmp_path / "p.png"]):
+        code, out, err = run_cli(capsys, *argv, "-q")
+        assert (code, out, err) == (0, "", ""), argv
+
+
+def test_quiet_still_prints_errors(scene, capsys, tmp_path):
+    scene.write_text(SCENE.replace("size 10", "size ten"))
+    code, out, err = run_cli(capsys, "compile", scene, "-q", "-o", tmp_path / "out")
+    assert code == 1 and out == "" and "cube.place:5:" in err and "error" in err
+
+
+def test_quiet_export_prints_nothing(placed_scene, capsys, tmp_path):
+    code, out, err = run_cli(capsys, "export", placed_scene, "-q", "-o", tmp_path / "x")
+    assert (code, out, err) == (0, "", "")
+    assert (tmp_path / "x" / "snake_along_crawl.obj").stat().st_size > 0
+
+
+@pytest.mark.povray
+def test_quiet_render_prints_nothing(scene, capsys, tmp_path):
+    png = tmp_path / "cube.png"
+    code, out, err = run_cli(capsys, "render", scene, "-q", "-o", png, "--outdir", tmp_path / "b")
+    assert (code, out, err) == (0, "", "") and png.stat().st_size > 0
+
+
+class _Recorder(Progress):
+    """A Progress that keeps what it is told: tasks as [label, total, steps, stages]."""
+
+    def __init__(self):
+        self.tasks: list[list] = []
+
+    def task(self, label, total=None, unit="step"):
+        record = [label, total, 0, []]
+        self.tasks.append(record)
+        recorder = self
+
+        class _Counted(Task):
+            def advance(self, n=1, stage=None):
+                assert n >= 0 and recorder.tasks
+                record[2] += n
+                record[3].append(stage)
+        return _Counted()
+
+
+@pytest.mark.povray
+def test_render_progress_counts_povrays_own_pixels(scene, capsys, tmp_path):
+    """The render's task is fed by POV-Ray's "Rendered N of M pixels" lines: its steps add up
+    to the image's pixel count, and the picture is the one rendered without following it."""
+    from scenec.compile import compile_scene
+    from scenec.imagecmp import read_pixels
+    from scenec.lang.resolve import Overrides, load_scene
+    from scenec.render import render
+
+    result = compile_scene(load_scene(scene, Overrides(96, 72, None)), tmp_path / "b", "cube.place")
+    recorder = _Recorder()
+    render(result.pov, tmp_path / "a.png", 96, 72, antialias=False, progress=recorder)
+    assert [t[:3] for t in recorder.tasks] == [["render 96x72", 96 * 72, 96 * 72]]
+    render(result.pov, tmp_path / "c.png", 96, 72, antialias=False)
+    assert (read_pixels(tmp_path / "a.png") == read_pixels(tmp_path / "c.png")).all()
+
+
+@pytest.mark.povray
+def test_a_terminal_gets_the_render_bar(scene, tmp_path, monkeypatch):
+    monkeypatch.setattr("scenec.progress.DELAY", 0.0)
+    monkeypatch.setattr("scenec.progress.REDRAW", 0.0)
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert cli.main(["render", str(scene), "--width", "96", "--height", "72", "--no-antialias",
+                     "-o", str(tmp_path / "a.png"), "--outdir", str(tmp_path / "b")]) == 0
+    assert re.search(r"render 96x72: 100%\|.*\| 6\.91k/6\.91k \[", terminal.getvalue())
+
+
+def test_placement_progress_counts_its_stages(placed_scene):
+    """The core's progress for one placement: a task over its stages that names each in turn
+    and ends full, and a task per counted stage (report.json's names and counts)."""
+    from scenec.compile import compile_scene
+    from scenec.lang.resolve import Overrides, load_scene
+
+    recorder = _Recorder()
+    result = compile_scene(load_scene(placed_scene, Overrides(None, None, None)),
+                           placed_scene.parent / "out", "snake.place", progress=recorder)
+    report = result.report["placements"]["snake_along_crawl"]
+    place, *inner = recorder.tasks
+    stages = list(report["seconds"])  # in the order they ran
+    assert place[:3] == ["place snake_along_crawl", len(stages), len(stages)]
+    assert place[3] == stages + [""]  # the first named before it runs, then each next one
+    by_label = {t[0]: t for t in inner}
+    assert by_label["  refine"][2] == report["refine"]["rounds"]
+    lifts, lifted = by_label["  clearance"][2], report["contact"]["control_points_lifted"]
+    assert lifts <= by_label["  clearance"][1] and (lifts >= 1 or lifted == 0)
+    assert by_label["emit"][1:3] == [2, 2]  # floor.inc and the placement's

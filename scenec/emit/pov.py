@@ -7,6 +7,7 @@ comes from `pov_camera`, the one place that knows POV-Ray's camera conventions.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -178,13 +179,16 @@ def scene_pov(scene: Scene, objects: list[EmitObject], scene_file: str) -> str:
     return scene_pov_and_sources(scene, objects, scene_file)[0]
 
 
-def scene_files(scene: Scene, objects: list[EmitObject], outdir: Path,
-                scene_file: str) -> dict[Path, str | bytes]:
+def scene_files(scene: Scene, objects: list[EmitObject], outdir: Path, scene_file: str,
+                tick: Callable[[int], None] | None = None) -> dict[Path, str | bytes]:
     """Every file of a compiled scene, by path: the .inc files as bytes, the .pov as text
     (written by the caller, atomically), and each `pov_include` file's bytes, copied so the
-    output folder is complete on its own."""
-    files: dict[Path, str | bytes] = {outdir / f"{o.name}.inc": mesh2_include_bytes(o, scene_file)
-                                      for o in objects}
+    output folder is complete on its own. tick(1) after each object's file, for progress."""
+    files: dict[Path, str | bytes] = {}
+    for o in objects:
+        files[outdir / f"{o.name}.inc"] = mesh2_include_bytes(o, scene_file)
+        if tick:
+            tick(1)
     files |= {outdir / raw.include: raw.data for raw in scene.raw if raw.include}
     files[outdir / f"{scene.name}.pov"] = scene_pov(scene, objects, scene_file)
     return files

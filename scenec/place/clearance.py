@@ -25,6 +25,8 @@ is not linear) while samples still dip, keeping the best net if a round makes th
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.sparse import csr_matrix, identity, kron, vstack
 
@@ -83,12 +85,13 @@ def _deepest_per_block(rows: np.ndarray, depth: np.ndarray, count_u: int, count_
 
 def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, outward: np.ndarray,
                         raycaster: Raycaster, tolerance: float, density: int = 4,
-                        max_rounds: int = 30) -> tuple[np.ndarray, int, float]:
+                        max_rounds: int = 30, tick: Callable[[int], None] | None = None
+                        ) -> tuple[np.ndarray, int, float]:
     """Raise control points along `outward` until S clears the terrain within `tolerance`.
 
     ctrl, outward: (nu, nv, 3), outward unit vectors out of the terrain at each control point.
     Returns the new net, the number of control points raised and the largest remaining
-    penetration (world units)."""
+    penetration (world units). tick(1) after each round, for progress."""
     nu, nv, _ = ctrl.shape
     count_u, count_v = _sample_counts(ctrl, tolerance, density)
     u = np.linspace(0.0, 1.0, count_u)
@@ -118,6 +121,8 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
         lift = np.clip(_lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, cap, tolerance), 0.0, cap)
         raised |= lift > 1e-12
         ctrl = ctrl + (lift[:, None] * flat_out).reshape(nu, nv, 3)
+        if tick:
+            tick(1)
     penetration, ctrl, raised = best
     return ctrl, int(raised.sum()), penetration
 

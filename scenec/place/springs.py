@@ -52,6 +52,7 @@ failures are reported, so the stage can warn.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -258,7 +259,8 @@ def no_stretch(P: np.ndarray, V: np.ndarray, s: np.ndarray, edges: tuple[np.ndar
 
 def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: SpringSettings,
           height: float, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
-          eye: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+          eye: np.ndarray | None = None,
+          tick: Callable[[int], None] | None = None) -> tuple[np.ndarray, dict]:
     """The relaxed control net and a report; the unrelaxed net where an invariant fails.
 
     ctrl: (nu, nv, 3) control points P_ij of S; dirs: (nu, nv, 3) unit directions V_ij; knots and
@@ -311,6 +313,8 @@ def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: Sp
                                            length, height, weight,
                                            min(_PER_SOLVE, settings.steps - iterations))
         iterations += used
+        if tick:
+            tick(used)
         if not ok:
             break
         step = moved - s
@@ -400,12 +404,13 @@ def keep_world_width(before: np.ndarray, after: np.ndarray, camera: Camera) -> n
 
 def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
                     camera: Camera, raycaster: Raycaster, keys: dict, volume: str, height: float,
-                    world_width: bool) -> tuple[np.ndarray, dict, list[tuple[str, str]]]:
+                    world_width: bool, tick: Callable[[int], None] | None = None
+                    ) -> tuple[np.ndarray, dict, list[tuple[str, str]]]:
     """The stage's springs step: (net, report, warnings as (message, hint)).
 
     keys: the `springs { … }` values (settings.SPRINGS); volume: `extrude` or `offset`;
     world_width: the strip's width was given in world units (not `px`), so rows the relaxation
-    moved are rescaled to keep it (keep_world_width)."""
+    moved are rescaled to keep it (keep_world_width); tick(n): n more solver iterations done."""
     from .volume import lift_directions
 
     keys = dict(keys)
@@ -415,7 +420,8 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     kind = "offset" if along == "normal" and volume == "offset" else "extrude"
     dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
     eye = None if camera.orthographic or kind != "extrude" else np.asarray(camera.location, dtype=float)
-    relaxed, report = relax(ctrl, dirs, raycaster, settings, height, knots_u, knots_v, pu, pv, eye)
+    relaxed, report = relax(ctrl, dirs, raycaster, settings, height, knots_u, knots_v, pu, pv, eye,
+                            tick=tick)
     if not report["failed"]:
         relaxed = untangle(relaxed)
     if world_width and not report["failed"]:

@@ -7,7 +7,6 @@ the ray-cast scene so later placements rest on it (stacking, the paper's snakes 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,6 +16,7 @@ from ..camera import Camera
 from ..geometry.mesh import Mesh
 from ..geometry.ops import flat_mesh
 from ..lang.errors import Collector, Diagnostic, SceneError
+from ..progress import NULL, Progress, as_progress
 from ..raycast import Raycaster
 from ..spline.trivariate import Trivariate
 from .checks import cross_section, extrude_shear, skin_contact
@@ -29,8 +29,6 @@ from .sketch import OffsetError, Sketch
 from .springs import relax_placement
 from .surface import crease_intervals, fit_contact_surface, round_concave
 from .volume import build_volume
-
-Progress = Callable[[str], None]
 
 
 @dataclass
@@ -97,19 +95,41 @@ def probe_contact(volume: Trivariate, raycaster: Raycaster, span: tuple[float, f
             float(max(0.0, -np.median(bound))))
 
 
-class _Run:
-    """One placement's bookkeeping: seconds per stage, and warnings printed and reported."""
+def _stages(settings: PlaceSettings) -> list[str]:
+    """The stages place_one laps through, in order: what its progress bar counts."""
+    return (["sketch", "contact", "surface"] + (["springs"] if settings.springs is not None else [])
+            + ["clearance", "volume", "map"]
+            + (["refine"] if (settings.refine or {}).get("method") != "off" else [])
+            + ["deform", "folds", "probe"])
 
-    def __init__(self, placement: ir.Placement, out: Collector):
-        self.placement, self.out = placement, out
+
+class _Run:
+    """One placement's bookkeeping: seconds per stage, warnings printed and reported, and its
+    progress (a bar over the stages, each stage's seconds)."""
+
+    def __init__(self, placement: ir.Placement, out: Collector, progress: Progress = NULL):
+        self.placement, self.out, self.progress = placement, out, progress
         self.timings: dict[str, float] = {}
         self.warnings: list[dict] = []
+        self._stages = _stages(placement.settings)
+        self.bar = progress.task(f"place {placement.name}", total=len(self._stages), unit="stage")
+        self.bar.advance(0, stage=self._stages[0])
         self._clock = time.perf_counter()
 
     def lap(self, name: str) -> None:
         now = time.perf_counter()
         self.timings[name] = round(now - self._clock, 4)
         self._clock = now
+        self.progress.timing(f"place {self.placement.name}: {name}", self.timings[name])
+        following = self._stages[len(self.timings):]
+        self.bar.advance(1, stage=following[0] if following else "")
+        if not following:
+            self.bar.close()
+
+    def task(self, stage: str, total: int | None, unit: str):
+        """A bar for the steps inside one stage (springs iterations, clearance and refinement
+        rounds), below the placement's bar."""
+        return self.progress.task(f"  {stage}", total=total, unit=unit)
 
     def warn(self, key: str | None, message: str, hint: str = "") -> None:
         """A located warning at the `place` line's key (or the line itself), also in report.json."""
@@ -137,9 +157,11 @@ def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sket
 def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, half_width, height):
     """§3.2's relaxation of the contact surface (springs.py), when the placement asks for it."""
     s = run.placement.settings
-    ctrl, report, warnings = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
-                                             s.springs, s.volume, height,
-                                             world_width=half_width[0] == "world")
+    with run.task("springs", s.springs["steps"], "it") as task:
+        ctrl, report, warnings = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
+                                                 s.springs, s.volume, height,
+                                                 world_width=half_width[0] == "world",
+                                                 tick=task.advance)
     for message, hint in warnings:
         run.warn("springs", message, hint)
     return ctrl, report
@@ -160,6 +182,7 @@ def _span(run: _Run, volume: Trivariate, length: float) -> tuple[float, float]:
     return (0.0, float(np.interp(length, arc, u)))
 
 
+CLEARANCE_ROUNDS = 30  # lift_out_of_terrain's rounds at most
 DEFAULT_REFINE_TOLERANCE = 0.01  # of the height: every placement is refined this finely by default
 
 
@@ -171,7 +194,8 @@ def _refine(run: _Run, volume: Trivariate, model: Mesh, uvw: np.ndarray, height:
     keys = dict(run.placement.settings.refine or {"method": "maxerror", "faces": False})
     if keys.get("tolerance") is None:
         keys["tolerance"] = DEFAULT_REFINE_TOLERANCE * height
-    model, uvw, report = refine(volume, model, uvw, keys)
+    with run.task("refine", None, "round") as task:
+        model, uvw, report = refine(volume, model, uvw, keys, tick=task.advance)
     if not report.get("converged", True):
         run.warn("refine", "refinement stopped at its round or triangle cap with "
                  f"{report.get('edges_over_tolerance', '?')} edges over the tolerance",
@@ -191,10 +215,10 @@ def _volume_warnings(run: _Run, record: dict) -> None:
 
 
 def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
-              out: Collector) -> Placed:
+              out: Collector, progress: Progress = NULL) -> Placed:
     """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2)."""
     s = placement.settings
-    run = _Run(placement, out)
+    run = _Run(placement, out, progress)
     model = placement.model.mesh
     triangles_in = len(model.faces)
     low, high = model.bounds
@@ -219,8 +243,10 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     rounded = 0
     if s.volume == "offset":  # Eq. 6 folds where S bends concavely more tightly than h
         ctrl, rounded = round_concave(ctrl, outward, height)
-    ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward, raycaster,
-                                                    s.clearance * height)
+    with run.task("clearance", CLEARANCE_ROUNDS, "round") as task:
+        ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward,
+                                                        raycaster, s.clearance * height,
+                                                        max_rounds=CLEARANCE_ROUNDS, tick=task.advance)
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
     run.lap("clearance")
@@ -288,14 +314,17 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
 
 
 def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[list[Placed], list]:
-    """Every placement in file order; returns the results and the warnings they raised."""
+    """Every placement in file order; returns the results and the warnings they raised.
+    progress: a Progress (scenec/progress.py), a callable taking a message, or None."""
+    progress = as_progress(progress)
+    clock = time.perf_counter()
     raycaster = Raycaster([solid.mesh for solid in scene.solids])
+    progress.timing("ray-cast scene (Embree)", round(time.perf_counter() - clock, 4))
     out = Collector()
     results: list[Placed] = []
     for i, placement in enumerate(scene.placements):
-        if progress:
-            progress(f"scenec: placing {placement.name} ({i + 1}/{len(scene.placements)})")
-        placed = place_one(scene.sketch_camera(placement.path), raycaster, placement, out)
+        progress.message(f"scenec: placing {placement.name} ({i + 1}/{len(scene.placements)})")
+        placed = place_one(scene.sketch_camera(placement.path), raycaster, placement, out, progress)
         results.append(placed)
         if placement.settings.solid:
             raycaster = raycaster.with_mesh(placed.mesh)

@@ -29,6 +29,7 @@ final mesh is either such an accepted edge or re-bounded before the loop may sto
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -121,9 +122,11 @@ def _bulging_faces(volume: Trivariate, state: MeshState, face_edge: np.ndarray,
     return check[fb > options.tolerance]
 
 
-def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: RefineOptions):
+def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: RefineOptions,
+                tick: Callable[[int], None] | None = None):
     """Refine model (its vertices at uvw (n, 3) in [0, 1]^3) until every edge keeps to the
-    tolerance through volume. Returns (Mesh in the model frame, its uvw (n', 3), report dict)."""
+    tolerance through volume. Returns (Mesh in the model frame, its uvw (n', 3), report dict).
+    tick(1) after each round of splits, for progress."""
     clock = time.perf_counter()
     tol = options.tolerance
     state = start_state(volume, model, uvw, options.weld_tol)
@@ -153,6 +156,8 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         state = split_marked(state, volume, face_edge, lo, hi, longest, mark, t)
         rounds += 1
         edges_split += int(mark.sum())
+        if tick:
+            tick(1)
     mesh, out_uvw = state.mesh()
     known = None
     if options.method == "maxerror":  # the last round bounded every edge of the result
@@ -197,8 +202,8 @@ def _report(volume: Trivariate, state: MeshState, options: RefineOptions, model:
 
 
 def refine(volume: Trivariate, model: Mesh, uvw: np.ndarray,
-           settings: dict[str, Any] | RefineOptions):
+           settings: dict[str, Any] | RefineOptions, tick: Callable[[int], None] | None = None):
     """The stage's hook: settings is the parsed `refine { tolerance method faces }` block (or
     RefineOptions). Returns refine_mesh's (Mesh, uvw, report)."""
     options = settings if isinstance(settings, RefineOptions) else RefineOptions.from_dict(settings)
-    return refine_mesh(volume, model, uvw, options)
+    return refine_mesh(volume, model, uvw, options, tick)

@@ -1,9 +1,15 @@
-"""Regenerate the README's pictures from the scenes (needs povray):
+"""Regenerate the README's pictures from the scenes (needs povray; a few minutes on 2 cores):
 
-    .venv/bin/python docs/pictures.py
+    .venv/bin/python docs/pictures.py                # all of them
+    .venv/bin/python docs/pictures.py gallery demo   # only those
 
-docs/springs.png   scenes/bridge.place without springs (left) and as written (right)
-docs/preview.png   `scenec preview` of scenes/snake_stairs.place next to its render
+demo      docs/demo.png          what `./run demo` renders: DEMO at its own `image` size
+gallery   docs/gallery/NAME.png  every scenes/*.place at 640 x 480
+springs   docs/springs.png       scenes/bridge.place without springs (left) and as written (right)
+preview   docs/preview.png       `scenec preview` of scenes/snake_stairs.place next to its render
+
+Every picture is re-encoded from its pixels (docs/ keeps no render date), so a picture whose
+pixels did not change keeps its bytes.
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ from scenec.preview import write_png
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENEC = [sys.executable, "-m", "scenec"]
+DEMO = "scenes/snake_stairs.place"  # the scene `./run demo` renders (keep `run` and the README in step)
+GALLERY_SIZE = (640, 480)
 
 
 def _render(scene: Path, png: Path, *extra: str) -> np.ndarray:
@@ -29,19 +37,55 @@ def _render(scene: Path, png: Path, *extra: str) -> np.ndarray:
     return read_pixels(png)
 
 
-def main() -> None:
+def demo(tmp: Path) -> None:
+    write_png(ROOT / "docs" / "demo.png", _render(ROOT / DEMO, tmp / "demo.png"))
+
+
+def gallery(tmp: Path) -> None:
+    """Every example scene at 640 x 480, antialiased as `scenec render` does (40-80 kB each)."""
+    folder = ROOT / "docs" / "gallery"
+    folder.mkdir(exist_ok=True)
+    scenes = sorted((ROOT / "scenes").glob("*.place"))
+    for old in folder.glob("*.png"):  # a scene that is gone takes its picture with it
+        if not (ROOT / "scenes" / f"{old.stem}.place").exists():
+            old.unlink()
+    width, height = GALLERY_SIZE
+    for scene in scenes:
+        print(f"docs/gallery/{scene.stem}.png", file=sys.stderr)
+        pixels = _render(scene, tmp / f"{scene.stem}.png", "--width", str(width),
+                         "--height", str(height))
+        write_png(folder / f"{scene.stem}.png", pixels)
+
+
+def springs(tmp: Path) -> None:
+    bridge = ROOT / "scenes" / "bridge.place"
+    loose = tmp / "bridge.place"
+    loose.write_text(re.sub(r"springs \{[^}]*\}", "", bridge.read_text()))
+    write_png(ROOT / "docs" / "springs.png", np.concatenate(
+        [_render(loose, tmp / "a.png"), _render(bridge, tmp / "b.png")], axis=1))
+
+
+def preview(tmp: Path) -> None:
+    snake = ROOT / "scenes" / "snake_stairs.place"
+    subprocess.run(SCENEC + ["preview", str(snake), "-o", str(tmp / "p.png"), "-q"], check=True)
+    write_png(ROOT / "docs" / "preview.png", np.concatenate(
+        [read_pixels(tmp / "p.png"), _render(snake, tmp / "r.png")], axis=1))
+
+
+PICTURES = {"demo": demo, "gallery": gallery, "springs": springs, "preview": preview}
+
+
+def main(names: list[str]) -> int:
+    unknown = sorted(set(names) - set(PICTURES))
+    if unknown:
+        print(f"pictures.py: unknown {', '.join(unknown)}; choose from {', '.join(PICTURES)}",
+              file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        bridge = ROOT / "scenes" / "bridge.place"
-        loose = tmp / "bridge.place"
-        loose.write_text(re.sub(r"springs \{[^}]*\}", "", bridge.read_text()))
-        write_png(ROOT / "docs" / "springs.png", np.concatenate(
-            [_render(loose, tmp / "a.png"), _render(bridge, tmp / "b.png")], axis=1))
-        snake = ROOT / "scenes" / "snake_stairs.place"
-        subprocess.run(SCENEC + ["preview", str(snake), "-o", str(tmp / "p.png"), "-q"], check=True)
-        write_png(ROOT / "docs" / "preview.png", np.concatenate(
-            [read_pixels(tmp / "p.png"), _render(snake, tmp / "r.png")], axis=1))
+        for name in names or PICTURES:
+            PICTURES[name](Path(tmp))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main(sys.argv[1:]))

@@ -453,3 +453,45 @@ def test_placement_progress_counts_its_stages(placed_scene):
     lifts, lifted = by_label["  clearance"][2], report["contact"]["control_points_lifted"]
     assert lifts <= by_label["  clearance"][1] and (lifts >= 1 or lifted == 0)
     assert by_label["emit"][1:3] == [2, 2]  # floor.inc and the placement's
+
+
+# --- the demo and the README's gallery (issue 12) ----------------------------------------------
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_demo_is_a_placement_named_alike_everywhere():
+    """`./run demo`, docs/pictures.py and the README's opening picture are one scene, and that
+    scene places a deformable model on terrain."""
+    import importlib.util
+
+    from scenec.imagecmp import read_pixels
+    from scenec.lang.resolve import load_scene
+
+    run = (ROOT / "run").read_text()
+    demo = re.search(r'^  demo\)\n    setup\n    "\$VENV/bin/scenec" render (\S+) "\$@"$', run, re.M)[1]
+    spec = importlib.util.spec_from_file_location("pictures", ROOT / "docs" / "pictures.py")
+    pictures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pictures)
+    assert pictures.DEMO == demo
+    name = Path(demo).stem
+    assert f"./run demo    compile and render the demo scene ({demo}" in run
+    readme = (ROOT / "README.md").read_text()
+    assert re.search(r"!\[[^]]*\]\(([^)]*)\)", readme)[1] == "docs/demo.png"  # it opens with it
+    assert f"render {demo} -> build/{name}/{name}.png" in readme
+    scene = load_scene(ROOT / demo)
+    assert scene.placements and scene.solids
+    assert read_pixels(ROOT / "docs" / "demo.png").shape == (scene.height, scene.width, 3)
+
+
+def test_the_gallery_has_every_example_scene_at_640x480():
+    from scenec.imagecmp import read_pixels
+
+    readme = (ROOT / "README.md").read_text()
+    names = sorted(p.stem for p in (ROOT / "scenes").glob("*.place"))
+    assert sorted(p.stem for p in (ROOT / "docs" / "gallery").glob("*.png")) == names
+    for name in names:
+        png = ROOT / "docs" / "gallery" / f"{name}.png"
+        assert read_pixels(png).shape == (480, 640, 3), name
+        assert png.stat().st_size < 150_000, name
+        assert f"(docs/gallery/{name}.png)" in readme or f'src="docs/gallery/{name}.png"' in readme

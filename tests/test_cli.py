@@ -381,10 +381,27 @@ def test_quiet_export_prints_nothing(placed_scene, capsys, tmp_path):
 
 
 @pytest.mark.povray
-def test_quiet_render_prints_nothing(scene, capsys, tmp_path):
+def test_render_quiet_prints_nothing_and_verbose_times_povray(scene, capsys, tmp_path):
     png = tmp_path / "cube.png"
     code, out, err = run_cli(capsys, "render", scene, "-q", "-o", png, "--outdir", tmp_path / "b")
     assert (code, out, err) == (0, "", "") and png.stat().st_size > 0
+    code, out, err = run_cli(capsys, "render", scene, "-v", "-o", png, "--outdir", tmp_path / "b")
+    assert code == 0 and str(png) in out
+    assert re.search(r"^scenec: render \(POV-Ray\) +\d+\.\d{3} s$", err, flags=re.M), err
+
+
+@pytest.mark.povray
+def test_a_render_past_its_timeout_is_killed_and_leaves_nothing(scene, tmp_path):
+    from scenec.compile import compile_scene
+    from scenec.lang.resolve import load_scene
+    from scenec.render import PovrayError, render
+
+    result = compile_scene(load_scene(scene), tmp_path / "b", "cube.place")
+    out = tmp_path / "png"
+    out.mkdir()
+    with pytest.raises(PovrayError, match="took longer than 0.001 s"):
+        render(result.pov, out / "x.png", 4000, 3000, timeout=0.001)
+    assert list(out.iterdir()) == []
 
 
 class _Recorder(Progress):

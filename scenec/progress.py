@@ -41,6 +41,8 @@ class Task:
 class Progress:
     """Where the core reports progress; this one shows nothing."""
 
+    follows_steps = False  # whether tasks' steps are shown: worth asking povray for its counts
+
     def message(self, text: str) -> None:
         """A line of news, e.g. `scenec: placing snake_along_climb (1/2)`."""
 
@@ -112,6 +114,7 @@ class Console(Progress):
         self.quiet, self.verbose = quiet, verbose and not quiet
         isatty = getattr(self.stream, "isatty", None)
         self.bars = (bool(isatty and isatty()) if bars is None else bars) and not quiet
+        self.follows_steps = self.bars
         self.delay = DELAY if delay is None else delay
         self._bars: list[_Bar] = []  # open, oldest first
 

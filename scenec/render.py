@@ -212,7 +212,8 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
     `sources` (emit.pov_scene.SourceMap, from the compile) maps POV-Ray's messages back to
     the .place lines: an error in the user's own SDL (`pov`, `pov_include`, `texture "..."`)
     is raised as a SceneError at that line, any other failure as a PovrayError; warnings come
-    back located too. progress: a task "render" counts the pixels as POV-Ray reports them."""
+    back located too. progress: where its steps are shown, a task "render WxH" counts the
+    pixels as POV-Ray reports them (its +V lines)."""
     pov = Path(pov).absolute()  # not resolved: messages name build/NAME, not the set behind it
     png = Path(png).absolute()
     png.parent.mkdir(parents=True, exist_ok=True)
@@ -221,7 +222,7 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
     os.close(fd)
     usual_mode(tmp)
     try:
-        following = progress is not NULL
+        following = progress.follows_steps
         cmd = povray_command(pov, Path(tmp), width, height, antialias, verbose=following)
         with progress.task(f"render {width}x{height}", total=width * height, unit="px") as task:
             shown = [0]

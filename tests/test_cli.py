@@ -407,6 +407,8 @@ def test_a_render_past_its_timeout_is_killed_and_leaves_nothing(scene, tmp_path)
 class _Recorder(Progress):
     """A Progress that keeps what it is told: tasks as [label, total, steps, stages]."""
 
+    follows_steps = True
+
     def __init__(self):
         self.tasks: list[list] = []
 

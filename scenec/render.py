@@ -7,6 +7,7 @@ import glob
 import os
 import posixpath
 import re
+import select
 import shutil
 import signal
 import subprocess
@@ -166,12 +167,15 @@ def _alive(pid: int) -> bool:
 
 
 _RENDERED = re.compile(rb"Rendered (\d+) of (\d+) pixels")
+_PHASES = ((b"==== [Parsing...]", "parsing"), (b"==== [Rendering...]", "tracing"))
+_WAKE = 0.25  # seconds between status calls while povray is silent (a long parse)
 
 
 def follow_povray(cmd: list[str], cwd: Path, timeout: float | None,
-                  pixels=None) -> tuple[int, str, bool]:
+                  status=None) -> tuple[int, str, bool]:
     """Run povray, reading its output as it comes: (exit code, all its output, timed out).
-    pixels(done, total) is called on each of its "Rendered N of M pixels" status lines."""
+    status(pixels done, phase) is called on each of its "Rendered N of M pixels" lines (+V), and
+    every _WAKE seconds while it is silent; phase is "parsing" or "tracing" once it says so."""
     proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             preexec_fn=_die_with_parent(os.getpid()))
     expired = threading.Event()
@@ -184,15 +188,23 @@ def follow_povray(cmd: list[str], cwd: Path, timeout: float | None,
     if timer:
         timer.start()
     chunks: list[bytes] = []
-    carry = b""
+    carry, done, phase = b"", 0, None
     try:
-        while chunk := proc.stdout.read1(65536):
+        while True:
+            if status is not None and not select.select([proc.stdout], [], [], _WAKE)[0]:
+                status(done, phase)  # silent: the bar's clock still moves
+                continue
+            chunk = proc.stdout.read1(65536)
+            if not chunk:
+                break
             chunks.append(chunk)
-            if pixels is not None:
-                found = _RENDERED.findall(carry + chunk)
-                carry = (carry + chunk)[-64:]  # a status line split between two reads
-                if found:
-                    pixels(int(found[-1][0]), int(found[-1][1]))
+            if status is not None:
+                text = carry + chunk
+                carry = text[-64:]  # a status line split between two reads
+                found = _RENDERED.findall(text)
+                done = int(found[-1][0]) if found else done
+                phase = next((name for mark, name in reversed(_PHASES) if mark in text), phase)
+                status(done, phase)
         code = proc.wait()
     except BaseException:
         proc.kill()
@@ -227,12 +239,12 @@ def render(pov: Path, png: Path, width: int, height: int, antialias: bool = True
         with progress.task(f"render {width}x{height}", total=width * height, unit="px") as task:
             shown = [0]
 
-            def pixels(done: int, total: int) -> None:
-                task.advance(done - shown[0])
+            def status(done: int, phase: str | None) -> None:
+                task.advance(done - shown[0], stage=phase)
                 shown[0] = done
 
             returncode, output, expired = follow_povray(cmd, pov.parent, timeout,
-                                                        pixels if following else None)
+                                                        status if following else None)
         if expired:
             raise PovrayError(f"povray took longer than {timeout:g} s on {pov}")
         messages = parse_messages(output)

@@ -438,6 +438,8 @@ def test_render_progress_counts_povrays_own_pixels(scene, capsys, tmp_path):
     recorder = _Recorder()
     render(result.pov, tmp_path / "a.png", 96, 72, antialias=False, progress=recorder)
     assert [t[:3] for t in recorder.tasks] == [["render 96x72", 96 * 72, 96 * 72]]
+    phases = [p for p in recorder.tasks[0][3] if p]  # what the bar says povray is doing
+    assert phases[0] == "parsing" and phases[-1] == "tracing" and set(phases) == {"parsing", "tracing"}
     render(result.pov, tmp_path / "c.png", 96, 72, antialias=False)
     assert (read_pixels(tmp_path / "a.png") == read_pixels(tmp_path / "c.png")).all()
 

@@ -86,6 +86,8 @@ class _Bar(Task):
         self.shown = False
 
     def advance(self, n: int = 1, stage: str | None = None) -> None:
+        if self._bar is None:  # closed
+            return
         if stage is not None:
             self._bar.set_postfix_str(stage, refresh=False)  # drawn by update, after the delay
         if self._bar.update(n) and not self.shown:

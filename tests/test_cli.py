@@ -455,12 +455,19 @@ def test_a_terminal_gets_the_render_bar(scene, tmp_path, monkeypatch):
     assert re.search(r"render 96x72: 100%\|.*\| 6\.91k/6\.91k \[", terminal.getvalue())
 
 
-def test_placement_progress_counts_its_stages(placed_scene):
+STEP = "solid step { box { corner1 <-0.5, 0, -2>  corner2 <0.8, 0.25, 2> } }\n"
+
+
+@pytest.mark.parametrize("springs", [False, True])
+def test_placement_progress_counts_its_stages(placed_scene, springs):
     """The core's progress for one placement: a task over its stages that names each in turn
     and ends full, and a task per counted stage (report.json's names and counts)."""
     from scenec.compile import compile_scene
     from scenec.lang.resolve import Overrides, load_scene
 
+    if springs:  # over a step, so the springs solver has work; no refine stage
+        placed_scene.write_text(STEP + PLACED.replace(
+            "samples 48 5", "samples 48 5  springs { stiffness 4 }  refine { method off }"))
     recorder = _Recorder()
     result = compile_scene(load_scene(placed_scene, Overrides(None, None, None)),
                            placed_scene.parent / "out", "snake.place", progress=recorder)
@@ -470,10 +477,15 @@ def test_placement_progress_counts_its_stages(placed_scene):
     assert place[:3] == ["place snake_along_crawl", len(stages), len(stages)]
     assert place[3] == stages + [""]  # the first named before it runs, then each next one
     by_label = {t[0]: t for t in inner}
-    assert by_label["  refine"][2] == report["refine"]["rounds"]
+    if report["springs"]:
+        assert by_label["  springs"][2] == report["springs"]["iterations"] > 0
+        assert "  refine" not in by_label and "refine" not in stages
+    else:
+        assert by_label["  refine"][2] == report["refine"]["rounds"]
     lifts, lifted = by_label["  clearance"][2], report["contact"]["control_points_lifted"]
     assert lifts <= by_label["  clearance"][1] and (lifts >= 1 or lifted == 0)
-    assert by_label["emit"][1:3] == [2, 2]  # floor.inc and the placement's
+    incs = sum(1 for f in result.files if f.suffix == ".inc")  # one per object written
+    assert by_label["emit"][1:3] == [incs, incs] == [3 if springs else 2] * 2
 
 
 # --- the demo and the README's gallery (issue 12) ----------------------------------------------

@@ -121,10 +121,11 @@ class _Run:
         self.timings[name] = round(now - self._clock, 4)
         self._clock = now
         self.progress.timing(f"place {self.placement.name}: {name}", self.timings[name])
-        following = self._stages[len(self.timings):]
-        self.bar.advance(1, stage=following[0] if following else "")
-        if not following:
-            self.bar.close()
+        if name in self._stages:  # a stage _stages does not list is timed, not counted
+            following = self._stages[self._stages.index(name) + 1:]
+            self.bar.advance(1, stage=following[0] if following else "")
+            if not following:
+                self.bar.close()
 
     def task(self, stage: str, total: int | None, unit: str):
         """A bar for the steps inside one stage (springs iterations, clearance and refinement

@@ -335,6 +335,14 @@ def test_a_bar_waits_a_second(placed_scene, tmp_path, monkeypatch):
     assert not any(mark in terminal.getvalue() for mark in BAR_MARKS)
 
 
+def test_quiet_draws_no_bar_even_on_a_terminal(placed_scene, tmp_path, monkeypatch):
+    monkeypatch.setattr("scenec.progress.DELAY", 0.0)
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert cli.main(["compile", str(placed_scene), "-o", str(tmp_path / "out"), "-q"]) == 0
+    assert terminal.getvalue() == ""
+
+
 def test_verbose_lists_every_stage_with_its_seconds(placed_scene, capsys, tmp_path):
     out_dir = tmp_path / "out"
     code, _, err = run_cli(capsys, "compile", placed_scene, "-o", out_dir, "--verbose")

@@ -474,7 +474,7 @@ def test_placement_progress_counts_its_stages(placed_scene, springs):
     from scenec.lang.resolve import Overrides, load_scene
 
     if springs:  # over a step, so the springs solver has work; no refine stage
-        placed_scene.write_text(STEP + PLACED.replace(
+        placed_scene.write_text(STEP + SNAKE.replace(
             "samples 48 5", "samples 48 5  springs { stiffness 4 }  refine { method off }"))
     recorder = _Recorder()
     result = compile_scene(load_scene(placed_scene, Overrides(None, None, None)),

@@ -215,24 +215,30 @@ def _volume_warnings(run: _Run, record: dict) -> None:
                  "lower `height`, or sketch the path over gentler terrain")
 
 
-def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
-              out: Collector, progress: Progress = NULL) -> Placed:
-    """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2)."""
-    s = placement.settings
-    run = _Run(placement, out, progress)
-    model = placement.model.mesh
-    triangles_in = len(model.faces)
-    low, high = model.bounds
-    extent = high - low
-    half_width = s.width or ("world", float(max(extent[2], 1e-6)) / 2.0)
-    height = s.height or float(max(extent[1], 1e-6))
-    sketch = Sketch.through(placement.path.pixels)
-    run.lap("sketch")
-    grid = _contact(camera, raycaster, placement, sketch, half_width, height)
+@dataclass
+class _Surface:
+    """The contact surface S(u, v) = F(u, v, 0) after springs and clearance (§3.1, §3.2)."""
+
+    grid: ContactGrid
+    ctrl: np.ndarray  # (nu, nv, 3)
+    knots_u: np.ndarray
+    knots_v: np.ndarray
+    pu: int
+    pv: int
+    outward: np.ndarray  # (nu, nv, 3) terrain normals at the control points
+    figures: dict  # report.json's contact figures of this stage
+    springs: dict | None
+
+
+def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sketch,
+                     half_width: tuple[str, float], height: float) -> _Surface:
+    """Route and strip on the terrain (contact.py), S fitted through them (surface.py), relaxed
+    (springs), filled where an offset volume would fold, and lifted out of the terrain."""
+    s = run.placement.settings
+    grid = _contact(camera, raycaster, run.placement, sketch, half_width, height)
     run.lap("contact")
-    nu, nv, nw = _lattice_shape(s)
-    degree = s.degree
-    pu, pv = min(degree, nu - 1), min(degree, nv - 1)
+    nu, nv, _ = _lattice_shape(s)
+    pu, pv = min(s.degree, nu - 1), min(s.degree, nv - 1)
     ctrl, knots_u, knots_v, _ = fit_contact_surface(grid.points, nu, nv, pu, pv)
     run.lap("surface")
     springs_report = None
@@ -251,15 +257,38 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
     run.lap("clearance")
-    volume_record: dict = {}
-    volume = build_volume(ctrl, knots_u, knots_v, degree, camera, height, s.volume, nw,
-                          record=volume_record, outward=outward)
-    _volume_warnings(run, volume_record)
+    figures = {"surface_penetration": penetration, "control_points_lifted": lifted,
+               "control_points_rounded": rounded}
+    return _Surface(grid, ctrl, knots_u, knots_v, pu, pv, outward, figures, springs_report)
+
+
+@dataclass
+class _Deformed:
+    """The volume over S and the model mapped through it (§3.3, §4.1, §4.2)."""
+
+    volume: Trivariate
+    span: tuple[float, float]
+    mesh: Mesh
+    uvw: np.ndarray  # (n, 3) the emitted vertices' parameters
+    model_from_uvw: np.ndarray  # A of model_to_uvw: the model's frame from (u, v, w)
+    volume_record: dict
+    refine: dict | None
+
+
+def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
+                  length: float) -> _Deformed:
+    """F1 or F2 over S (volume.py), the model's span along u, refinement, deformation."""
+    s = run.placement.settings
+    model = run.placement.model.mesh
+    record: dict = {}
+    volume = build_volume(surface.ctrl, surface.knots_u, surface.knots_v, s.degree, camera, height,
+                          s.volume, _lattice_shape(s)[2], record=record, outward=surface.outward)
+    _volume_warnings(run, record)
     run.lap("volume")
     # x -> u, z -> v, y -> w keeps the model unmirrored when (F_u x F_v) . F_w < 0
     _, jac = volume.evaluate_with_jacobian(np.array([[0.5, 0.5, 0.0]]))
     flip_v = bool(np.dot(np.cross(jac[0, :, 0], jac[0, :, 1]), jac[0, :, 2]) > 0)
-    span = _span(run, volume, float(extent[0]))
+    span = _span(run, volume, length)
     uvw, A = model_to_uvw(model, span, flip_v)
     run.lap("map")
     refine_report = None
@@ -267,18 +296,28 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         model, uvw, refine_report = _refine(run, volume, model, uvw, height)
         run.lap("refine")
     mesh = deform(volume, model, uvw, A)
-    if placement.appearance.smooth <= 0:  # `smooth flat`: the deformed triangles' own normals
+    if run.placement.appearance.smooth <= 0:  # `smooth flat`: the deformed triangles' own normals
         uvw = uvw[mesh.faces.reshape(-1)]
         mesh = flat_mesh(mesh)
     run.lap("deform")
+    return _Deformed(volume, span, mesh, uvw, A, record, refine_report)
+
+
+def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Surface,
+                  result: _Deformed, height: float, extent: np.ndarray) -> dict:
+    """The emitted mesh against the terrain and the asked-for shape (folds.py, checks.py); each
+    figure past its limit becomes a located warning. Returns report.json's figures."""
+    s, grid = run.placement.settings, surface.grid
+    volume, span, uvw = result.volume, result.span, result.uvw
     folds = check_folds(volume, span, camera, model_uvw=uvw)
     for message, hint in fold_warnings(folds, s.volume):
         run.warn("height", message, hint)
     run.lap("folds")
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
-    skin, findings = skin_contact(mesh, uvw, grid.u, grid.normals, raycaster, camera, height,
+    skin, findings = skin_contact(result.mesh, uvw, grid.u, grid.normals, raycaster, camera, height,
                                   near_crease=crease_intervals(grid.points, grid.u, height))
-    section, distorted = cross_section(volume, uvw, A, height / max(extent[1], 1e-12),
+    section, distorted = cross_section(volume, uvw, result.model_from_uvw,
+                                       height / max(extent[1], 1e-12),
                                        2.0 * grid.half_width / max(extent[2], 1e-12), camera)
     findings += [distorted] if distorted else []
     shear = None
@@ -288,6 +327,28 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     for finding in findings:
         run.warn(None, finding.text(), finding.hint)
     run.lap("probe")
+    contact = {"largest_gap": gap, "median_gap": median_gap,
+               "largest_penetration": probe_penetration, **surface.figures,
+               "skin": skin, "extrude_shear_degrees": shear}
+    return {"contact": contact, "cross_section": section, "folds": folds.as_dict()}
+
+
+def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
+              out: Collector, progress: Progress = NULL) -> Placed:
+    """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2)."""
+    s = placement.settings
+    run = _Run(placement, out, progress)
+    model = placement.model.mesh
+    low, high = model.bounds
+    extent = high - low
+    half_width = s.width or ("world", float(max(extent[2], 1e-6)) / 2.0)
+    height = s.height or float(max(extent[1], 1e-6))
+    sketch = Sketch.through(placement.path.pixels)
+    run.lap("sketch")
+    surface = _contact_surface(run, camera, raycaster, sketch, half_width, height)
+    result = _deform_model(run, camera, surface, height, float(extent[0]))
+    checked = _check_result(run, camera, raycaster, surface, result, height, extent)
+    grid, volume, span = surface.grid, result.volume, result.span
     report = {
         "model": placement.model.name, "path": placement.path.name,
         "line": placement.loc.line if placement.loc else None,
@@ -298,20 +359,15 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
         "half_width_px": [round(float(grid.half_width_px.min()), 3),
                           round(float(grid.half_width_px.max()), 3)],
         "height": height, "volume": s.volume,
-        "triangles_in": int(triangles_in), "triangles_out": int(len(mesh.faces)),
-        "contact": {"largest_gap": gap, "median_gap": median_gap,
-                    "largest_penetration": probe_penetration,
-                    "surface_penetration": penetration, "control_points_lifted": lifted,
-                    "control_points_rounded": rounded,
-                    "skin": skin, "extrude_shear_degrees": shear},
-        "cross_section": section,
-        "folds": folds.as_dict(), "volume_limits": volume_record,
-        "springs": springs_report,
-        "refine": refine_report,
+        "triangles_in": int(len(model.faces)), "triangles_out": int(len(result.mesh.faces)),
+        **checked,
+        "volume_limits": result.volume_record,
+        "springs": surface.springs,
+        "refine": result.refine,
         "warnings": run.warnings,
         "seconds": run.timings,
     }
-    return Placed(placement, mesh, volume, uvw, sketch, grid, span, report)
+    return Placed(placement, result.mesh, volume, result.uvw, sketch, grid, span, report)
 
 
 def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[list[Placed], list]:

@@ -24,11 +24,12 @@ def render_frames_command(args, scene, result, outdir: Path) -> int:
     if show is not None:
         sys.stderr.write("\n")
     for message in frames.warnings:
-        print(message, file=sys.stderr)
+        args.console.warning(message)
     made = f"{frames.gif}" + (f" and {frames.mp4}" if frames.mp4 else " (no MP4: imageio-ffmpeg "
                               "is not installed)")
     where = f" on the Dask cluster at {args.scheduler}" if args.scheduler else ""
     reused = f", {frames.reused} unchanged since the last run" if frames.reused else ""
-    print(f"scenec: rendered {n} frames{where}{reused} to {frames.pngs[0].parent} and {made} in "
-          f"{frames.seconds:.1f} s")
+    if not args.quiet:  # -q prints nothing but errors, as for a still render
+        print(f"scenec: rendered {n} frames{where}{reused} to {frames.pngs[0].parent} and {made} in "
+              f"{frames.seconds:.1f} s")
     return 0

@@ -19,16 +19,18 @@ def test_unchanged_frames_are_not_rendered_again(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(frames_mod, "render_frame",
                         lambda pov, png, k, *a: rendered.append(k) or real(pov, png, k, *a))
 
-    def render(snake):
+    def render(snake, *quiet):
         path = _write(tmp_path, "cached", "animate { frames 4 }", snake)
         rendered.clear()
         code, out, err = run_cli(capsys, "render", path, "--frames", "--width", 48, "--height",
-                                 36, "--outdir", tmp_path / "b", "-q")
+                                 36, "--outdir", tmp_path / "b", *quiet)
         assert code == 0, err
+        if quiet:  # -q prints nothing but errors
+            assert out == "" and err == "", (out, err)
         return sorted(rendered), out, [read_pixels(tmp_path / "b" / f"cached.f{k:03d}.png")
                                        for k in range(4)]
 
-    first, _, pixels = render("span 0.02 0.5 at 0, 0.3 0.8 at 1")
+    first, _, pixels = render("span 0.02 0.5 at 0, 0.3 0.8 at 1", "-q")
     assert first == [0, 1, 2, 3]
     again, out, same = render("span 0.02 0.5 at 0, 0.3 0.8 at 1")
     assert again == [] and "4 unchanged since the last run" in out

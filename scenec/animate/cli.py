@@ -14,7 +14,7 @@ def render_frames_command(args, scene, result, outdir: Path) -> int:
         print(f"scenec: rendering {n} frames at {scene.width}x{scene.height} with povray ...",
               file=sys.stderr)
     show = None if args.quiet else terminal_progress()
-    gif = args.output if args.output is not None else None
+    gif = args.output
     if gif is not None and gif.suffix != ".gif":
         gif = gif.with_suffix(".gif")
     frames = render_frames(result.pov, outdir, scene.name, n, scene.animation.fps, scene.width,

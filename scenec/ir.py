@@ -52,13 +52,24 @@ class Solid:
 
 @dataclass(frozen=True)
 class Model:
-    """A deformable model in its own frame: length along +x, across z, up y (min y = 0)."""
+    """A deformable model in its own frame: length along +x, across z, up y (min y = 0).
+    `gait` (animate.gait.Gait) poses it by the distance travelled; `box` (lo, hi) is then the
+    box every pose fits in, mapped onto the FFD instead of the mesh's own bounds."""
 
     name: str
     shape: str
     mesh: Mesh
     appearance: Appearance
     loc: Loc
+    gait: Any = None
+    box: tuple | None = None
+
+    @property
+    def frame_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo (3,), hi (3,)): the box mapped onto the FFD's parametric box."""
+        if self.box is None:
+            return self.mesh.bounds
+        return np.asarray(self.box[0], dtype=np.float64), np.asarray(self.box[1], dtype=np.float64)
 
 
 @dataclass(frozen=True)

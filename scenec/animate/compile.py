@@ -23,7 +23,7 @@ from ..emit.files import write_set
 from ..emit.pov import EmitObject, mesh2_include_bytes, scene_files
 from ..ir import Scene
 from ..lang.errors import Collector
-from .keys import at_frame
+from .keys import at_frame, settings_at
 
 
 def frame_digits(frames: int) -> int:
@@ -47,7 +47,7 @@ def changing(scene: Scene) -> list[bool]:
 def frame_key(scene: Scene, index: int, frame: int) -> str:
     """What placement `index` depends on at `frame`: its settings and those of the placements
     before it (they may be terrain under it). Equal keys give equal meshes."""
-    return repr([at_frame(p, frame).settings for p in scene.placements[:index + 1]])
+    return repr([settings_at(p, frame) for p in scene.placements[:index + 1]])
 
 
 def place_frames(scene: Scene, progress: Progress | None = None):

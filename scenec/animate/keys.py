@@ -163,8 +163,21 @@ def _track(item: Item, key: Key | None, animation: ir.Animation | None,
 
 
 def at_frame(placement: ir.Placement, frame: int) -> ir.Placement:
-    """The placement with its keyed settings at `frame`."""
+    """The placement with its keyed settings at `frame`, its model posed by its gait there."""
+    from .gait import pose_at
+
     if not placement.keyed:
         return placement
     changes = {t.key: t.setting(frame) for t in placement.keyed}
-    return replace(placement, settings=replace(placement.settings, **changes))
+    return pose_at(replace(placement, settings=replace(placement.settings, **changes)), frame)
+
+
+def settings_at(placement: ir.Placement, frame: int):
+    """What makes placement's mesh at `frame`: its settings there and, with a gait, the
+    distance it has travelled (animate/gait.py)."""
+    from .gait import distance
+
+    settings = placement.settings
+    if placement.keyed:
+        settings = replace(settings, **{t.key: t.setting(frame) for t in placement.keyed})
+    return settings, (distance(placement, frame) if placement.model.gait is not None else None)

@@ -432,11 +432,53 @@ def _build_rug(p: dict) -> Mesh:
 
 
 #: The built-in models' own materials: their other parts take the object's pigment.
-ANT_LEGS = Material("legs", (0.08, 0.05, 0.03))
+ANT_LEGS_MATERIAL = Material("legs", (0.08, 0.05, 0.03))
 CAR_TYRES = Material("tyres", (0.04, 0.04, 0.045))
 
 
-def _build_ant(p: dict) -> Mesh:
+# (hip x, foot x) of the hind, middle and front legs as fractions of the ant's length; the
+# legs are listed side z < 0 first, hind to front, then side z > 0 (the order of a gait's feet).
+ANT_LEGS = ((0.48, 0.22), (0.55, 0.55), (0.62, 0.86))
+
+
+def ant_legs(p: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(hips, knees, feet), each (6, 3) float: the rest pose's joints in the builder's frame
+    (before `_on_ground`), legs in ANT_LEGS order."""
+    s = p["length"]
+    y, leg = 0.2 * s, 0.012 * s
+    rows = [((hx * s, y, side * 0.04 * s), ((0.3 * hx + 0.7 * fx) * s, y + 0.1 * s, side * 0.25 * s),
+             (fx * s, leg, side * 0.38 * s)) for side in (-1.0, 1.0) for hx, fx in ANT_LEGS]
+    hips, knees, feet = (np.array([r[i] for r in rows]) for i in range(3))
+    return hips, knees, feet
+
+
+def knees_for(hips: np.ndarray, knees: np.ndarray, feet: np.ndarray,
+              moved: np.ndarray) -> np.ndarray:
+    """(6, 3) knees that keep each leg's thigh and shin lengths with its foot at `moved`: the
+    two-bone inverse kinematics in the plane of hip, foot and the rest knee's bend (the knee
+    bends the way it did at rest). A foot out of reach straightens the leg toward it."""
+    thigh = np.linalg.norm(knees - hips, axis=1)
+    shin = np.linalg.norm(feet - knees, axis=1)
+    reach = moved - hips
+    dist = np.linalg.norm(reach, axis=1)
+    along = reach / dist[:, None]
+    bend = knees - hips
+    bend -= np.einsum("ij,ij->i", bend, along)[:, None] * along
+    bend = ops.normalize(bend)
+    a = np.clip((thigh**2 - shin**2 + dist**2) / (2.0 * dist), -thigh, thigh)
+    h = np.sqrt(np.maximum(thigh**2 - a**2, 0.0))
+    return hips + a[:, None] * along + h[:, None] * bend
+
+
+def ant_reach(p: dict) -> tuple[np.ndarray, np.ndarray]:
+    """((6, 3) hips, (6,) longest hip-to-foot distance): thigh plus shin of each leg."""
+    hips, knees, feet = ant_legs(p)
+    return hips, np.linalg.norm(knees - hips, axis=1) + np.linalg.norm(feet - knees, axis=1)
+
+
+def ant_mesh(p: dict, feet: np.ndarray | None = None) -> Mesh:
+    """The ant in the builder's frame, its feet at `feet` (6, 3) (None: the rest pose); the
+    knees follow by `knees_for`, the body and antennae stay."""
     _positive(p, "length")
     s = p["length"]
     y = 0.2 * s  # body axis height
@@ -446,21 +488,34 @@ def _build_ant(p: dict) -> Mesh:
         _ellipsoid((0.79 * s, y + 0.02 * s, 0.0), (0.11 * s, 0.09 * s, 0.09 * s), 16, 12),
     ]
     leg = 0.012 * s
-    for side in (-1.0, 1.0):
-        for hip_x, foot_x in ((0.48, 0.22), (0.55, 0.55), (0.62, 0.86)):
-            hip = (hip_x * s, y, side * 0.04 * s)
-            knee = np.array([(0.3 * hip_x + 0.7 * foot_x) * s, y + 0.1 * s, side * 0.25 * s])
-            foot = (foot_x * s, leg, side * 0.38 * s)
+    hips, knees, rest_feet = ant_legs(p)
+    if feet is None:
+        feet = rest_feet
+    else:
+        knees = knees_for(hips, knees, rest_feet, feet)
+    for k, side in enumerate((-1.0, 1.0)):
+        for i in range(3 * k, 3 * k + 3):
             # The thigh runs one radius past the knee: the joint closes, and no two parts'
             # vertices coincide (a shared cap centre would make the union non-manifold).
-            thigh_end = knee + leg * ops.normalize(knee - hip)
-            parts += [_frustum(hip, thigh_end, leg, leg, 8, True),
-                      _frustum(knee, foot, leg, leg, 8, True)]
+            thigh_end = knees[i] + leg * ops.normalize(knees[i] - hips[i])
+            parts += [_frustum(hips[i], thigh_end, leg, leg, 8, True),
+                      _frustum(knees[i], feet[i], leg, leg, 8, True)]
         root = (0.86 * s, y + 0.07 * s, side * 0.03 * s)
         tip = (s, y + 0.2 * s, side * 0.14 * s)
         parts.append(_frustum(root, tip, 0.6 * leg, 0.6 * leg, 6, True))
-    parts[3:] = [ops.with_material(part, ANT_LEGS) for part in parts[3:]]
-    return _on_ground(ops.drop_degenerate(ops.concat(parts)))
+    parts[3:] = [ops.with_material(part, ANT_LEGS_MATERIAL) for part in parts[3:]]
+    return ops.drop_degenerate(ops.concat(parts))
+
+
+def ground_offset(mesh: Mesh) -> np.ndarray:
+    """(3,) the move `_on_ground` gives `mesh`: a posed model takes its rest pose's, so a
+    lifted foot does not lower the body."""
+    lo, hi = mesh.bounds
+    return np.array([-lo[0], -lo[1], -0.5 * (lo[2] + hi[2])])
+
+
+def _build_ant(p: dict) -> Mesh:
+    return _on_ground(ant_mesh(p))
 
 
 def _build_car(p: dict) -> Mesh:

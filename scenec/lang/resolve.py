@@ -21,6 +21,7 @@ from ..geometry.transform import (
     transform_mesh,
     translate_matrix,
 )
+from ..keys import Key
 from . import limits, schema
 from .appearance import appearance_of
 from .errors import Collector, Loc, did_you_mean
@@ -133,6 +134,7 @@ class _Resolver:
         self.names: dict[str, Loc] = {}
         self.path_kinds: dict[str, str] = {}
         self.model_statements: dict[str, Statement] = {}
+        self.sequences: dict[str, list[Path]] = {}  # a `mesh "walk_%02d.obj"` -> its files
         self.animation: ir.Animation | None = None
         self.path_cameras: dict[str, tuple[str | None, Loc | None]] = {}
         self.texture_locs: dict[str, Loc] = {}  # where each object's raw texture text is
@@ -266,8 +268,9 @@ class _Resolver:
     def _object(self, st: Statement, kind: str) -> None:
         name, name_loc = st.names[0]
         claimed = self._claim(name, name_loc)
+        extra = {**schema.OBJECT_EXTRA, "gait": Key("flag")} if kind == "model" else schema.OBJECT_EXTRA
         values = schema.read_block(f"{kind} `{name}`", st.items, schema.APPEARANCE, self.out,
-                                   st.loc, extra=schema.OBJECT_EXTRA)
+                                   st.loc, extra=extra)
         appearance = appearance_of(values, st.items, self.out)
         self._texture_loc(name, st)
         mesh = self._shape(st, kind, appearance.smooth)
@@ -282,8 +285,44 @@ class _Resolver:
             self.model_statements[name] = st
         if kind == "solid":
             self.solids[name] = ir.Solid(name, st.shape.kind, mesh, appearance, st.loc)
-        else:
-            self.models[name] = ir.Model(name, st.shape.kind, mesh, appearance, st.loc)
+            return
+        model = ir.Model(name, st.shape.kind, mesh, appearance, st.loc)
+        gait = self._gait(st, matrix, appearance.smooth)
+        if gait is not False:
+            self.models[name] = model if gait is None else replace(model, gait=gait, box=gait.box)
+
+    def _gait(self, st: Statement, matrix, smooth: float):
+        """The model's `gait { ... }` (animate/gait.py): a Gait, None without one, False on
+        errors. A mesh sequence needs one."""
+        from ..animate.gait import read_gait
+
+        items = [i for i in st.items if i.key == "gait"]
+        sequence = st.shape.kind == "mesh" and "%" in st.shape.path
+        if not items:
+            if sequence:
+                self.out.error(st.shape.loc, f"`{st.shape.path}` is a mesh sequence: the model "
+                               "needs `gait { cycle D }`", "D: the distance over which the "
+                               "sequence plays once, in the meshes' units")
+                return False
+            return None
+        for extra in items[1:]:
+            self.out.error(extra.loc, "`gait` is given twice")
+        kind = "mesh" if sequence else st.shape.kind
+        if st.shape.kind == "mesh" and not sequence:
+            kind = "one mesh"
+        params = None
+        spec = shapes.SHAPES.get(st.shape.kind)
+        if spec is not None:
+            params = schema.read_block("", st.shape.items, schema.shape_keys(spec), Collector(),
+                                       st.shape.loc)
+        files = self.sequences.get(st.shape.path, []) if sequence else []
+        try:
+            with np.errstate(all="ignore"):
+                gait = read_gait(items[0], kind, params, matrix, files, smooth, self.out)
+        except ValueError as exc:
+            self.out.error(items[0].loc, f"cannot pose `{st.shape.kind}`: {exc}")
+            return False
+        return False if gait is None else gait
 
     def _texture_loc(self, name: str, st: Statement, base: str | None = None) -> None:
         """Remember where `name`'s `texture "..."` string is (or its model's, `base`), so a
@@ -366,18 +405,20 @@ class _Resolver:
     def _shape(self, st: Statement, kind: str, smooth: float = 30.0,
                again: bool = False) -> Mesh | None:
         shape = st.shape
-        if shape.kind == "mesh":
-            file = (self.sf.path.parent / shape.path)
-            for name in [] if again else missing_material_files(file):
-                self.out.warn(shape.loc, f"mesh `{shape.path}` names the material file `{name}`, "
-                              "which is not beside it; its faces take the object's pigment",
-                              "put the .mtl next to the .obj (mtllib paths are relative to it)")
+        if shape.kind == "mesh" and "%" in shape.path:  # a sequence: its first file is the rest pose
+            from ..animate.gait import sequence_files
+
             try:
-                return load_mesh(file, smooth)
+                files = sequence_files(self.sf.path.parent / shape.path)
             except ValueError as exc:
-                self.out.error(shape.loc, f"cannot load mesh `{shape.path}`: {exc}",
-                               "mesh paths are relative to the scene file")
+                self.out.error(shape.loc, f"mesh sequence `{shape.path}`: {exc}",
+                               "number the files walk_00.obj, walk_01.obj ... (relative to the "
+                               "scene file), one `%02d` in the name")
                 return None
+            self.sequences[shape.path] = files
+            return self._load(files[0], shape, smooth, again)
+        if shape.kind == "mesh":
+            return self._load(self.sf.path.parent / shape.path, shape, smooth, again)
         spec = shapes.SHAPES.get(shape.kind)
         if spec is None:
             self.out.error(shape.loc, f"unknown shape `{shape.kind}`",
@@ -398,6 +439,18 @@ class _Resolver:
         except Exception as exc:  # noqa: BLE001 - e.g. Qhull on degenerate sizes: still the scene's
             self.out.error(shape.loc, f"cannot build `{shape.kind}` with these sizes "
                            f"({type(exc).__name__})", "check its sizes")
+            return None
+
+    def _load(self, file: Path, shape, smooth: float, again: bool) -> Mesh | None:
+        for name in [] if again else missing_material_files(file):
+            self.out.warn(shape.loc, f"mesh `{file.name}` names the material file `{name}`, "
+                          "which is not beside it; its faces take the object's pigment",
+                          "put the .mtl next to the .obj (mtllib paths are relative to it)")
+        try:
+            return load_mesh(file, smooth)
+        except ValueError as exc:
+            self.out.error(shape.loc, f"cannot load mesh `{shape.path}`: {exc}",
+                           "mesh paths are relative to the scene file")
             return None
 
     def _transforms(self, items: tuple[Item, ...]):
@@ -599,6 +652,7 @@ class _Resolver:
 
     def _placements(self, paths: dict[str, ir.Path2D]) -> list[ir.Placement]:
         from ..animate.copies import expand_copies
+        from ..animate.gait import pose_at
         from ..animate.keys import keyed_placement
         from ..place.settings import read_placement  # the placement stage owns its keys
 
@@ -628,6 +682,7 @@ class _Resolver:
             placement = keyed_placement(st, placement, self.animation, self.out)
             if placement is not None and model is not None and path is not None:
                 for copy in expand_copies(placement, self.animation, self.out):
+                    copy = pose_at(copy, 0)  # a gait's pose at frame 0 (or of a still scene)
                     placements.append(copy)
                     self._estimate_placement(copy)
         return placements

@@ -15,9 +15,12 @@ from ..geometry.ops import normalize
 from ..spline.trivariate import Trivariate
 
 
-def model_to_uvw(mesh: Mesh, span: tuple[float, float], flip_v: bool) -> tuple[np.ndarray, np.ndarray]:
-    """uvw (n, 3) of every vertex and A (3, 3) = d(uvw)/d(x, y, z)."""
-    low, high = mesh.bounds
+def model_to_uvw(mesh: Mesh, span: tuple[float, float], flip_v: bool,
+                 box: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """uvw (n, 3) of every vertex and A (3, 3) = d(uvw)/d(x, y, z); `box` (lo, hi) is what is
+    mapped onto [u0, u1] x [0, 1] x [0, 1] (default the mesh's bounds; a posed model's is its
+    gait's, the same in every pose)."""
+    low, high = mesh.bounds if box is None else box
     extent = np.where(high - low > 1e-12, high - low, 1.0)
     u0, u1 = span
     scale = np.array([(u1 - u0) / extent[0], 1.0 / extent[1], 1.0 / extent[2]])

@@ -289,7 +289,7 @@ def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
     _, jac = volume.evaluate_with_jacobian(np.array([[0.5, 0.5, 0.0]]))
     flip_v = bool(np.dot(np.cross(jac[0, :, 0], jac[0, :, 1]), jac[0, :, 2]) > 0)
     span = _span(run, volume, length)
-    uvw, A = model_to_uvw(model, span, flip_v)
+    uvw, A = model_to_uvw(model, span, flip_v, run.placement.model.frame_box)
     run.lap("map")
     refine_report = None
     if (s.refine or {}).get("method") != "off":
@@ -339,7 +339,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     s = placement.settings
     run = _Run(placement, out, progress)
     model = placement.model.mesh
-    low, high = model.bounds
+    low, high = placement.model.frame_box
     extent = high - low
     half_width = s.width or ("world", float(max(extent[2], 1e-6)) / 2.0)
     height = s.height or float(max(extent[1], 1e-6))

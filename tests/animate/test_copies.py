@@ -4,6 +4,7 @@ the first copy's moved i * D along u."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from scenec.compile import compile_scene
 from scenec.lang.resolve import load_scene
@@ -54,3 +55,59 @@ def test_copies_slide_together_when_the_span_is_keyed(tmp_path):
     spans = [[f.span for f in copy] for copy in frames]
     np.testing.assert_allclose(spans, [[(0.1, 0.3), (0.2, 0.4), (0.3, 0.5)],
                                        [(0.3, 0.5), (0.4, 0.6), (0.5, 0.7)]], atol=1e-12)
+
+
+STACK = """\
+image  { width 320 height 240 }
+camera { location <0, 8, 0>  look_at <0, 0, 0>  sky <0, 0, 1>  angle 50  orthographic }
+light  { location <-10, 14, -8> }
+solid floor { plane { size 40 } }
+model slab  { rug { length 1.2  width 0.6  thickness 0.12  divisions 48 } }
+path line { fractions <0.15, 0.6> <0.85, 0.6> }
+place slab along line { samples 96 13  lattice 48 8 2  copies 2  spacing 0.16  span 0.1 0.4 %s }
+"""
+
+
+def _bottom_and_top(placed):
+    """(bottom, top) world vertices of a placed slab: its model's y = 0 and y = thickness faces,
+    told apart by w, the parameter lifted from the contact surface (refinement keeps it)."""
+    w = placed.uvw[:, 2]
+    return placed.mesh.vertices[w < 1e-9], placed.mesh.vertices[w > 1 - 1e-9]
+
+
+@pytest.mark.parametrize("solid", ["yes", "no"])
+def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid):
+    """Copy 2 starts halfway along copy 1 (spacing 0.16 < span 0.3). With `solid yes` its
+    bottom lies on copy 1's top where they overlap and on the floor past copy 1's end,
+    measured on the meshes: the distance of copy 2's bottom vertices to copy 1's surface
+    (trimesh's closest points) and their height. Without it copy 2 lies through copy 1.
+
+    Seen from straight above (orthographic), so both copies' routes are the same line; the
+    middle half of the strip is measured (its edges lie on copy 1's edges and hang off)."""
+    import trimesh
+
+    path = tmp_path / "stack.place"
+    path.write_text(STACK % f"solid {solid}")
+    result = compile_scene(load_scene(path), tmp_path / "out", path.name)
+    first, second = result.placed
+    thick = 0.12
+    top1 = _bottom_and_top(first)[1]
+    bottom2 = _bottom_and_top(second)[0][np.abs(second.uvw[second.uvw[:, 2] < 1e-9, 1] - 0.5) < 0.25]
+    lo, hi = np.sort([top1[:, 0].min(), top1[:, 0].max()])
+    over = (bottom2[:, 0] > lo + 2 * thick) & (bottom2[:, 0] < hi - 2 * thick)
+    if np.median(second.mesh.vertices[:, 0]) < np.median(first.mesh.vertices[:, 0]):
+        past = bottom2[:, 0] < lo - 3 * thick  # the path runs toward -x
+    else:
+        past = bottom2[:, 0] > hi + 3 * thick
+    assert over.sum() > 20 and past.sum() > 20
+    one = trimesh.Trimesh(first.mesh.vertices, first.mesh.faces, process=False)
+    _, gap, _ = trimesh.proximity.closest_point(one, bottom2[over])
+    if solid == "yes":
+        # the quality matrix's resting targets: median within 2% of the height, all within 10%
+        assert np.median(gap) < 0.02 * thick and gap.max() < 0.1 * thick
+        assert np.all(bottom2[over, 1] > thick - 0.01 * thick)  # on top, not into copy 1
+        np.testing.assert_allclose(bottom2[past, 1], 0.0, atol=0.02 * thick)  # and on the floor
+        assert second.mesh.vertices[:, 1].max() > 1.9 * thick  # two slabs high
+    else:
+        np.testing.assert_allclose(bottom2[over, 1], 0.0, atol=0.02 * thick)  # on the floor,
+        assert second.mesh.vertices[:, 1].max() < 1.1 * thick  # through copy 1

@@ -7,6 +7,7 @@ demo      docs/demo.png          what `./run demo` renders: DEMO at its own `ima
 gallery   docs/gallery/NAME.png  every scenes/*.place at 640 x 480
 springs   docs/springs.png       scenes/bridge.place without springs (left) and as written (right)
 preview   docs/preview.png       `scenec preview` of scenes/snake_stairs.place next to its render
+animation docs/ant_row.gif       scenes/ant_row.place as 24 frames at 320 x 240 (the same walk, finer)
 
 Every picture is re-encoded from its pixels (docs/ keeps no render date), so a picture whose
 pixels did not change keeps its bytes.
@@ -72,7 +73,24 @@ def preview(tmp: Path) -> None:
         [read_pixels(tmp / "p.png"), _render(snake, tmp / "r.png")], axis=1))
 
 
-PICTURES = {"demo": demo, "gallery": gallery, "springs": springs, "preview": preview}
+def animation(tmp: Path) -> None:
+    """The ant row as 24 frames: its span keyed to move 0.0075 of the path a frame (half the
+    scene's step, so a leg cycle takes about 5 frames), rendered with `--frames` to a GIF."""
+    ants = ROOT / "scenes" / "ant_row.place"
+    text = ants.read_text()
+    text = re.sub(r"animate \{[^}]*\}", "animate { frames 24  fps 12 }", text)
+    text, n = re.subn(r"span 0\.05 0\.17 at 0, [\d.]+ [\d.]+ at \d+",
+                      "span 0.05 0.17 at 0, 0.2225 0.3425 at 23", text)
+    assert n == 1, "scenes/ant_row.place's span key changed: update docs/pictures.py"
+    scene = tmp / "ant_row.place"
+    scene.write_text(text)
+    subprocess.run(SCENEC + ["render", str(scene), "--frames", "-o", str(ROOT / "docs" / "ant_row.gif"),
+                             "--outdir", str(tmp / "ant_row"), "-q", "--width", "320"], check=True)
+    (ROOT / "docs" / "ant_row.mp4").unlink(missing_ok=True)  # the README shows the GIF
+
+
+PICTURES = {"demo": demo, "gallery": gallery, "springs": springs, "preview": preview,
+            "animation": animation}
 
 
 def main(names: list[str]) -> int:

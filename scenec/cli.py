@@ -200,17 +200,22 @@ def _display(path: Path) -> str:
 
 def list_keys() -> str:
     """Every block and shape with its keys, types, defaults and docs (the language's tables)."""
+    from .animate import gait
     from .animate import keys as animate_keys
     from .geometry import shapes
+    from .keys import Key
     from .lang import schema
     from .place import settings
 
     blocks = {"image": schema.IMAGE, "camera": schema.CAMERA, "light": schema.LIGHT,
               "path": schema.PATH, "finish": schema.FINISH,
-              "solid/model": {**schema.APPEARANCE, **schema.OBJECT_EXTRA},
+              "solid/model": {**schema.APPEARANCE, **schema.OBJECT_EXTRA,
+                              "gait": Key("flag", None, doc="(model only) `gait { ... }`: its own motion by the distance travelled, below")},
               "place": {**settings.PLACE, **schema.APPEARANCE},
               "springs (in place)": settings.SPRINGS, "refine (in place)": settings.REFINE,
-              "animate": animate_keys.ANIMATE}
+              "animate": animate_keys.ANIMATE,
+              "gait (in a model: ant)": gait.ANT_GAIT, "gait (in a model: snake)": gait.SNAKE_GAIT,
+              "gait (in a model: mesh \"walk_%02d.obj\")": gait.SEQUENCE_GAIT}
     blocks.update({f"shape {n}" + (" (model)" if s.model else ""): schema.shape_keys(s)
                    for n, s in shapes.SHAPES.items()})
     lines = []

@@ -210,7 +210,8 @@ def list_keys() -> str:
     blocks = {"image": schema.IMAGE, "camera": schema.CAMERA, "light": schema.LIGHT,
               "path": schema.PATH, "finish": schema.FINISH,
               "solid/model": {**schema.APPEARANCE, **schema.OBJECT_EXTRA,
-                              "gait": Key("flag", None, doc="(model only) `gait { ... }`: its own motion by the distance travelled, below")},
+                              "gait": Key("flag", None, doc="(model only) `gait { ... }`: its own motion "
+                                          "by the distance travelled, below")},
               "place": {**settings.PLACE, **schema.APPEARANCE},
               "springs (in place)": settings.SPRINGS, "refine (in place)": settings.REFINE,
               "animate": animate_keys.ANIMATE,

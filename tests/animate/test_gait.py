@@ -131,3 +131,34 @@ def test_a_missing_file_of_a_sequence_is_a_located_error(tmp_path, capsys):
     assert "gap.place:7:16" in text and "`step2.obj` of the sequence is missing" in text
     code, _, stderr = run_cli(capsys, "check", path)
     assert code == 1 and "Traceback" not in stderr and "^~~" in stderr
+
+
+@pytest.mark.parametrize("model", [
+    "ant { length 0.8 }  gait { stride 0.5  lift 0.1 }",
+    "snake { length 2  radius 0.06 }  gait { wavelength 0.8  amplitude 0.06 }",
+    "snake { length 2  radius 0.06 }  scale 0.5  gait { wavelength 0.8  amplitude 0.06  phase 0.3 }",
+])
+def test_every_pose_fits_the_box_mapped_onto_the_ffd(tmp_path, model):
+    """The box (animate/gait.py's envelope) holds the model at any distance, not only at the
+    sampled ones: nothing is clipped at the FFD's parametric box, and the body is not rescaled."""
+    path = tmp_path / "box.place"
+    path.write_text(HEAD % 2 + f"model m {{ {model} }}\nplace m along trail {{ span 0.1 0.3 }}\n")
+    placed_model = load_scene(path).placements[0].model
+    lo, hi = (np.asarray(b) for b in placed_model.box)
+    gait = placed_model.gait
+    size = hi - lo
+    for d in np.random.default_rng(5).uniform(0.0, 10.0, 40):
+        mlo, mhi = gait.pose(d, 30.0).bounds
+        assert np.all(mlo >= lo - 1e-3 * size) and np.all(mhi <= hi + 1e-3 * size), d
+    if "snake" in model:  # sideways the box is the exact bound: amplitude + the body's half-width
+        scale = 0.5 if "scale" in model else 1.0
+        assert hi[2] == pytest.approx(scale * (0.06 + 1.4 * 0.06), rel=1e-6)
+
+
+def test_a_mesh_sequence_needs_a_gait(tmp_path):
+    _cube_obj(tmp_path / "w0.obj", 0.3)
+    path = tmp_path / "nogait.place"
+    path.write_text(HEAD % 2 + 'model w { mesh "w%d.obj" }\nplace w along trail { }\n')
+    with pytest.raises(SceneError, match=r"nogait.place:7:16: error: `w%d.obj` is a mesh sequence: "
+                       r"the model needs `gait \{ cycle D \}`"):
+        load_scene(path)

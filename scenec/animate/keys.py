@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from .. import ir
 from ..keys import REQUIRED, Key
@@ -78,6 +77,8 @@ def interpolate(frames, values, at) -> np.ndarray:
     t = np.clip(np.asarray(at, dtype=np.float64), f[0], f[-1])
     if len(f) == 1:
         return np.repeat(v, len(t), axis=0)
+    from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes ~0.5 s to import
+
     return np.asarray(PchipInterpolator(f, v, axis=0)(t)).reshape(len(t), -1)
 
 

@@ -142,3 +142,79 @@ def test_lattice_is_read_only():
     tri = Trivariate.identity((4, 4, 4), (3, 3, 3))
     with pytest.raises(ValueError):
         tri.lattice[0, 0, 0, 0] = 1.0
+
+
+# ---- the compiled kernel's paths (issue 11): degrees the pipeline uses, point layouts ---------
+
+KERNEL_DEGREES = [(1, 1, 1), (2, 2, 1), (3, 3, 1), (3, 3, 3)]
+
+
+def _kernel_points(rng, tri, layout):
+    """(n, 3) parameters: spread over the cube (more than one kernel block, so the threaded
+    path runs; with the knots and the faces u, v or w = 1), all inside one knot cell, a single
+    point, or none."""
+    if layout == "empty":
+        return np.empty((0, 3))
+    if layout == "single":
+        return rng.random((1, 3))
+    if layout == "one cell":
+        cell = []
+        for t in tri.knots:
+            edges = np.unique(t)
+            s = int(rng.integers(0, edges.size - 1))
+            cell.append((edges[s], edges[s + 1]))
+        lo, hi = np.array(cell).T
+        return lo + (hi - lo) * rng.random((3000, 3))
+    on_knots = np.stack(np.meshgrid(*[np.unique(t) for t in tri.knots], indexing="ij"),
+                        axis=-1).reshape(-1, 3)
+    faces = rng.random((300, 3))
+    faces[:100, 0] = faces[100:200, 1] = faces[200:, 2] = 1.0
+    return np.concatenate([rng.random((5000, 3)), on_knots, faces, np.ones((1, 3))])
+
+
+@pytest.mark.parametrize("degrees", KERNEL_DEGREES)
+@pytest.mark.parametrize("layout", ["spread", "one cell", "single", "empty"])
+def test_kernel_against_ndbspline(rng, degrees, layout):
+    tri = random_trivariate(rng, degrees)
+    uvw = _kernel_points(rng, tri, layout)
+    nd = NdBSpline(tri.knots, tri.lattice, degrees)
+    F, J = tri.evaluate_with_jacobian(uvw)
+    assert F.shape == (len(uvw), 3) and J.shape == (len(uvw), 3, 3)
+    if not len(uvw):
+        assert tri.evaluate(uvw).shape == (0, 3)
+        return
+    assert_close(tri.evaluate(uvw), nd(uvw))
+    assert_close(F, nd(uvw))
+    for axis in range(3):
+        expected = nd(uvw, nu=tuple(int(a == axis) for a in range(3)))
+        scale = np.max(np.abs(expected))
+        assert_close(J[:, :, axis] / scale, expected / scale)
+
+
+@pytest.mark.parametrize("degrees", KERNEL_DEGREES)
+def test_kernel_end_of_domain_is_the_last_control_layer(rng, degrees):
+    """F(1, v, w) is the surface of the lattice's last u layer (clamped knots), likewise v, w."""
+    tri = random_trivariate(rng, degrees)
+    vw = rng.random((200, 2))
+    for axis in range(3):
+        uvw = np.insert(vw, axis, 1.0, axis=1)
+        layer = np.take(tri.lattice, -1, axis=axis)
+        others = [a for a in range(3) if a != axis]
+        expected = surface_eval(layer, tri.knots[others[0]], tri.knots[others[1]],
+                                degrees[others[0]], degrees[others[1]], vw[:, 0], vw[:, 1])
+        assert_close(tri.evaluate(uvw), expected)
+
+
+@pytest.mark.parametrize("degrees", KERNEL_DEGREES)
+def test_kernel_blocks_do_not_change_the_numbers(rng, degrees):
+    """One call over many points (threaded blocks) gives the same bits as small calls (one
+    block on the calling thread): the order of a point's operations does not depend on the
+    batch, so a scene's .inc files cannot depend on how its points were batched."""
+    tri = random_trivariate(rng, degrees)
+    uvw = rng.random((9000, 3))
+    F, J = tri.evaluate_with_jacobian(uvw)
+    parts = [tri.evaluate_with_jacobian(uvw[s : s + 700]) for s in range(0, len(uvw), 700)]
+    assert np.array_equal(F, np.concatenate([p[0] for p in parts]))
+    assert np.array_equal(J, np.concatenate([p[1] for p in parts]))
+    # F alone comes from a kernel of its own: the same sums, which LLVM may associate otherwise
+    assert_close(tri.evaluate(uvw), F, rel=1e-14)

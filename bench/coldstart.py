@@ -62,9 +62,15 @@ def main() -> None:
         compile_ = [python, "-m", "scenec", "compile"]
         first, first_cpu = timed(compile_ + ["scenes/snake_stairs.place", "-o",
                                              str(Path(tmp) / "o")], env, clone)
+        # after the first compile, so that they cannot warm anything it would have paid for
+        kernels = best([python, "-c", "import scenec.spline.trivariate"], env, clone)[0]
+        modules = best([python, "-c", "import scenec.cli, scenec.compile, scenec.place.stage"],
+                       env, clone)[0]
         print(f"baselines: bare python {bare:.2f} s, python + import numpy scipy numba {libs:.2f} s "
               f"({libs_cpu:.2f} s CPU)")
         print(f"setup warm-up (python -m scenec._warm, once per install): {warm:.1f} s")
+        print(f"start-up: import scenec.spline.trivariate (numba, its target set-up, the cached "
+              f"kernel) {kernels:.2f} s; scenec.cli + compile + place.stage {modules:.2f} s")
         print(f"{'compile':<34} {'wall s':>7} {'CPU s':>6} {'vs libs':>8} {'clearance s':>12}  goal")
         print(f"{'first snake_stairs (fresh copy)':<34} {first:>7.2f} {first_cpu:>6.2f} "
               f"{first / libs:>8.1f} {'':>12}  <= 3 s")

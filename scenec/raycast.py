@@ -95,6 +95,61 @@ def _finish(origins, unit, face_id, corner, normal, owner, face_start):
     return t, points, normals, front, mesh, face
 
 
+@njit(cache=True)
+def _probe_rays(points, directions, eps, centre):
+    """The two probes of offset_bounds: starts points + eps d (float64, as first_hits takes
+    them), their unit directions, and the float32 starts and up / down directions Embree takes."""
+    n = points.shape[0]
+    start = np.empty((n, 3))
+    unit = np.empty((n, 3))
+    start32 = np.empty((n, 3), np.float32)
+    up32 = np.empty((n, 3), np.float32)
+    down32 = np.empty((n, 3), np.float32)
+    for i in range(n):
+        length = np.sqrt(directions[i, 0] ** 2 + directions[i, 1] ** 2 + directions[i, 2] ** 2)
+        for k in range(3):
+            s = points[i, k] + eps * directions[i, k]
+            d = directions[i, k] / length
+            start[i, k] = s
+            unit[i, k] = d
+            up32[i, k] = d
+            down32[i, k] = -d
+            start32[i, k] = s + 0.0 * d - centre[k]
+    return start, unit, start32, up32, down32
+
+
+@njit(cache=True)
+def _plane_t(f, start, unit, i, sign, corner, normal):
+    """(t, denom) of ray i (direction sign * unit) against face f's plane, as _finish solves it."""
+    d0, d1, d2 = sign * unit[i, 0], sign * unit[i, 1], sign * unit[i, 2]
+    denom = normal[f, 0] * d0 + normal[f, 1] * d1 + normal[f, 2] * d2
+    num = (normal[f, 0] * (corner[f, 0] - start[i, 0]) + normal[f, 1] * (corner[f, 1] - start[i, 1])
+           + normal[f, 2] * (corner[f, 2] - start[i, 2]))
+    return (num / denom if denom != 0.0 else 0.0), denom
+
+
+@njit(cache=True)
+def _offset_from_hits(start, unit, up_face, down_face, corner, normal, eps):
+    """offset_bounds from the two probes' hit faces: inside (the way up leaves a solid through a
+    face's back) eps + t_up; else over a face's front below, eps - t_down; else -inf."""
+    n = start.shape[0]
+    bound = np.empty(n)
+    for i in range(n):
+        f = up_face[i]
+        if f >= 0:
+            t, denom = _plane_t(f, start, unit, i, 1.0, corner, normal)
+            if not denom < 0.0:
+                bound[i] = eps + t
+                continue
+        f = down_face[i]
+        bound[i] = -np.inf
+        if f >= 0:
+            t, denom = _plane_t(f, start, unit, i, -1.0, corner, normal)
+            if denom < 0.0:
+                bound[i] = eps - t
+    return bound
+
+
 class Raycaster:
     """An Embree scene of fixed meshes, all in one Embree geometry so a hit's primitive index is a
     row of one face table. Build a new one to add a mesh (`with_mesh`)."""
@@ -167,9 +222,11 @@ class Raycaster:
                 self.offset_bounds(points[i : i + _PROBE_BLOCK], directions[i : i + _PROBE_BLOCK])
                 for i in range(0, len(points), _PROBE_BLOCK)])
         eps = 1e-7 * max(1.0, self.size)
-        start = points + eps * directions
-        up = self.first_hits(start, directions)
-        down = self.first_hits(start, -directions)
-        inside = up.hit & ~up.front  # the way up leaves a solid
-        bound = np.where(down.hit & down.front, eps - down.t, -np.inf)
-        return np.where(inside, eps + up.t, bound)
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        directions = np.ascontiguousarray(directions, dtype=np.float64)
+        if not len(self._corner) or not len(points):
+            return np.full(len(points), -np.inf)
+        start, unit, start32, up32, down32 = _probe_rays(points, directions, eps, self.centre)
+        up = self._scene.run(start32, up32)
+        down = self._scene.run(start32, down32)
+        return _offset_from_hits(start, unit, up, down, self._corner, self._normal, eps)

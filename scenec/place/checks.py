@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..camera import Camera
 from ..geometry.mesh import Mesh
@@ -62,69 +63,179 @@ def _where(camera: Camera, u: np.ndarray, points: np.ndarray, bad: np.ndarray,
     return float(u[bad].min()), float(u[bad].max()), px
 
 
+#: Faces per block of skin_contact's samples (4 each): bounded memory at any model size.
+_FACE_BLOCK = 1 << 16
+
+
+@njit(cache=True)
+def _interp_unit(u, grid_u, grid_normals, out, row):
+    """out[row] = the unit route normal at u: np.interp of each component, then normalize."""
+    n = grid_u.size
+    if u <= grid_u[0]:
+        for k in range(3):
+            out[row, k] = grid_normals[0, k]
+    elif u >= grid_u[n - 1]:
+        for k in range(3):
+            out[row, k] = grid_normals[n - 1, k]
+    else:
+        lo, hi = 0, n - 1
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if grid_u[mid] <= u:
+                lo = mid
+            else:
+                hi = mid
+        for k in range(3):
+            slope = (grid_normals[hi, k] - grid_normals[lo, k]) / (grid_u[hi] - grid_u[lo])
+            out[row, k] = slope * (u - grid_u[lo]) + grid_normals[lo, k]
+    length = np.sqrt(out[row, 0] ** 2 + out[row, 1] ** 2 + out[row, 2] ** 2)
+    if length > 1e-300:
+        for k in range(3):
+            out[row, k] /= length
+    else:
+        out[row, 0], out[row, 1], out[row, 2] = 0.0, 1.0, 0.0
+
+
+@njit(cache=True)
+def _face_samples(vertices, uvw, faces, start, stop, inner, grid_u, grid_normals):
+    """The samples of faces start..stop: for each, its len(inner) points (barycentric rows of
+    inner), their u and w, the unit route normal under them (_outward) and their face's area."""
+    m, s = stop - start, inner.shape[0]
+    points = np.empty((m * s, 3))
+    u = np.empty(m * s)
+    w = np.empty(m * s)
+    out = np.empty((m * s, 3))
+    area = np.empty(m)
+    for f in range(m):
+        a, b, c = faces[start + f, 0], faces[start + f, 1], faces[start + f, 2]
+        e1 = vertices[b] - vertices[a]
+        e2 = vertices[c] - vertices[a]
+        x = e1[1] * e2[2] - e1[2] * e2[1]
+        y = e1[2] * e2[0] - e1[0] * e2[2]
+        z = e1[0] * e2[1] - e1[1] * e2[0]
+        area[f] = 0.5 * np.sqrt(x * x + y * y + z * z)
+        for q in range(s):
+            row = f * s + q
+            l0, l1, l2 = inner[q, 0], inner[q, 1], inner[q, 2]
+            for k in range(3):
+                points[row, k] = l0 * vertices[a, k] + l1 * vertices[b, k] + l2 * vertices[c, k]
+            u[row] = l0 * uvw[a, 0] + l1 * uvw[b, 0] + l2 * uvw[c, 0]
+            w[row] = l0 * uvw[a, 2] + l1 * uvw[b, 2] + l2 * uvw[c, 2]
+            _interp_unit(u[row], grid_u, grid_normals, out, row)
+    return points, u, w, out, area
+
+
+@njit(cache=True)
+def _vertex_outward(u, grid_u, grid_normals):
+    out = np.empty((u.size, 3))
+    for i in range(u.size):
+        _interp_unit(u[i], grid_u, grid_normals, out, i)
+    return out
+
+
+class _SkinTally:
+    """What skin_contact keeps of each block of samples: the deepest point, the u-ranges of
+    the samples past the limits, the inside area and the bottom's gaps (all it reports)."""
+
+    def __init__(self, height: float, near_crease):
+        self.height, self.near_crease = height, near_crease
+        self.deepest, self.deepest_point = -np.inf, None
+        self.bad_range = [np.inf, -np.inf]  # u of samples deeper than PENETRATION
+        self.inside_range = [np.inf, -np.inf]  # u of samples inside at all
+        self.area_inside = 0.0
+        self.gaps, self.gap_points, self.gap_u = [], [], []
+        self.unsupported = 0
+
+    def add(self, points, u, w, depth, area=None):
+        h = self.height
+        if depth.size and depth.max() > self.deepest:
+            worst = int(np.argmax(depth))
+            self.deepest, self.deepest_point = float(depth[worst]), points[worst]
+        inside = depth > _INSIDE * h  # as deep as this counts as inside, not a rounding hair
+        for mask, rng in ((depth > PENETRATION * h, self.bad_range), (inside, self.inside_range)):
+            if mask.any():
+                rng[0], rng[1] = min(rng[0], float(u[mask].min())), max(rng[1], float(u[mask].max()))
+        if area is not None:  # face samples: each stands for area / len(_INNER) of the skin
+            self.area_inside += float((np.repeat(area / len(_INNER), len(_INNER)) * inside).sum())
+        bottom = (w <= _BOTTOM) & ~inside
+        for u0, u1 in (self.near_crease if self.near_crease is not None else ()):
+            bottom &= ~((u >= u0) & (u <= u1))  # a few creases, not points
+        gap = -depth[bottom]
+        supported = gap <= _SUPPORT * h
+        self.unsupported += int((~supported).sum())
+        self.gaps.append(gap[supported])
+        self.gap_points.append(points[bottom][supported])
+        self.gap_u.append(u[bottom][supported])
+
+
+def _block_depth(raycaster: Raycaster, points: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    bound = raycaster.offset_bounds(points, outward)
+    return np.where(np.isfinite(bound), bound, -np.inf)
+
+
 def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: np.ndarray,
                  raycaster: Raycaster, camera: Camera, height: float,
                  near_crease: np.ndarray | None = None) -> tuple[dict, list[Finding]]:
     """Penetration and rest of the emitted mesh (vertices (n, 3) with their uvw (n, 3), faces
     (m, 3)) against the terrain; returns report.json's figures and the findings past limits.
 
-    Samples are the vertices and the face centroids (a long triangle cuts into the terrain
+    Samples are the vertices and four points inside each face, each standing for a quarter of
+    its area (the centroid and three towards the corners: a long triangle cuts into the terrain
     between its corners); the rest is measured on the bottom skin (w <= 2%) where the terrain
     below is within half the height and flat: not within a height of a crease, where a model
-    cannot lie flat (near_crease: (k, 2) u-intervals to leave out)."""
-    faces = mesh.faces
-    corners = mesh.vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]),
-                                axis=1)
-    # four points inside each face, each standing for a quarter of its area (the centroid and
-    # three towards the corners), besides the vertices
-    inner = np.einsum("sk,fkd->fsd", _INNER, corners).reshape(-1, 3)
-    points = np.concatenate([mesh.vertices, inner])
-    sample_uvw = np.concatenate([uvw, np.einsum("sk,fkd->fsd", _INNER, uvw[faces]).reshape(-1, 3)])
-    u = sample_uvw[:, 0]
-    bound = raycaster.offset_bounds(points, _outward(grid_u, grid_normals, u))
-    depth = np.where(np.isfinite(bound), bound, -np.inf)
-    inside = depth > _INSIDE * height  # as deep as this counts as inside, not a rounding hair
-    face_inside = inside[len(mesh.vertices):]
-    total_area = float(area.sum())
-    area_inside = float((np.repeat(area / len(_INNER), len(_INNER)) * face_inside).sum() / total_area) \
-        if total_area > 0 else 0.0
-    deepest = float(max(0.0, depth.max())) if depth.size else 0.0
-    bottom = (sample_uvw[:, 2] <= _BOTTOM) & ~inside
-    for u0, u1 in (near_crease if near_crease is not None else ()):  # a few creases, not points
-        bottom &= ~((u >= u0) & (u <= u1))
-    gap = -depth[bottom]
-    supported = gap <= _SUPPORT * height
-    rest = gap[supported]
+    cannot lie flat (near_crease: (k, 2) u-intervals to leave out). The faces' samples are made
+    and probed _FACE_BLOCK faces at a time (compiled), so memory does not grow with the model."""
+    vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    uvw = np.ascontiguousarray(uvw, dtype=np.float64)
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    grid_u = np.ascontiguousarray(grid_u, dtype=np.float64)
+    grid_normals = np.ascontiguousarray(grid_normals, dtype=np.float64)
+    tally = _SkinTally(height, near_crease)
+    tally.add(vertices, uvw[:, 0], uvw[:, 2],
+              _block_depth(raycaster, vertices, _vertex_outward(uvw[:, 0], grid_u, grid_normals)))
+    total_area = 0.0
+    for start in range(0, len(faces), _FACE_BLOCK):  # blocks of faces, not faces
+        points, u, w, outward, area = _face_samples(vertices, uvw, faces, start,
+                                                    min(len(faces), start + _FACE_BLOCK), _INNER,
+                                                    grid_u, grid_normals)
+        tally.add(points, u, w, _block_depth(raycaster, points, outward), area)
+        total_area += float(area.sum())
+    rest = np.concatenate(tally.gaps)
+    area_inside = tally.area_inside / total_area if total_area > 0 else 0.0
+    deepest = max(0.0, tally.deepest) if np.isfinite(tally.deepest) else 0.0
     figures = {
         "penetration": deepest, "area_inside": area_inside,
         "rest_median": float(np.median(rest)) if rest.size else None,
         "rest_p95": float(np.percentile(rest, 95)) if rest.size else None,
-        "bottom_samples": int(bottom.sum()), "bottom_unsupported": int((~supported).sum()),
+        "bottom_samples": int(rest.size + tally.unsupported), "bottom_unsupported": tally.unsupported,
     }
     findings = []
     if deepest > PENETRATION * height or area_inside > AREA_INSIDE:
-        bad = depth > PENETRATION * height
-        bad = bad if bad.any() else inside
-        u0, u1, px = _where(camera, u, points, bad, int(np.argmax(depth)))
+        u0, u1 = tally.bad_range if np.isfinite(tally.bad_range[0]) else tally.inside_range
         findings.append(Finding(
             f"the model cuts {deepest:.3g} into the terrain ({100 * deepest / height:.1f}% of its "
             f"height; {100 * area_inside:.2f}% of its skin inside)",
             "add `refine { tolerance ... }` so long triangles bend with the terrain, or lower "
-            "`clearance`", u0, u1, px))
+            "`clearance`", u0, u1, _pixel(camera, tally.deepest_point)))
     if rest.size:
         median, p95 = figures["rest_median"], figures["rest_p95"]
         if median > REST_MEDIAN * height or p95 > REST_P95 * height:
-            bottom_points, bottom_u = points[bottom][supported], u[bottom][supported]
+            bottom_u = np.concatenate(tally.gap_u)
             bad = rest > REST_MEDIAN * height
-            u0, u1, px = _where(camera, bottom_u, bottom_points, bad, int(np.argmax(rest)))
+            worst = int(np.argmax(rest))
             findings.append(Finding(
                 f"the model floats above the terrain: its bottom is {median:.3g} above it in the "
                 f"median, {p95:.3g} at the 95th percentile ({100 * median / height:.1f}% and "
                 f"{100 * p95 / height:.1f}% of its height)",
                 "the terrain bends more sharply than the lattice can follow: raise `lattice` or "
-                "`samples` along u", u0, u1, px))
+                "`samples` along u", float(bottom_u[bad].min()), float(bottom_u[bad].max()),
+                _pixel(camera, np.concatenate(tally.gap_points)[worst])))
     return figures, findings
+
+
+def _pixel(camera: Camera, point: np.ndarray) -> tuple[float, float] | None:
+    pixel, _ = camera.project(np.asarray(point, dtype=np.float64)[None])
+    return None if not np.isfinite(pixel).all() else (float(pixel[0, 0]), float(pixel[0, 1]))
 
 
 def extrude_shear(volume, grid_u: np.ndarray, grid_normals: np.ndarray, span: tuple[float, float],

@@ -49,7 +49,14 @@ from .bisect import (
     split_marked,
     start_state,
 )
-from .bounds import centroid_estimates, edge_bounds, face_bounds, midpoint_estimates
+from .bounds import (
+    centroid_estimates,
+    edge_bounds,
+    edge_screen,
+    face_bounds,
+    midpoint_estimates,
+    second_derivative_bounds,
+)
 
 __all__ = ["RefineOptions", "cut_faces", "edge_bounds", "face_bounds", "quality", "refine",
            "refine_mesh"]
@@ -94,22 +101,50 @@ class RefineOptions:
 
 
 def _bound_edges(volume: Trivariate, state: MeshState, key: np.ndarray, lo: np.ndarray,
-                 hi: np.ndarray, cache: EdgeCache, options: RefineOptions):
-    """(value (E,), t (E,)): bound (or Eq. 2 sample) and split parameter of each edge not yet
-    accepted (0 and 1/2 for cached ones, which are within the tolerance)."""
-    hit, _ = cache.lookup(key)
+                 hi: np.ndarray, cache: EdgeCache, options: RefineOptions, curvature: np.ndarray):
+    """(value (E,), t (E,), exact (E,) bool): bound (or Eq. 2 sample) and split parameter of
+    each edge not yet accepted (cached ones keep their value; t 1/2 where not split).
+
+    maxerror screens first (bounds.edge_screen): an edge whose cheap upper bound is within the
+    tolerance is accepted as the exact bound would accept it, with that upper bound as its
+    value (exact False); only the rest get the exact Bezier bound and its split parameter."""
+    hit, cached, cached_exact = cache.lookup(key)
     todo = np.flatnonzero(~hit)
-    value, t = np.zeros(key.size), np.full(key.size, 0.5)
+    value, t = np.where(hit, cached, 0.0), np.full(key.size, 0.5)
+    exact = np.where(hit, cached_exact, True)
     a, b = state.c_uvw[lo[todo]], state.c_uvw[hi[todo]]
-    p1, p2 = state.c_world[lo[todo]], state.c_world[hi[todo]]
     if options.method == "maxerror":
-        value[todo], t[todo] = edge_bounds(volume, a, b, p1, p2, options.merge_tol)
+        upper = edge_screen(volume, a, b, options.merge_tol, curvature)
+        screened = upper <= options.tolerance
+        value[todo[screened]] = upper[screened]
+        exact[todo[screened]] = False
+        rest = todo[~screened]
+        value[rest], t[rest] = edge_bounds(volume, a[~screened], b[~screened],
+                                           state.c_world[lo[rest]], state.c_world[hi[rest]],
+                                           options.merge_tol)
         t = np.clip(t, options.split_margin, 1.0 - options.split_margin)
     else:
+        p1, p2 = state.c_world[lo[todo]], state.c_world[hi[todo]]
         value[todo] = midpoint_estimates(volume, a, b, p1, p2)
     ok = todo[value[todo] <= options.tolerance]
-    cache.add(key[ok], value[ok])
-    return value, t
+    cache.add(key[ok], value[ok], exact[ok])
+    return value, t, exact
+
+
+def _exact_top(volume: Trivariate, state: MeshState, lo: np.ndarray, hi: np.ndarray,
+               value: np.ndarray, exact: np.ndarray, options: RefineOptions):
+    """value with the exact bound wherever an upper bound (exact False) could exceed the
+    largest exact one: its max and count over the tolerance are then those of a full pass."""
+    value, exact = value.copy(), exact.copy()
+    while True:
+        top = value[exact].max() if exact.any() else -np.inf
+        need = np.flatnonzero(~exact & (value > top))
+        if not need.size:
+            return value
+        value[need], _ = edge_bounds(volume, state.c_uvw[lo[need]], state.c_uvw[hi[need]],
+                                     state.c_world[lo[need]], state.c_world[hi[need]],
+                                     options.merge_tol)
+        exact[need] = True
 
 
 def _bulging_faces(volume: Trivariate, state: MeshState, face_edge: np.ndarray,
@@ -131,11 +166,12 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     tol = options.tolerance
     state = start_state(volume, model, uvw, options.weld_tol)
     cache = EdgeCache()
+    curvature = second_derivative_bounds(volume) if options.method == "maxerror" else None
     rounds = edges_split = faces_split = by_closure = 0
     converged = True
     while True:
         face_edge, lo, hi, key = edge_table(state.faces, state.canon)
-        value, t = _bound_edges(volume, state, key, lo, hi, cache, options)
+        value, t, exact = _bound_edges(volume, state, key, lo, hi, cache, options, curvature)
         mark = value > tol
         length = np.linalg.norm(state.c_world[hi] - state.c_world[lo], axis=1)
         longest = np.argmax(length[face_edge], axis=1)
@@ -161,8 +197,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     mesh, out_uvw = state.mesh()
     known = None
     if options.method == "maxerror":  # the last round bounded every edge of the result
-        hit, cached = cache.lookup(key)
-        known = np.where(hit, cached, value)
+        known = (lo, hi, value, exact)
     report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged,
                      known)
     report["edges_split_by_closure"] = by_closure  # within tolerance, split to keep shape
@@ -172,15 +207,18 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
 
 def _report(volume: Trivariate, state: MeshState, options: RefineOptions, model: Mesh, rounds: int,
             edges_split: int, faces_split: int, converged: bool,
-            known: np.ndarray | None = None) -> dict:
+            known: tuple | None = None) -> dict:
     """The maxerror bound over the result's edges (and faces), whichever method refined it;
-    known: those bounds already, in edge_table's order (the last maxerror round computed them:
-    at 1M triangles a second pass was a fifth of the compile)."""
-    _, lo, hi, _ = edge_table(state.faces, state.canon)
+    known: (lo, hi, value, exact) of the result's edges from the last maxerror round, exact
+    bounds or upper bounds of them (at 1M triangles a second pass was a fifth of the compile).
+    Upper bounds that could be the largest are made exact (_exact_top), so the maximum and the
+    count over the tolerance are a full exact pass's."""
     if known is None:
-        known, _ = edge_bounds(volume, state.c_uvw[lo], state.c_uvw[hi], state.c_world[lo],
-                               state.c_world[hi], options.merge_tol)
-    bound = known
+        _, lo, hi, _ = edge_table(state.faces, state.canon)
+        upper = edge_screen(volume, state.c_uvw[lo], state.c_uvw[hi], options.merge_tol)
+        known = (lo, hi, upper, np.zeros(upper.size, dtype=bool))
+    lo, hi, value, exact = known
+    bound = _exact_top(volume, state, lo, hi, value, exact, options)
     tol = options.tolerance
     report = {
         "method": options.method, "tolerance": tol,

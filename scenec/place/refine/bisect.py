@@ -202,22 +202,27 @@ def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: floa
 
 
 class EdgeCache:
-    """Accepted canonical edges (their ids never change meaning) and their values."""
+    """Accepted canonical edges (their ids never change meaning), their values and whether
+    each value is the exact bound (or an upper bound of it, bounds.edge_screen)."""
 
     def __init__(self):
         self.key = np.zeros(0, dtype=np.int64)
         self.value = np.zeros(0)
+        self.exact = np.zeros(0, dtype=bool)
 
-    def lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(hit (n,) bool, value (n,)) of keys (n,) int64."""
-        at = np.clip(np.searchsorted(self.key, key), 0, max(self.key.size - 1, 0))
-        hit = (self.key[at] == key) if self.key.size else np.zeros(key.size, dtype=bool)
-        return hit, (self.value[at] if self.key.size else np.zeros(key.size))
+    def lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(hit (n,) bool, value (n,), exact (n,) bool) of keys (n,) int64."""
+        if not self.key.size:
+            return np.zeros(key.size, dtype=bool), np.zeros(key.size), np.ones(key.size, bool)
+        at = np.clip(np.searchsorted(self.key, key), 0, self.key.size - 1)
+        return self.key[at] == key, self.value[at], self.exact[at]
 
-    def add(self, key: np.ndarray, value: np.ndarray) -> None:
+    def add(self, key: np.ndarray, value: np.ndarray, exact: np.ndarray | None = None) -> None:
+        exact = np.ones(key.size, dtype=bool) if exact is None else exact
         k, v = np.concatenate([self.key, key]), np.concatenate([self.value, value])
         order = np.argsort(k, kind="stable")
         self.key, self.value = k[order], v[order]
+        self.exact = np.concatenate([self.exact, exact])[order]
 
 
 def face_corners(state: MeshState) -> tuple[np.ndarray, np.ndarray]:

@@ -34,7 +34,8 @@ from ...geometry.ops import normalize
 from ...spline.knots import breakpoints
 from ...spline.trivariate import Trivariate
 
-__all__ = ["centroid_estimates", "edge_bounds", "face_bounds", "midpoint_estimates"]
+__all__ = ["centroid_estimates", "edge_bounds", "edge_screen", "face_bounds", "midpoint_estimates",
+           "second_derivative_bounds"]
 
 #: Edges or faces per parallel work item.
 _BLOCK = 512
@@ -271,6 +272,45 @@ def _face_kernel(lattice, bp, nbp, coef, first, deg, corner, p0, normal, slope, 
                     blk * _BLOCK, min(n, (blk + 1) * _BLOCK))
 
 
+@njit(cache=True)
+def _screen_block(bp, nbp, curv, a, b, merge_tol, factor, pad, upper, start, stop):
+    cell = np.empty(3, dtype=np.int64)
+    for e in range(start, stop):
+        single = True
+        for ax in range(3):
+            d = b[e, ax] - a[e, ax]
+            nb = nbp[ax]
+            if d != 0.0:  # the pieces of _edge_block: any interior knot crossed makes two
+                for i in range(1, nb - 1):
+                    tc = (bp[ax, i] - a[e, ax]) / d
+                    if tc > merge_tol and tc < 1.0 - merge_tol:
+                        single = False
+            lo, hi = min(a[e, ax], b[e, ax]), max(a[e, ax], b[e, ax])
+            c = _cell(bp[ax], nb, 0.5 * (lo + hi))
+            if lo < bp[ax, c] or hi > bp[ax, c + 1]:  # within merge_tol of a knot, outside
+                single = False
+            cell[ax] = c
+        if not single:
+            upper[e] = np.inf
+            continue
+        s = 0.0
+        for i in range(3):
+            di = abs(b[e, i] - a[e, i])
+            for j in range(3):
+                s += di * abs(b[e, j] - a[e, j]) * curv[cell[0], cell[1], cell[2], i, j]
+        upper[e] = factor * s + pad
+
+
+@njit(parallel=True, cache=True)
+def _screen_kernel(bp, nbp, curv, a, b, merge_tol, factor, pad, upper):
+    n = a.shape[0]
+    size = 8 * _BLOCK
+    n_blocks = (n + size - 1) // size
+    for blk in prange(n_blocks):
+        _screen_block(bp, nbp, curv, a, b, merge_tol, factor, pad, upper, blk * size,
+                      min(n, (blk + 1) * size))
+
+
 # ---- bounds on arrays ------------------------------------------------------------------------
 
 
@@ -330,6 +370,67 @@ def edge_bounds(volume: Trivariate, a, b, p1=None, p2=None,
         _edge_kernel(*_tables(volume), _product_weights(volume.degrees), a, b, p1, p2,
                      float(merge_tol), bound, t_split)
     return bound, t_split
+
+
+def _cell_nets(volume: Trivariate) -> np.ndarray:
+    """(cu, cv, cw, pu+1, pv+1, pw+1, 3): every knot cell's Bezier control net (extraction)."""
+    mats = []
+    for ax in range(3):
+        C, fst, _ = volume.extraction(ax)
+        p, n = volume.degrees[ax], volume.shape[ax]
+        E = np.zeros((C.shape[0], p + 1, n))
+        rows = np.arange(C.shape[0])[:, None, None]
+        E[rows, np.arange(p + 1)[None, :, None], fst[:, None, None] + np.arange(p + 1)] = C
+        mats.append(E)
+    return np.einsum("aip,bjq,ckr,pqrd->abcijkd", *mats, volume.lattice, optimize=True)
+
+
+def second_derivative_bounds(volume: Trivariate) -> np.ndarray:
+    """(cu, cv, cw, 3, 3) float: per knot cell, M[a, b] >= |d2F / dx_a dx_b| over the cell.
+
+    The second differences of the cell's Bezier net (in the cell's own coordinates, times
+    p (p - 1), or p_a p_b for mixed ones) are the Bezier net of that derivative, whose values
+    lie in its convex hull: their largest norm over the cell widths h_a h_b bounds it."""
+    nets = _cell_nets(volume)
+    bps = [breakpoints(volume.knots[ax], volume.degrees[ax]) for ax in range(3)]
+    widths = np.meshgrid(*[np.diff(b) for b in bps], indexing="ij")  # (cu, cv, cw) each
+    M = np.zeros(nets.shape[:3] + (3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            pi, pj = volume.degrees[i], volume.degrees[j]
+            if i == j:
+                if pi < 2:
+                    continue
+                net = pi * (pi - 1) * np.diff(nets, n=2, axis=3 + i)
+            else:
+                net = pi * pj * np.diff(np.diff(nets, axis=3 + i), axis=3 + j)
+            top = np.linalg.norm(net, axis=-1).max(axis=(3, 4, 5))
+            M[..., i, j] = M[..., j, i] = top / (widths[i] * widths[j])
+    return M
+
+
+def edge_screen(volume: Trivariate, a, b, merge_tol: float = 1e-13,
+                curvature: np.ndarray | None = None) -> np.ndarray:
+    """(n,) float upper bounds of edge_bounds' values, cheap; inf for edges that cross a knot.
+
+    Inside one knot cell E(t) = F(a + t (b - a)) has Bezier points b_0..b_D (D = pu + pv + pw);
+    D (D - 1) times their second differences are the Bezier coefficients of E'', which are
+    convex combinations of the cell's d2F nets along d = b - a, so at most
+    S = sum_ij |d_i| |d_j| M_ij (second_derivative_bounds). A sequence whose second differences
+    stay within S / (D (D - 1)) stays within k (D - k) / 2 times that of the chord's point at
+    k / D, so every control point is within D S / (8 (D - 1)) of the segment (plus rounding,
+    padded): never below the exact bound, so an edge screened within the tolerance is within
+    it exactly. a, b: (n, 3) float parameter-space ends; curvature: second_derivative_bounds."""
+    a, b = _cube(a, "a"), _cube(b, "b")
+    lattice, bp, nbp, _, _, deg = _tables(volume)
+    curv = second_derivative_bounds(volume) if curvature is None else curvature
+    D = int(deg.sum())
+    pad = 1e-10 * (1.0 + float(np.abs(lattice).max()))  # F's evaluation vs its blossom
+    upper = np.empty(a.shape[0])
+    if a.shape[0]:
+        _screen_kernel(bp, nbp, np.ascontiguousarray(curv), a, b, float(merge_tol),
+                       D / (8.0 * (D - 1)), pad, upper)
+    return upper
 
 
 def _planes(volume: Trivariate, corner_uvw, corner_world):

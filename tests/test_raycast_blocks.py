@@ -31,3 +31,20 @@ def test_blocks_match_one_pass_and_the_sphere(ball, monkeypatch):
     top = np.sqrt(1.0 - r2[over])
     np.testing.assert_allclose(whole[over], top - points[over, 1], atol=2e-3)  # the facets
     assert np.all(whole[r2 > 1.05] == -np.inf)  # nothing below
+
+
+def test_offset_bounds_are_the_two_first_hit_probes_bit_for_bit(ball):
+    """The fused kernel against its definition through first_hits (up, then down)."""
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-1.4, 1.4, size=(4000, 3))
+    directions = rng.normal(size=points.shape)
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    eps = 1e-7 * max(1.0, ball.size)
+    start = points + eps * directions
+    up, down = ball.first_hits(start, directions), ball.first_hits(start, -directions)
+    expected = np.where(up.hit & ~up.front, eps + up.t,
+                        np.where(down.hit & down.front, eps - down.t, -np.inf))
+    got = ball.offset_bounds(points, directions)
+    np.testing.assert_array_equal(got, expected)
+    inside = np.linalg.norm(points, axis=1) < 0.95
+    assert np.all(got[inside] > 0) and np.all(got[np.linalg.norm(points, axis=1) > 1.05] <= 0)

@@ -1,0 +1,85 @@
+"""checks.skin_contact (compiled, in blocks of faces) against a plain numpy reference: every
+sample probed in one pass, as the figures are defined in the module's docstring."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scenec.place.checks as checks
+from scenec.geometry.mesh import Mesh
+from scenec.lang.resolve import load_scene
+from scenec.place.stage import run_placements
+from scenec.place.surface import crease_intervals
+from scenec.raycast import Raycaster
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def reference(mesh, uvw, grid_u, grid_normals, raycaster, height, near_crease):
+    """(figures, u-range of the deepest samples) from all samples at once."""
+    corners = mesh.vertices[mesh.faces]
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                         corners[:, 2] - corners[:, 0]), axis=1)
+    inner = np.einsum("sk,fkd->fsd", checks._INNER, corners).reshape(-1, 3)
+    points = np.concatenate([mesh.vertices, inner])
+    suvw = np.concatenate([uvw, np.einsum("sk,fkd->fsd", checks._INNER, uvw[mesh.faces]).reshape(-1, 3)])
+    u = suvw[:, 0]
+    out = np.stack([np.interp(u, grid_u, grid_normals[:, k]) for k in range(3)], axis=1)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    bound = raycaster.offset_bounds(points, out)
+    depth = np.where(np.isfinite(bound), bound, -np.inf)
+    inside = depth > checks._INSIDE * height
+    area_inside = float((np.repeat(area / 4, 4) * inside[len(mesh.vertices):]).sum() / area.sum())
+    bottom = (suvw[:, 2] <= checks._BOTTOM) & ~inside
+    for u0, u1 in near_crease:
+        bottom &= ~((u >= u0) & (u <= u1))
+    gap = -depth[bottom]
+    rest = gap[gap <= checks._SUPPORT * height]
+    figures = {"penetration": float(max(0.0, depth.max())), "area_inside": area_inside,
+               "rest_median": float(np.median(rest)) if rest.size else None,
+               "rest_p95": float(np.percentile(rest, 95)) if rest.size else None,
+               "bottom_samples": int(bottom.sum()),
+               "bottom_unsupported": int((gap > checks._SUPPORT * height).sum())}
+    deep = depth > checks.PENETRATION * height
+    return figures, (u[deep].min(), u[deep].max()) if deep.any() else None
+
+
+@pytest.fixture(scope="module")
+def placed_snake():
+    scene = load_scene(ROOT / "scenes" / "snake_stairs.place")
+    (placed,), _ = run_placements(scene)
+    caster = Raycaster([s.mesh for s in scene.solids])
+    return scene, placed, caster
+
+
+@pytest.mark.parametrize("lift", [0.0, -0.3, 0.25])  # as placed, sunk into the stairs, floating
+def test_blocks_give_the_reference_figures(placed_snake, lift, monkeypatch):
+    scene, placed, caster = placed_snake
+    height = placed.report["height"]
+    mesh = placed.mesh
+    moved = Mesh(mesh.vertices + [0.0, lift * height, 0.0], mesh.faces, mesh.normals)
+    grid = placed.contact
+    creases = crease_intervals(grid.points, grid.u, height) if lift <= 0 else np.zeros((0, 2))
+    monkeypatch.setattr(checks, "_FACE_BLOCK", 997)  # many blocks, one ragged
+    camera = scene.sketch_camera(placed.placement.path)
+    figures, findings = checks.skin_contact(moved, placed.uvw, grid.u, grid.normals, caster, camera,
+                                            height, near_crease=creases)
+    expected, deep_range = reference(moved, placed.uvw, grid.u, grid.normals, caster, height, creases)
+    assert figures.keys() == expected.keys()
+    for key, value in expected.items():
+        if value is None or isinstance(value, int):
+            assert figures[key] == value, key
+        else:
+            assert figures[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+    cuts = [f for f in findings if "cuts" in f.message]
+    floats = [f for f in findings if "floats" in f.message]
+    if lift < 0:
+        assert cuts and (cuts[0].u0, cuts[0].u1) == pytest.approx(deep_range)
+        assert cuts[0].pixel is not None
+    if lift > 0:
+        assert floats and not cuts, figures
+    if lift == 0:
+        assert not cuts

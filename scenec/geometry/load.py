@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from struct import error as struct_error
 
@@ -147,11 +148,12 @@ def missing_material_files(path: Path) -> list[str]:
     path = Path(path)
     if path.suffix.lower() != ".obj" or not path.is_file():
         return []
+    data = path.read_bytes()
+    if b"mtllib" not in data:  # one scan of the bytes; lines are split only when one is named
+        return []
     names = []
-    with open(path, "rb") as f:
-        for line in f:
-            if line.startswith(b"mtllib"):
-                names += line[6:].decode("utf-8", "replace").split()
+    for match in re.finditer(rb"^mtllib(.*)$", data, re.MULTILINE):
+        names += match.group(1).decode("utf-8", "replace").split()
     return [n for n in names if not (path.parent / n).is_file()]
 
 

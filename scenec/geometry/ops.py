@@ -10,11 +10,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from scenec.geometry.mesh import Mesh
 
 __all__ = [
     "compact",
+    "close_groups",
     "concat",
     "corner_angles",
     "crease_normals",
@@ -128,6 +130,123 @@ def drop_degenerate(mesh: Mesh, eps: float = 1e-12) -> Mesh:
     return compact(mesh.with_geometry(mesh.vertices, faces[keep], mesh.normals, np.flatnonzero(keep)))
 
 
+@njit(cache=True, inline="always")
+def _key_less(keys, i, kx, ky, kz):
+    """keys[i] < (kx, ky, kz), lexicographically."""
+    if keys[i, 0] != kx:
+        return keys[i, 0] < kx
+    if keys[i, 1] != ky:
+        return keys[i, 1] < ky
+    return keys[i, 2] < kz
+
+
+@njit(cache=True)
+def _weld_roots(vertices, order, keys, cell, tol):
+    """Union-find over the pairs of points within tol (the root of a group is its smallest
+    index). order: the points sorted by their grid cell keys (k, 3) of side `cell` >> tol, so
+    a pair lies in one cell or in two neighbouring ones, and only points within tol of a cell
+    face look into the cell across it (a few in a thousand)."""
+    n = order.size
+    parent = np.arange(vertices.shape[0])
+    tol2 = tol * tol
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def join(i, j):
+        a, b = find(i), find(j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+
+    def close(i, j):
+        d = 0.0
+        for k in range(3):
+            d += (vertices[i, k] - vertices[j, k]) ** 2
+        return d <= tol2
+
+    start = 0
+    while start < n:  # runs of one cell: every pair inside
+        stop = start + 1
+        while stop < n and keys[stop, 0] == keys[start, 0] and keys[stop, 1] == keys[start, 1] \
+                and keys[stop, 2] == keys[start, 2]:
+            stop += 1
+        for a in range(start, stop):
+            for b in range(a + 1, stop):
+                if close(order[a], order[b]):
+                    join(order[a], order[b])
+        start = stop
+    for a in range(n):
+        i = order[a]
+        lo = np.empty(3, np.int64)
+        hi = np.empty(3, np.int64)
+        near = False
+        for k in range(3):
+            frac = vertices[i, k] / cell - np.floor(vertices[i, k] / cell)
+            lo[k] = -1 if frac * cell <= 2.0 * tol else 0
+            hi[k] = 1 if (1.0 - frac) * cell <= 2.0 * tol else 0
+            near = near or lo[k] < 0 or hi[k] > 0
+        if not near:
+            continue
+        for dx in range(lo[0], hi[0] + 1):
+            for dy in range(lo[1], hi[1] + 1):
+                for dz in range(lo[2], hi[2] + 1):
+                    if dx == 0 and dy == 0 and dz == 0:
+                        continue
+                    kx, ky, kz = keys[a, 0] + dx, keys[a, 1] + dy, keys[a, 2] + dz
+                    left, right = 0, n  # first sorted key >= (kx, ky, kz)
+                    while left < right:
+                        mid = (left + right) // 2
+                        if _key_less(keys, mid, kx, ky, kz):
+                            left = mid + 1
+                        else:
+                            right = mid
+                    b = left
+                    while b < n and keys[b, 0] == kx and keys[b, 1] == ky and keys[b, 2] == kz:
+                        if close(i, order[b]):
+                            join(i, order[b])
+                        b += 1
+    for i in range(vertices.shape[0]):
+        parent[i] = find(i)
+    return parent
+
+
+@njit(cache=True)
+def _number_groups(roots):
+    """(index (n,), first (k,)): groups numbered by their first member, in order."""
+    n = roots.size
+    number = np.full(n, -1, np.int64)
+    first = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        if roots[i] == i:
+            number[i] = k
+            first[k] = i
+            k += 1
+    index = np.empty(n, np.int64)
+    for i in range(n):
+        index[i] = number[roots[i]]
+    return index, first[:k]
+
+
+def close_groups(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """weld without normals: (index (n,), first (k,)) of the groups of (n, 3) float vertices
+    joined (transitively) by pairs at most tol apart. A hash grid and a union-find, compiled:
+    linear in n (cKDTree's pairs and a sparse graph took 1 s at 500k vertices)."""
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    n = len(vertices)
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    extent = float(np.ptp(vertices, axis=0).max()) + float(np.abs(vertices).max())
+    cell = max(1024.0 * tol, extent * 2.0**-40, 1e-300)
+    keys = np.floor(vertices / cell).astype(np.int64)
+    order = np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))
+    roots = _weld_roots(vertices, order, np.ascontiguousarray(keys[order]), cell, float(tol))
+    return _number_groups(roots)
+
+
 def weld(vertices: np.ndarray, tol: float, normals: np.ndarray | None = None,
          min_cos: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
     """Merge (n, 3) float `vertices` closer than `tol` (transitively); with (n, 3) unit
@@ -137,6 +256,8 @@ def weld(vertices: np.ndarray, tol: float, normals: np.ndarray | None = None,
     Returns (index, first): (n,) int64 new index of every old vertex, and (k,) int64 the old
     index of each group's first member (its representative), in order of first appearance.
     """
+    if normals is None:
+        return close_groups(vertices, tol)
     from scipy.sparse import coo_matrix  # imported here: scipy.spatial costs ~0.2-0.5 s to import
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree

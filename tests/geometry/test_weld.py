@@ -1,0 +1,48 @@
+"""ops.weld / close_groups (hash grid, union-find) against scipy's cKDTree pairs and connected
+components: the same groups, numbered the same way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from scenec.geometry import ops
+
+
+def reference(vertices, tol):
+    pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
+    n = len(vertices)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[inverse], first[order]
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("tol", [0.0, 1e-9, 3e-4, 0.05])
+def test_groups_equal_the_kdtree_graphs(seed, tol):
+    rng = np.random.default_rng(seed)
+    base = rng.random((2000, 3)) * 10 - 5
+    if seed % 2:  # on a grid: many points share coordinates and sit on cell faces
+        base = np.round(base * 4) / 4
+    copies = base[rng.integers(0, len(base), 1500)] + rng.normal(size=(1500, 3)) * 1e-4
+    vertices = rng.permutation(np.concatenate([base, copies, copies[:200]]))
+    index, first = ops.weld(vertices, tol)
+    ref_index, ref_first = reference(vertices, tol)
+    np.testing.assert_array_equal(index, ref_index)
+    np.testing.assert_array_equal(first, ref_first)
+
+
+def test_a_chain_joins_transitively_and_nothing_is_empty():
+    chain = np.zeros((5, 3))
+    chain[:, 0] = np.arange(5) * 0.9e-3  # each within 1e-3 of the next, the ends 3.6e-3 apart
+    index, first = ops.weld(chain, 1e-3)
+    assert index.tolist() == [0] * 5 and first.tolist() == [0]
+    index, first = ops.weld(np.zeros((0, 3)), 1e-3)
+    assert index.size == 0 and first.size == 0

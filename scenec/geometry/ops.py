@@ -366,6 +366,35 @@ def corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(np.cross(e1, e2), axis=-1), np.einsum("mkd,mkd->mk", e1, e2))
 
 
+@njit(cache=True)
+def _union_pairs(n, a, b):
+    """(n,) the smallest member of each node's group, the nodes joined by pairs (a[i], b[i])."""
+    parent = np.arange(n)
+    for i in range(a.size):
+        x, y = a[i], b[i]
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        while parent[y] != y:
+            parent[y] = parent[parent[y]]
+            y = parent[y]
+        if x != y:
+            parent[max(x, y)] = min(x, y)
+    for i in range(n):
+        parent[i] = parent[parent[i]]  # roots are smaller than their members: one pass
+    return parent
+
+
+_ANGLE_BLOCK = 1 << 16  # faces per block of corner_angles: (block, 3, 3) temporaries
+
+
+def _blocked_corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """corner_angles(vertices, faces).reshape(-1), a block of faces at a time (the same
+    element-wise numbers; the (m, 3, 3) temporaries were 300 MB at 1M triangles)."""
+    return np.concatenate([corner_angles(vertices, faces[i : i + _ANGLE_BLOCK]).reshape(-1)
+                           for i in range(0, len(faces), _ANGLE_BLOCK)])
+
+
 def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
     """Normals by crease angle (Blender's auto smooth): `mesh`'s faces shaded smoothly across
     every edge whose dihedral angle is at most `angle` degrees, and split (vertices duplicated)
@@ -378,9 +407,6 @@ def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
     weighted mean of those faces' normals (independent of how a face is triangulated). All
     numpy and one connected-components pass; vertices come out in order of first use.
     """
-    from scipy.sparse import coo_matrix  # imported here, as in weld
-    from scipy.sparse.csgraph import connected_components
-
     faces = mesh.faces
     m = len(faces)
     if m == 0:
@@ -392,17 +418,24 @@ def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
     cross = face_cross(vertices, faces)
     area2 = np.linalg.norm(cross, axis=1)
     unit = normalize(cross, (0.0, 0.0, 0.0))
+    del cross
     # Directed edge (f, k) runs from corner k to corner k + 1 of face f.
     start, end = ends.reshape(-1), ends[:, [1, 2, 0]].reshape(-1)
+    del ends
     n = int(welded.max()) + 1
     key = np.minimum(start, end) * n + np.maximum(start, end)
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
-    _, first, count = np.unique(sorted_key, return_index=True, return_counts=True)
+    del key
+    first = np.flatnonzero(np.concatenate([[True], sorted_key[1:] != sorted_key[:-1]]))
+    count = np.diff(np.append(first, sorted_key.size))  # np.unique's, on keys already sorted
+    del sorted_key
     pair = first[count == 2]  # manifold edges: exactly two face sides
     e1, e2 = order[pair], order[pair + 1]
+    del order, first, count, pair
     f1, f2 = e1 // 3, e2 // 3
     opposite = start[e1] == end[e2]  # consistently wound neighbours
+    del start, end
     cos = np.einsum("ij,ij->i", unit[f1], unit[f2])
     ok = (area2[f1] > 0) & (area2[f2] > 0)
     smooth = opposite & ok & (cos >= np.cos(np.radians(angle)) - 1e-12) & (f1 != f2)
@@ -410,19 +443,14 @@ def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
     # Corner e1 (vertex a) of one side meets corner next(e2) of the other, and vice versa.
     nxt = (e1 // 3) * 3 + (e1 % 3 + 1) % 3
     nxt2 = (e2 // 3) * 3 + (e2 % 3 + 1) % 3
-    rows = np.concatenate([e1, nxt])
-    cols = np.concatenate([nxt2, e2])
-    graph = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(3 * m, 3 * m))
-    _, label = connected_components(graph, directed=False)
-    _, first_corner, inverse = np.unique(label, return_index=True, return_inverse=True)
-    rank = np.empty(first_corner.size, dtype=np.int64)
-    rank[np.argsort(first_corner, kind="stable")] = np.arange(first_corner.size)
-    vertex_of_corner = rank[inverse]
+    # groups of corners joined through smooth edges, numbered by their first corner
+    vertex_of_corner, first_corner = _number_groups(_union_pairs(3 * m, np.concatenate([e1, nxt]),
+                                                                 np.concatenate([nxt2, e2])))
     k = first_corner.size
-    weight = corner_angles(vertices, faces).reshape(-1)
-    contribution = np.repeat(unit, 3, axis=0) * weight[:, None]
-    summed = np.stack([np.bincount(vertex_of_corner, contribution[:, d], minlength=k)
-                       for d in range(3)], axis=1)
-    source = np.empty(k, dtype=np.int64)
-    source[rank] = faces.reshape(-1)[first_corner]  # each output vertex's first corner
+    summed = np.empty((k, 3))
+    weight = _blocked_corner_angles(vertices, faces)
+    for d in range(3):  # one component at a time: (3m,) temporaries, not (3m, 3)
+        contribution = np.repeat(unit[:, d], 3) * weight
+        summed[:, d] = np.bincount(vertex_of_corner, contribution, minlength=k)
+    source = faces.reshape(-1)[first_corner]  # each output vertex's first corner
     return mesh.with_geometry(vertices[source], vertex_of_corner.reshape(-1, 3), normalize(summed))

@@ -18,6 +18,8 @@ from .geometry.mesh import Mesh
 
 #: Points per block of offset_bounds' probes (bounded memory; the rays are independent).
 _PROBE_BLOCK = 1 << 18
+#: offset_bounds splits calls of at least this many points across threads.
+_THREAD_MIN = 1 << 15
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ def _finish(origins, unit, face_id, corner, normal, owner, face_start):
     return t, points, normals, front, mesh, face
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _probe_rays(points, directions, eps, centre):
     """The two probes of offset_bounds: starts points + eps d (float64, as first_hits takes
     them), their unit directions, and the float32 starts and up / down directions Embree takes."""
@@ -118,7 +120,7 @@ def _probe_rays(points, directions, eps, centre):
     return start, unit, start32, up32, down32
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _plane_t(f, start, unit, i, sign, corner, normal):
     """(t, denom) of ray i (direction sign * unit) against face f's plane, as _finish solves it."""
     d0, d1, d2 = sign * unit[i, 0], sign * unit[i, 1], sign * unit[i, 2]
@@ -128,7 +130,7 @@ def _plane_t(f, start, unit, i, sign, corner, normal):
     return (num / denom if denom != 0.0 else 0.0), denom
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _offset_from_hits(start, unit, up_face, down_face, corner, normal, eps):
     """offset_bounds from the two probes' hit faces: inside (the way up leaves a solid through a
     face's back) eps + t_up; else over a face's front below, eps - t_down; else -inf."""
@@ -215,18 +217,37 @@ class Raycaster:
         inside a solid it is the distance up to its surface, so s >= bound keeps a point out of
         the terrain along its line. directions: (n, 3) unit. Both probes start a hair above the
         point (1e-7 of the scene's size), so a point lying exactly on a face is not missed.
-        Runs in blocks of _PROBE_BLOCK points (each ray is independent, so the result is the
-        same), keeping the two probes' hits from growing with the model (1.6 GB at 1M faces)."""
-        if len(points) > _PROBE_BLOCK:
-            return np.concatenate([
-                self.offset_bounds(points[i : i + _PROBE_BLOCK], directions[i : i + _PROBE_BLOCK])
-                for i in range(0, len(points), _PROBE_BLOCK)])
-        eps = 1e-7 * max(1.0, self.size)
+        Runs in blocks of at most _PROBE_BLOCK points (each ray is independent, so the result
+        is the same), keeping the two probes' hits from growing with the model (1.6 GB at 1M
+        faces), on a thread per CPU (up to 4) for calls of _THREAD_MIN points or more."""
         points = np.ascontiguousarray(points, dtype=np.float64)
         directions = np.ascontiguousarray(directions, dtype=np.float64)
-        if not len(self._corner) or not len(points):
-            return np.full(len(points), -np.inf)
+        n = len(points)
+        if not len(self._corner) or not n:
+            return np.full(n, -np.inf)
+        workers = _probe_threads() if n >= _THREAD_MIN else 1
+        size = min(_PROBE_BLOCK, -(-n // workers))
+        starts = range(0, n, size)
+        if len(starts) == 1:
+            return self._offset_block(points, directions)
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(workers) as pool:  # Embree and the kernels release the GIL
+            parts = pool.map(lambda i: self._offset_block(points[i : i + size],
+                                                          directions[i : i + size]), starts)
+            return np.concatenate(list(parts))
+
+    def _offset_block(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        eps = 1e-7 * max(1.0, self.size)
         start, unit, start32, up32, down32 = _probe_rays(points, directions, eps, self.centre)
         up = self._scene.run(start32, up32)
         down = self._scene.run(start32, down32)
         return _offset_from_hits(start, unit, up, down, self._corner, self._normal, eps)
+
+
+def _probe_threads() -> int:
+    """Threads for offset_bounds' blocks: the CPUs this process may use, at most 4."""
+    import os
+
+    return max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else (os.cpu_count() or 1)))

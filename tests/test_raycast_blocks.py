@@ -25,6 +25,9 @@ def test_blocks_match_one_pass_and_the_sphere(ball, monkeypatch):
     whole = ball.offset_bounds(points, up)
     monkeypatch.setattr(raycast, "_PROBE_BLOCK", 777)
     np.testing.assert_array_equal(ball.offset_bounds(points, up), whole)
+    monkeypatch.setattr(raycast, "_THREAD_MIN", 100)  # and split across three threads
+    monkeypatch.setattr(raycast, "_probe_threads", lambda: 3)
+    np.testing.assert_array_equal(ball.offset_bounds(points, up), whole)
     # closed form: over the sphere's top, the surface is at y = sqrt(1 - x^2 - z^2)
     r2 = points[:, 0] ** 2 + points[:, 2] ** 2
     over = r2 < 0.8

@@ -90,7 +90,7 @@ def test_refinement_with_the_screen_equals_refinement_without(volume_fn, model_n
     assert sum(screened) > 0  # the screen passed edges the exact bound then never saw
     calls = []
 
-    def no_screen(volume, a, b, merge_tol=1e-13, curvature=None):
+    def no_screen(volume, a, b, curvature=None):
         calls.append(len(a))
         return np.full(len(a), np.inf)
 

@@ -114,7 +114,7 @@ def _bound_edges(volume: Trivariate, state: MeshState, key: np.ndarray, lo: np.n
     exact = np.where(hit, cached_exact, True)
     a, b = state.c_uvw[lo[todo]], state.c_uvw[hi[todo]]
     if options.method == "maxerror":
-        upper = edge_screen(volume, a, b, options.merge_tol, curvature)
+        upper = edge_screen(volume, a, b, curvature)
         screened = upper <= options.tolerance
         value[todo[screened]] = upper[screened]
         exact[todo[screened]] = False
@@ -215,7 +215,7 @@ def _report(volume: Trivariate, state: MeshState, options: RefineOptions, model:
     count over the tolerance are a full exact pass's."""
     if known is None:
         _, lo, hi, _ = edge_table(state.faces, state.canon)
-        upper = edge_screen(volume, state.c_uvw[lo], state.c_uvw[hi], options.merge_tol)
+        upper = edge_screen(volume, state.c_uvw[lo], state.c_uvw[hi])
         known = (lo, hi, upper, np.zeros(upper.size, dtype=bool))
     lo, hi, value, exact = known
     bound = _exact_top(volume, state, lo, hi, value, exact, options)

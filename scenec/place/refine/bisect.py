@@ -57,14 +57,17 @@ class MeshState:
     c_uvw: np.ndarray  # (k, 3)
     c_xyz: np.ndarray  # (k, 3) model frame
     c_world: np.ndarray  # (k, 3) F(c_uvw)
-    root_quality: np.ndarray  # (m,) quality of each face's ancestor in the input (the guard)
-    root: np.ndarray | None = None  # (m,) the input face each face descends from (its material)
-    model: Mesh | None = None  # the input mesh (its materials)
+    root: np.ndarray  # (m,) the input face each face descends from (its material, the guard)
+    model: Mesh  # the input mesh (its materials)
+
+    def root_quality(self, faces: np.ndarray) -> np.ndarray:
+        """quality of the input ancestors of `faces` (indices), flat through F: the input's
+        vertices keep their ids and positions, so it is computed only where the guard asks."""
+        ancestors = self.model.faces[self.root[faces]]
+        return quality(self.c_world[self.canon[ancestors]])
 
     def mesh(self) -> tuple[Mesh, np.ndarray]:
         vertices, uvw = self.c_xyz[self.canon], self.c_uvw[self.canon]
-        if self.model is None:
-            return Mesh(vertices, self.faces, self.normals), uvw
         return self.model.with_geometry(vertices, self.faces, self.normals, self.root), uvw
 
 
@@ -128,6 +131,7 @@ def guard_splits(state: MeshState, face_edge: np.ndarray, lo: np.ndarray, hi: np
     if not active.size:
         return t
     fe = face_edge[active]
+    root_quality = state.root_quality(active)
     corners = state.c_world[state.canon[state.faces[active]]]
     n = len(active)
     while True:
@@ -140,7 +144,7 @@ def guard_splits(state: MeshState, face_edge: np.ndarray, lo: np.ndarray, hi: np
         q = quality(points.reshape(-1, 3)[children])
         worst = np.full(n, np.inf)
         np.minimum.at(worst, parent, q)
-        bad = worst < 0.5 * state.root_quality[active]
+        bad = worst < 0.5 * root_quality
         move = fe[bad][mark[fe[bad]] & movable[fe[bad]] & (t[fe[bad]] != 0.5)]
         if not move.size:
             return t
@@ -184,8 +188,7 @@ def split_marked(state: MeshState, volume: Trivariate, face_edge: np.ndarray, lo
     new_faces, parent = cut_faces(faces, longest, mid)
     return MeshState(new_faces, np.concatenate([canon, new_c[r_edge[r_split]]]),
                      np.concatenate([state.normals, normals]), c_uvw, c_xyz, c_world,
-                     state.root_quality[parent],
-                     None if state.root is None else state.root[parent], state.model)
+                     state.root[parent], state.model)
 
 
 def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: float) -> MeshState:
@@ -197,8 +200,8 @@ def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: floa
     c_uvw = np.clip(uvw[rep], 0.0, 1.0)
     c_world = volume.evaluate(c_uvw)
     return MeshState(model.faces.copy(), canon, model.normals.copy(), c_uvw,
-                     model.vertices[rep].copy(), c_world, quality(c_world[canon[model.faces]]),
-                     np.arange(len(model.faces), dtype=np.int64), model)
+                     model.vertices[rep].copy(), c_world, np.arange(len(model.faces), dtype=np.int64),
+                     model)
 
 
 class EdgeCache:

@@ -273,21 +273,15 @@ def _face_kernel(lattice, bp, nbp, coef, first, deg, corner, p0, normal, slope, 
 
 
 @njit(cache=True)
-def _screen_block(bp, nbp, curv, a, b, merge_tol, factor, pad, upper, start, stop):
+def _screen_block(bp, nbp, curv, a, b, factor, pad, upper, start, stop):
     cell = np.empty(3, dtype=np.int64)
     for e in range(start, stop):
         single = True
         for ax in range(3):
-            d = b[e, ax] - a[e, ax]
-            nb = nbp[ax]
-            if d != 0.0:  # the pieces of _edge_block: any interior knot crossed makes two
-                for i in range(1, nb - 1):
-                    tc = (bp[ax, i] - a[e, ax]) / d
-                    if tc > merge_tol and tc < 1.0 - merge_tol:
-                        single = False
             lo, hi = min(a[e, ax], b[e, ax]), max(a[e, ax], b[e, ax])
-            c = _cell(bp[ax], nb, 0.5 * (lo + hi))
-            if lo < bp[ax, c] or hi > bp[ax, c + 1]:  # within merge_tol of a knot, outside
+            c = _cell(bp[ax], nbp[ax], lo)
+            # one piece of _edge_block's only if no breakpoint lies strictly inside (lo, hi)
+            if hi > bp[ax, c + 1] or lo < bp[ax, c]:
                 single = False
             cell[ax] = c
         if not single:
@@ -302,12 +296,12 @@ def _screen_block(bp, nbp, curv, a, b, merge_tol, factor, pad, upper, start, sto
 
 
 @njit(parallel=True, cache=True)
-def _screen_kernel(bp, nbp, curv, a, b, merge_tol, factor, pad, upper):
+def _screen_kernel(bp, nbp, curv, a, b, factor, pad, upper):
     n = a.shape[0]
     size = 8 * _BLOCK
     n_blocks = (n + size - 1) // size
     for blk in prange(n_blocks):
-        _screen_block(bp, nbp, curv, a, b, merge_tol, factor, pad, upper, blk * size,
+        _screen_block(bp, nbp, curv, a, b, factor, pad, upper, blk * size,
                       min(n, (blk + 1) * size))
 
 
@@ -409,8 +403,7 @@ def second_derivative_bounds(volume: Trivariate) -> np.ndarray:
     return M
 
 
-def edge_screen(volume: Trivariate, a, b, merge_tol: float = 1e-13,
-                curvature: np.ndarray | None = None) -> np.ndarray:
+def edge_screen(volume: Trivariate, a, b, curvature: np.ndarray | None = None) -> np.ndarray:
     """(n,) float upper bounds of edge_bounds' values, cheap; inf for edges that cross a knot.
 
     Inside one knot cell E(t) = F(a + t (b - a)) has Bezier points b_0..b_D (D = pu + pv + pw);
@@ -428,8 +421,8 @@ def edge_screen(volume: Trivariate, a, b, merge_tol: float = 1e-13,
     pad = 1e-10 * (1.0 + float(np.abs(lattice).max()))  # F's evaluation vs its blossom
     upper = np.empty(a.shape[0])
     if a.shape[0]:
-        _screen_kernel(bp, nbp, np.ascontiguousarray(curv), a, b, float(merge_tol),
-                       D / (8.0 * (D - 1)), pad, upper)
+        _screen_kernel(bp, nbp, np.ascontiguousarray(curv), a, b, D / (8.0 * (D - 1)), pad,
+                       upper)
     return upper
 
 

@@ -20,6 +20,9 @@ from .geometry.mesh import Mesh
 _PROBE_BLOCK = 1 << 18
 #: offset_bounds splits calls of at least this many points across threads.
 _THREAD_MIN = 1 << 15
+#: A `reach`'s way down runs this many probe offsets (1e-7 of the scene) further: Embree's
+#: single-precision distances are within one offset of the double-precision ones.
+_REACH_MARGIN = 64.0
 
 
 @dataclass(frozen=True)
@@ -210,7 +213,8 @@ class Raycaster:
         return Hits(np.full(n, np.inf), np.full((n, 3), np.nan), np.zeros((n, 3)),
                     np.full(n, -1, np.int64), np.full(n, -1, np.int64), np.zeros(n, dtype=bool))
 
-    def offset_bounds(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    def offset_bounds(self, points: np.ndarray, directions: np.ndarray,
+                      reach: float | np.ndarray | None = None) -> np.ndarray:
         """(n,) the signed offset s at which points + s * directions meets the terrain from above.
 
         Outside the terrain it is minus the distance down to it (-inf with nothing below);
@@ -219,29 +223,38 @@ class Raycaster:
         point (1e-7 of the scene's size), so a point lying exactly on a face is not missed.
         Runs in blocks of at most _PROBE_BLOCK points (each ray is independent, so the result
         is the same), keeping the two probes' hits from growing with the model (1.6 GB at 1M
-        faces), on a thread per CPU (up to 4) for calls of _THREAD_MIN points or more."""
+        faces), on a thread per CPU (up to 4) for calls of _THREAD_MIN points or more.
+        reach: () or (n,) float >= 0, optional: the way down looks only this far (and a few
+        probe offsets more) below each point, so bounds >= -reach are exact and lower ones may
+        read -inf; a short reach is a cheap probe where only "inside or not" matters."""
         points = np.ascontiguousarray(points, dtype=np.float64)
         directions = np.ascontiguousarray(directions, dtype=np.float64)
         n = len(points)
         if not len(self._corner) or not n:
             return np.full(n, -np.inf)
+        eps = 1e-7 * max(1.0, self.size)
+        far = None if reach is None else np.ascontiguousarray(np.broadcast_to(
+            np.asarray(reach, dtype=np.float64) + _REACH_MARGIN * eps, (n,)), dtype=np.float32)
         workers = _probe_threads() if n >= _THREAD_MIN else 1
         size = min(_PROBE_BLOCK, -(-n // workers))
         starts = range(0, n, size)
         if len(starts) == 1:
-            return self._offset_block(points, directions)
+            return self._offset_block(points, directions, far)
         from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(workers) as pool:  # Embree and the kernels release the GIL
-            parts = pool.map(lambda i: self._offset_block(points[i : i + size],
-                                                          directions[i : i + size]), starts)
-            return np.concatenate(list(parts))
+        def block(i):
+            return self._offset_block(points[i : i + size], directions[i : i + size],
+                                      None if far is None else far[i : i + size])
 
-    def _offset_block(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        with ThreadPoolExecutor(workers) as pool:  # Embree and the kernels release the GIL
+            return np.concatenate(list(pool.map(block, starts)))
+
+    def _offset_block(self, points: np.ndarray, directions: np.ndarray,
+                      far: np.ndarray | None = None) -> np.ndarray:
         eps = 1e-7 * max(1.0, self.size)
         start, unit, start32, up32, down32 = _probe_rays(points, directions, eps, self.centre)
         up = self._scene.run(start32, up32)
-        down = self._scene.run(start32, down32)
+        down = self._scene.run(start32, down32, dists=far)
         return _offset_from_hits(start, unit, up, down, self._corner, self._normal, eps)
 
 

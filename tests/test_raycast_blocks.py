@@ -51,3 +51,16 @@ def test_offset_bounds_are_the_two_first_hit_probes_bit_for_bit(ball):
     np.testing.assert_array_equal(got, expected)
     inside = np.linalg.norm(points, axis=1) < 0.95
     assert np.all(got[inside] > 0) and np.all(got[np.linalg.norm(points, axis=1) > 1.05] <= 0)
+
+
+def test_a_reach_keeps_every_bound_above_it_and_nothing_else(ball):
+    rng = np.random.default_rng(6)
+    points = rng.uniform(-2.5, 2.5, size=(6000, 3))
+    down = np.tile([0.0, -1.0, 0.0], (len(points), 1))  # up is -y: the sphere lies "below" +y
+    full = ball.offset_bounds(points, down)
+    reach = rng.uniform(0.0, 2.0, size=len(points))
+    short = ball.offset_bounds(points, down, reach)
+    keep = full >= -reach
+    np.testing.assert_array_equal(short[keep], full[keep])  # inside ones and gaps within reach
+    assert np.all((short[~keep] == full[~keep]) | (short[~keep] == -np.inf))
+    assert np.any(short[~keep] == -np.inf) and np.any(full > 0)

@@ -168,8 +168,13 @@ class _SkinTally:
         self.gap_u.append(u[bottom][supported])
 
 
-def _block_depth(raycaster: Raycaster, points: np.ndarray, outward: np.ndarray) -> np.ndarray:
-    bound = raycaster.offset_bounds(points, outward)
+def _block_depth(raycaster: Raycaster, points: np.ndarray, outward: np.ndarray, w: np.ndarray,
+                 height: float) -> np.ndarray:
+    """offset_bounds of the samples; the way down reaches only as far as a figure can use it:
+    past the support gap for the bottom skin, and just past the point for the rest (whose
+    depth counts only when positive): depths that no figure reads may come back -inf."""
+    reach = np.where(w <= _BOTTOM, _SUPPORT * height, 0.0)
+    bound = raycaster.offset_bounds(points, outward, reach)
     return np.where(np.isfinite(bound), bound, -np.inf)
 
 
@@ -192,13 +197,14 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
     grid_normals = np.ascontiguousarray(grid_normals, dtype=np.float64)
     tally = _SkinTally(height, near_crease)
     tally.add(vertices, uvw[:, 0], uvw[:, 2],
-              _block_depth(raycaster, vertices, _vertex_outward(uvw[:, 0], grid_u, grid_normals)))
+              _block_depth(raycaster, vertices, _vertex_outward(uvw[:, 0], grid_u, grid_normals),
+                           uvw[:, 2], height))
     total_area = 0.0
     for start in range(0, len(faces), _FACE_BLOCK):  # blocks of faces, not faces
         points, u, w, outward, area = _face_samples(vertices, uvw, faces, start,
                                                     min(len(faces), start + _FACE_BLOCK), _INNER,
                                                     grid_u, grid_normals)
-        tally.add(points, u, w, _block_depth(raycaster, points, outward), area)
+        tally.add(points, u, w, _block_depth(raycaster, points, outward, w, height), area)
         total_area += float(area.sum())
     rest = np.concatenate(tally.gaps)
     area_inside = tally.area_inside / total_area if total_area > 0 else 0.0

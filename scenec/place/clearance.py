@@ -106,7 +106,7 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     stalled = 0
     for _ in range(max_rounds):  # rounds of lifting, not a loop over points
         points = B @ ctrl.reshape(-1, 3)
-        depth = raycaster.offset_bounds(points, directions)  # > 0: inside
+        depth = raycaster.offset_bounds(points, directions, 0.0)  # > 0: inside (all it reads)
         penetration = float(max(0.0, np.nanmax(np.where(np.isfinite(depth), depth, 0.0))))
         if penetration < best[0]:
             best = (penetration, ctrl, raised.copy())

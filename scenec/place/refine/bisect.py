@@ -74,9 +74,20 @@ class MeshState:
 def edge_table(faces: np.ndarray, canon: np.ndarray):
     """(face_edge (m, 3) into the unique canonical edges, lo (E,), hi (E,), key (E,) sorted)."""
     ends = canon[faces]
-    start, end = ends, ends[:, _NEXT]
-    key = np.minimum(start, end) * _KEY + np.maximum(start, end)
-    ukey, inverse = np.unique(key.ravel(), return_inverse=True)
+    nxt = ends[:, _NEXT]
+    key = np.maximum(ends, nxt).ravel()
+    key += np.minimum(ends, nxt).ravel() * _KEY
+    del ends, nxt
+    # np.unique(key, return_inverse=True) without its copies (a third of the memory at 1M faces)
+    order = np.argsort(key)
+    key = key[order]
+    first = np.empty(key.size, dtype=bool)
+    first[:1] = True
+    np.not_equal(key[1:], key[:-1], out=first[1:])
+    inverse = np.empty(key.size, dtype=np.int64)
+    inverse[order] = np.cumsum(first) - 1
+    del order
+    ukey = key[first]
     return inverse.reshape(faces.shape), ukey // _KEY, ukey % _KEY, ukey
 
 
@@ -222,6 +233,9 @@ class EdgeCache:
 
     def add(self, key: np.ndarray, value: np.ndarray, exact: np.ndarray | None = None) -> None:
         exact = np.ones(key.size, dtype=bool) if exact is None else exact
+        if not self.key.size and (key.size < 2 or bool(np.all(key[1:] > key[:-1]))):
+            self.key, self.value, self.exact = key, value, exact  # edge_table's keys: sorted
+            return
         k, v = np.concatenate([self.key, key]), np.concatenate([self.value, value])
         order = np.argsort(k, kind="stable")
         self.key, self.value = k[order], v[order]

@@ -343,6 +343,8 @@ def _cube(x, name: str) -> np.ndarray:
     x = np.ascontiguousarray(x, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3), got {x.shape}")
+    if x.size and x.min() >= 0.0 and x.max() <= 1.0:  # already inside: no (n, 3) copy
+        return x
     return np.clip(x, 0.0, 1.0)
 
 

@@ -269,15 +269,18 @@ CROSS_MEAN, CROSS_MAX = 0.03, 0.15  # the model's cross-section: mean and larges
 
 
 def cross_section(volume, uvw: np.ndarray, A: np.ndarray, scale_y: float, scale_z: float,
-                  camera: Camera) -> tuple[dict, Finding | None]:
+                  camera: Camera, points: np.ndarray | None = None,
+                  total: np.ndarray | None = None) -> tuple[dict, Finding | None]:
     """How much the deformation distorts the model's cross-section (its y-z plane): at every
     vertex (uvw (n, 3); A (3, 3) = d(uvw)/d(model)), the world images of the model's y and z axes
     against the lengths the `height` and `width` ask for (scale_y, scale_z), the cosine of the
     angle between them, and how far the section tilts against the image of the x axis (1 - cos
     of the tilt). A ring of a tube stays round and square to its axis exactly when all are 0; the
-    largest is its radius error to first order."""
-    points, jac = volume.evaluate_with_jacobian(uvw)
-    total = jac @ A
+    largest is its radius error to first order. points (n, 3) = F(uvw) and total (n, 3, 3) =
+    J A, when the deformation already has them (deform_with_jacobian), are not evaluated again."""
+    if points is None or total is None:
+        points, jac = volume.evaluate_with_jacobian(uvw)
+        total = jac @ A
     along, up, across = normalize(total[:, :, 0]), total[:, :, 1], total[:, :, 2]
     length_up, length_across = np.linalg.norm(up, axis=1), np.linalg.norm(across, axis=1)
     up_unit, across_unit = normalize(up), normalize(across)

@@ -53,7 +53,15 @@ def normals_through(total: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray,
 
 def deform(volume: Trivariate, mesh: Mesh, uvw: np.ndarray, A: np.ndarray) -> Mesh:
     """The model's vertices through F, with normals through (J A)^-T (normals_through)."""
+    return deform_with_jacobian(volume, mesh, uvw, A)[0]
+
+
+def deform_with_jacobian(volume: Trivariate, mesh: Mesh, uvw: np.ndarray,
+                         A: np.ndarray) -> tuple[Mesh, np.ndarray]:
+    """deform's mesh and the whole map's Jacobian J A (n, 3, 3) = d(world)/d(model) at every
+    vertex, from the one evaluation (the checks read it again: a second pass at 1M vertices)."""
     points, jac = volume.evaluate_with_jacobian(uvw)
-    normals, det = normals_through(jac @ A, mesh.normals)  # J A: d(world)/d(model)
+    total = jac @ A  # J A: d(world)/d(model)
+    normals, det = normals_through(total, mesh.normals)
     faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
-    return mesh.with_geometry(points, faces, normals)  # faces keep their order: parts too
+    return mesh.with_geometry(points, faces, normals), total  # faces keep their order: parts too

@@ -22,7 +22,7 @@ from ..spline.trivariate import Trivariate
 from .checks import cross_section, extrude_shear, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points
 from .contact import ContactGrid, MissError, drape
-from .deform import deform, model_to_uvw
+from .deform import deform_with_jacobian, model_to_uvw
 from .folds import check_folds, fold_warnings
 from .settings import PlaceSettings
 from .sketch import OffsetError, Sketch
@@ -273,6 +273,7 @@ class _Deformed:
     model_from_uvw: np.ndarray  # A of model_to_uvw: the model's frame from (u, v, w)
     volume_record: dict
     refine: dict | None
+    jacobian: np.ndarray  # (n, 3, 3) d(world)/d(model) at the emitted vertices
 
 
 def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
@@ -295,12 +296,12 @@ def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
     if (s.refine or {}).get("method") != "off":
         model, uvw, refine_report = _refine(run, volume, model, uvw, height)
         run.lap("refine")
-    mesh = deform(volume, model, uvw, A)
+    mesh, total = deform_with_jacobian(volume, model, uvw, A)
     if run.placement.appearance.smooth <= 0:  # `smooth flat`: the deformed triangles' own normals
-        uvw = uvw[mesh.faces.reshape(-1)]
+        uvw, total = uvw[mesh.faces.reshape(-1)], total[mesh.faces.reshape(-1)]
         mesh = flat_mesh(mesh)
     run.lap("deform")
-    return _Deformed(volume, span, mesh, uvw, A, record, refine_report)
+    return _Deformed(volume, span, mesh, uvw, A, record, refine_report, total)
 
 
 def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Surface,
@@ -318,7 +319,8 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
                                   near_crease=crease_intervals(grid.points, grid.u, height))
     section, distorted = cross_section(volume, uvw, result.model_from_uvw,
                                        height / max(extent[1], 1e-12),
-                                       2.0 * grid.half_width / max(extent[2], 1e-12), camera)
+                                       2.0 * grid.half_width / max(extent[2], 1e-12), camera,
+                                       result.mesh.vertices, result.jacobian)
     findings += [distorted] if distorted else []
     shear = None
     if s.volume == "extrude":

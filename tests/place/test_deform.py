@@ -34,3 +34,34 @@ def test_singular_map_falls_back():
     got, det = normals_through(total, np.array([[0.0, 0.0, 1.0]]))
     assert det[0] == 0.0
     np.testing.assert_array_equal(got, [[0.0, 1.0, 0.0]])
+
+
+def test_the_jacobian_deform_returns_is_the_maps_own_and_the_checks_reuse_it():
+    """J A at every vertex against central differences of F over the model's own coordinates,
+    and cross_section given it equals cross_section evaluating F itself."""
+    from scenec.camera import Camera
+    from scenec.geometry.shapes import SHAPES
+    from scenec.place.checks import cross_section
+    from scenec.place.deform import deform, deform_with_jacobian, model_to_uvw
+    from scenec.spline.trivariate import Trivariate
+
+    spec = SHAPES["snake"]
+    model = spec.build({**{k: p.default for k, p in spec.params.items()}, "rings": 12, "segments": 8})
+    base = Trivariate.identity((8, 4, 3), (3, 3, 2), box=[[0, 0, 0], [4, 1, 0.5]])
+    lattice = base.lattice.copy()
+    lattice[..., 1] += 0.3 * np.sin(1.7 * lattice[..., 0])
+    volume = Trivariate(lattice, base.knots, base.degrees)
+    uvw, A = model_to_uvw(model, (0.05, 0.95), False)
+    mesh, total = deform_with_jacobian(volume, model, uvw, A)
+    np.testing.assert_array_equal(mesh.vertices, deform(volume, model, uvw, A).vertices)
+    h = 1e-6
+    inner = np.all((uvw > 1e-4) & (uvw < 1 - 1e-4), axis=1)
+    for k in range(3):  # column k: d(world)/d(model x_k), through uvw = A (x - low) + u0
+        step = A[:, k] * h
+        diff = (volume.evaluate(uvw[inner] + step) - volume.evaluate(uvw[inner] - step)) / (2 * h)
+        np.testing.assert_allclose(total[inner, :, k], diff, rtol=1e-6, atol=1e-6)
+    camera = Camera((-3.0, 4.0, -6.0), (2.0, 0.3, 0.0), 55.0, 320, 240)
+    given = cross_section(volume, uvw, A, 0.2, 0.2, camera, mesh.vertices, total)
+    fresh = cross_section(volume, uvw, A, 0.2, 0.2, camera)
+    assert given[0] == fresh[0]
+    assert (given[1] is None) == (fresh[1] is None)

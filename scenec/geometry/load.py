@@ -7,6 +7,7 @@ from pathlib import Path
 from struct import error as struct_error
 
 import numpy as np
+from numba import njit
 
 from . import ops
 from .mesh import Material, Mesh
@@ -77,6 +78,41 @@ def _trimesh_pieces(path: Path):
     return vertices, faces, (np.concatenate(parts) if materials else None), tuple(materials)
 
 
+@njit(cache=True)
+def _face_ints(text, n_lines):
+    """(faces (n_lines, 3) int64, ok) of lines `f i j k` (one space or more between, positive
+    decimal integers, a newline or the end after each line); ok False for anything else (the
+    caller then hands the file to the general path). One pass, exact: integers need no rounding."""
+    out = np.empty((n_lines, 3), np.int64)
+    n, i, row = text.size, 0, 0
+    while i < n:
+        if row >= n_lines or text[i] != 102 or i + 1 >= n or text[i + 1] != 32:  # "f "
+            return out, False
+        i += 1
+        col = 0
+        while i < n and text[i] != 10:
+            c = text[i]
+            if c == 32:
+                i += 1
+                continue
+            if c < 48 or c > 57 or col >= 3:
+                return out, False
+            value, digits = 0, 0
+            while i < n and 48 <= text[i] <= 57:
+                value = value * 10 + (text[i] - 48)
+                digits += 1
+                i += 1
+            if digits > 18 or (i < n and text[i] != 32 and text[i] != 10):
+                return out, False
+            out[row, col] = value
+            col += 1
+        if col != 3:
+            return out, False
+        row += 1
+        i += 1  # the newline
+    return out, row == n_lines
+
+
 def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """(vertices (n, 3) float64, faces (m, 3) int64) of an OBJ file whose lines are all `v x y z`,
     `f i j k` (1-based, positive), `#` comments or blank; None for anything else, which the
@@ -109,6 +145,12 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
         run_last = lines[np.concatenate([cut, [lines.size - 1]])]
         chunk = b"".join([data[starts[a] : ends[b] + 1] for a, b in zip(run_first, run_last, strict=True)])
         text = np.frombuffer(chunk, dtype=np.uint8)
+        if k == 1:  # faces: integers, parsed and checked in one compiled pass
+            faces, ok = _face_ints(text, lines.size)
+            if not ok:
+                return None
+            blocks.append(faces)
+            continue
         # exactly three tokens per line: count token starts (a non-blank after a blank)
         blank = text <= 32  # space or newline (tabs and CR were sent to trimesh above)
         token = np.empty(text.size, dtype=bool)

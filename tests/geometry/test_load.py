@@ -99,3 +99,15 @@ def test_bad_obj_files_still_fail_in_words(name):
     with pytest.raises(ValueError) as info:
         load_mesh(BAD / name)
     assert "Error" not in str(info.value)
+
+
+@pytest.mark.parametrize("faces_text", ["f 1 2 3\nf  3   4 1 \nf 2 3 4",
+                                        "f 1 2 3\n\nf 3 4 1\n# c\nf 2 3 4\n"])
+def test_face_lines_with_any_spacing_and_no_last_newline_match_trimesh(tmp_path, faces_text):
+    path = tmp_path / "s.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 1\n" + faces_text)
+    plain = read_plain_obj(path.read_bytes())
+    assert plain is not None  # the compiled face reader took it
+    vertices, faces, _ = trimesh_reference(path)
+    np.testing.assert_array_equal(plain[0], vertices)
+    np.testing.assert_array_equal(plain[1], faces)

@@ -38,10 +38,9 @@ def load_mesh(path: Path, smooth: float = 30.0) -> Mesh:
         vertices, faces, parts, materials = _trimesh_pieces(path)
     if not np.isfinite(vertices).all():
         raise ValueError("the file has vertex coordinates that are not finite numbers (nan or inf)")
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
-    if not (np.linalg.norm(np.cross(b - a, c - a), axis=1) > 0).any():
+    if not any((np.linalg.norm(ops.face_cross(vertices, faces[i : i + 65536]), axis=1) > 0).any()
+               for i in range(0, len(faces), 65536)):  # stops at the first block with an area
         raise ValueError(f"all {len(faces)} triangles are degenerate (zero area)")
-    del a, b, c
     mesh = Mesh(vertices, faces, np.zeros_like(vertices), parts, materials)
     return ops.flat_mesh(mesh) if smooth <= 0 else ops.crease_normals(mesh, smooth)
 

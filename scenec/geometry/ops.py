@@ -385,14 +385,35 @@ def _union_pairs(n, a, b):
     return parent
 
 
-_ANGLE_BLOCK = 1 << 16  # faces per block of corner_angles: (block, 3, 3) temporaries
+@njit(cache=True)
+def _corner_angle_kernel(vertices, faces):
+    """corner_angles(vertices, faces).reshape(-1) in one pass, the same numbers bit for bit:
+    np.cross's products, the norm's sum left to right, einsum's ((0 + x0 y0) + x2 y2) + x1 y1
+    (its order, and +0 for a zero-length side) and arctan2 (a test holds it to numpy's)."""
+    m = faces.shape[0]
+    out = np.empty(3 * m)
+    for f in range(m):
+        for k in range(3):
+            p, q, r = faces[f, k], faces[f, (k + 1) % 3], faces[f, (k + 2) % 3]
+            a0 = vertices[q, 0] - vertices[p, 0]
+            a1 = vertices[q, 1] - vertices[p, 1]
+            a2 = vertices[q, 2] - vertices[p, 2]
+            b0 = vertices[r, 0] - vertices[p, 0]
+            b1 = vertices[r, 1] - vertices[p, 1]
+            b2 = vertices[r, 2] - vertices[p, 2]
+            c0 = a1 * b2 - a2 * b1
+            c1 = a2 * b0 - a0 * b2
+            c2 = a0 * b1 - a1 * b0
+            out[3 * f + k] = np.arctan2(np.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
+                                        ((0.0 + a0 * b0) + a2 * b2) + a1 * b1)
+    return out
 
 
 def _blocked_corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """corner_angles(vertices, faces).reshape(-1), a block of faces at a time (the same
-    element-wise numbers; the (m, 3, 3) temporaries were 300 MB at 1M triangles)."""
-    return np.concatenate([corner_angles(vertices, faces[i : i + _ANGLE_BLOCK]).reshape(-1)
-                           for i in range(0, len(faces), _ANGLE_BLOCK)])
+    """corner_angles(vertices, faces).reshape(-1), compiled: no (m, 3, 3) temporaries (300 MB
+    at 1M triangles)."""
+    return _corner_angle_kernel(np.ascontiguousarray(vertices, dtype=np.float64),
+                                np.ascontiguousarray(faces, dtype=np.int64))
 
 
 def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:

@@ -46,3 +46,16 @@ def test_a_chain_joins_transitively_and_nothing_is_empty():
     assert index.tolist() == [0] * 5 and first.tolist() == [0]
     index, first = ops.weld(np.zeros((0, 3)), 1e-3)
     assert index.size == 0 and first.size == 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_corner_angles_are_numpys_bit_for_bit(seed):
+    """crease_normals' compiled corner angles against ops.corner_angles (numpy), so the normals
+    keep their bytes; and against the closed form of a right isosceles triangle."""
+    rng = np.random.default_rng(seed)
+    vertices = rng.normal(size=(4000, 3)) * 10.0 ** rng.integers(-3, 4, size=(4000, 1))
+    faces = rng.integers(0, 4000, size=(30000, 3))
+    np.testing.assert_array_equal(ops._blocked_corner_angles(vertices, faces),
+                                  ops.corner_angles(vertices, faces).reshape(-1))
+    tri = ops._blocked_corner_angles(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
+    np.testing.assert_allclose(tri, [np.pi / 2, np.pi / 4, np.pi / 4], rtol=1e-15)

@@ -41,7 +41,8 @@ SPRINGS = {
                      "follows the terrain, large bridges gaps straight"),
     "bending": Key("float", 0.0, 0.0, doc="resistance to changes of curvature: bends spread over "
                    "about bending * h, so step noses are rounded, not kinked"),
-    "neighborhood": Key("int", 4, 0, 1000, "masses around each candidate that may move (§3.2)"),
+    "neighborhood": Key("int", 1000, 0, 1000, "masses around each candidate that may move (§3.2; "
+                        "default: all of them, the whole strip is one material)"),
     "threshold": Key("float", 10.0, 0.0, 180.0, "angle test of §3.2 in degrees"),
     "steps": Key("int", 3000, 1, 100_000, "cap on the solver's interior-point iterations, all passes"),
     "direction": Key("enum", "ray", choices=("ray", "normal"),

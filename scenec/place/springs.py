@@ -1,57 +1,56 @@
-"""Relaxation of the contact surface's control net as an elastic sheet (paper §3.2, extended).
+"""Relaxation of the contact surface as an elastic strip resting on the terrain (paper §3.2,
+extended; issue 10).
 
 The paper puts a mass on every control point P_ij of the contact surface S, lets it move only
-along its direction V_ij (p_ij = P_ij + s_ij V_ij, one degree of freedom) and joins neighbours
-by zero-rest-length springs. Kept from it: the single degree of freedom along the camera ray
-(`direction ray`, the default, so the model stays where it was sketched in the image; or the
-surface normal, `direction normal`), collision with the terrain along that line, the angle
-threshold that marks candidate masses and the N-neighbourhood of candidates that may move.
+along its direction V_ij (one degree of freedom) and joins neighbours by zero-rest-length springs.
+Kept from it: each mass moves along one line, its camera ray (`direction ray`, the default, so
+the model stays exactly where it was sketched in the image) or the surface normal (`direction
+normal`, with `volume offset`); the terrain stops it along that line; the angle threshold marks
+candidate masses and only masses within `neighborhood` of a candidate move.
 
-Changed, because zero-rest-length springs on masses bound to camera rays cannot meet the issue's
-list (issue 10): a first-difference spring energy sum |p_kl - p_ij|^2 is smallest when the sheet
-faces the camera (for parallel rays it is the Laplacian of the depth, whose free-ended minimum
-is a screen-parallel plane; for converging rays it also shrinks toward the eye), so a stiff net
-flies off as a wedge, and no gravity weak enough to let it bridge holds it down. Here:
+Changed, because zero-rest-length springs between masses bound to camera rays cannot meet issue
+10's list: their energy is smallest when the sheet faces the camera and shrinks toward the eye, so
+a stiff net flew off as a wedge, and a sheet of independent masses tilts across the strip about its
+supports. Here the strip is what the model lies on: its centre line is an elastic beam and its
+cross-sections move with it.
 
-  stiffness  a plate, D / w = k^4 h^3 / 8 (h the placement's height, w the weight per area):
-             with `stiffness k` a free end k * h long droops by h (a cantilever droops
-             w l^4 / (8 D)); a gap of width g sags about g^4 / (9.6 k^4 h^3); 0 follows the
-             terrain. Its curvature is the image-space Hessian of the inverse depth, mapped to
-             the world (springs_energy.py): zero for every plane however the masses are spaced
-             and however the lattice curves in the image, and no gain in flying toward the eye.
-  bending    resistance to changes of curvature, B / w = kb^6 h^5: the curvature varies over no
-             less than about kb * h, so a sheet draped over a step nose rounds it.
-  gravity    the weight along world -y, each mass's height y = P_y + s V_y: sum max(V_y, 0) s.
+  masses     K samples of S along u (four per control point), each a cross-section (a row of
+             S(u_k, v) across the strip, in world units from the contact stage) whose centre
+             c_k moves along its line V_k: p_k = c_k + s_k V_k. The row moves rigidly with it,
+             so its world width is the one the contact stage gave it, wherever it ends up.
+  stiffness  an Euler-Bernoulli beam, E_b = (D / w) / 2 int kappa^2 ds with D / w = k^4 h^3 / 8
+             (h the placement's height, w the weight per length): a free end k h long droops by
+             h (a cantilever droops w l^4 / (8 D)); a gap of width g sags g^4 / (9.6 k^4 h^3) (a
+             simply supported beam: 5 w g^4 / (384 D)); 0 follows the terrain. Discretely
+             sum |t_k - t_(k-1)|^2 / l_k over the joints (t the unit tangents, l the mean
+             length of the two segments): zero for every straight line however the masses are
+             spaced, so a bridge through converging camera rays costs nothing.
+  bending    resistance to changes of curvature, (B / w) / 2 int |kappa'|^2 ds with
+             B / w = kb^6 h^5: curvature varies over no less than about kb h, so a strip
+             draped over a step nose rounds it instead of kinking.
+  weight     a dead load along world -y, sum m_k y_k, m_k the length of polyline each mass
+             carries.
+  no stretch the masses' lines are fixed, so a beam free to stretch could run off along them:
+             no segment may grow past its length on the terrain (a bridge is shorter than the
+             drape it replaces).
 
-The terrain is kept out at samples of the surface S itself (Greville abscissae and midpoints,
-surface_samples), not at the control points, which lie off the surface: a bound on a control
-point inside a solid would push a stiff sheet up with it.
+The lengths in the stiffness and the loads are those of the previous pass (lagged), so each pass
+is a Gauss-Newton model of E in s: a convex quadratic, minimised under the terrain's bounds
+s_k >= lo_k (the offset that keeps every point of row k out of the terrain along V_k) and the
+linearised no-stretch rows by the interior-point method of springs_solve.py, with one banded
+Cholesky factor per iteration (the beam couples a mass to two neighbours each way). Passes are
+Levenberg-Marquardt steps: one that does not lower E is retried with more damping.
 
-The rest state is found directly, with no time steps: Levenberg-Marquardt passes on the energy,
-each one convex quadratic model minimised under the linear terrain constraints by an
-interior-point method (springs_solve.py, one banded Cholesky factor per iteration; the active-set
-method it replaces cycled on perspective nets). A pass whose step does not lower the energy is
-retried with more damping; the first pass may raise it, to lift a surface that dips into the
-terrain out of it.
-
-Locality (the paper's test): at each mass, the angle between consecutive cross products of the
-vectors to its four neighbours; a mass where it exceeds `threshold` degrees is a candidate, the
-masses within `neighborhood` index steps of a candidate are free and the others stay put (a
-clamped edge for the free region). The free set grows with the candidates of the relaxed shape
-between passes until it stops growing.
-
-The masses' lines are fixed, so a sheet free to stretch could run off along them (its weight is
-unbounded below there, its bending is not): no edge of the net may grow past its length on the
-terrain (no_stretch), a convex constraint linearised per pass.
-
-After relaxing, `check` tests issue 10's criteria that one net can be held to (finite, off the
-cap, rests on a support, hangs between its supports, free ends do not lift, sags no more than
-its stiffness allows, solver converged); when one fails the unrelaxed net is kept and the
-failures are reported, so the stage can warn.
+After relaxing, `check` holds the strip to issue 10's criteria (finite, off the cap, rests on a
+support, hangs between its supports, free ends do not lift, sags no more than its stiffness
+allows, solver converged); when one fails the unrelaxed surface is kept and the stage warns. A
+relaxed strip is fitted again (surface.fit_contact_surface) with u its arc length, so the model
+keeps its length over a bridge that is shorter than the drape.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -61,26 +60,44 @@ import scipy.sparse as sp
 from ..camera import Camera
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
+from ..spline.fit import surface_grid_params
 from ..spline.knots import greville
-from .springs_energy import SheetEnergy
-from .springs_solve import interior_minimum
+from .springs_solve import box_minimum
+from .surface import fit_contact_surface
 
 # Levenberg-Marquardt passes (each an interior-point solve) before the relaxation gives up
-_PASSES = 30
+_PASSES = 60
 # interior-point iterations in one pass: it takes a few dozen, more means it stalls
 _PER_SOLVE = 150
+# beyond this stiffness or bending the strip is straight to rounding anyway, and 1e309 (inf) must
+# not reach the solver
+LARGEST = 1e4
+# masses per control point along u
+_OVERSAMPLE = 4
+# how far a segment may grow past its length on the terrain: enough for a straight bridge to tilt
+# onto its supports, little enough that a free end cannot run off along its lines
+_STRETCH = 1.5
+_DEBUG = os.environ.get("SCENEC_SPRINGS_DEBUG")  # a path: relax() saves its inputs there, passes print
 
 
 @dataclass(frozen=True)
 class SpringSettings:
     """The `springs { … }` keys (settings.SPRINGS). stiffness and bending are multiples of the
-    placement's height h, relative to the sheet's own weight (see the module docstring)."""
+    placement's height h, relative to the strip's own weight (see the module docstring)."""
 
     stiffness: float = 4.0
     bending: float = 0.0
-    neighborhood: int = 4
+    neighborhood: int = 1000
     threshold: float = 10.0  # degrees
     steps: int = 3000  # cap on interior-point iterations over all passes
+    direction: str = "ray"
+
+
+def coefficients(stiffness: float, bending: float, height: float) -> tuple[float, float]:
+    """(D / w, B / w): with `stiffness k` a free end k h long droops by h (a cantilever droops
+    w l^4 / (8 D), so D / w = k^4 h^3 / 8); bending spreads curvature changes over about kb h."""
+    k, kb = min(float(stiffness), LARGEST), min(float(bending), LARGEST)
+    return k**4 * height**3 / 8.0, kb**6 * height**5
 
 
 def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:
@@ -103,40 +120,137 @@ def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:
     return worst > threshold_deg
 
 
-def surface_samples(ctrl: np.ndarray, dirs: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray,
-                    pu: int, pv: int) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
-    """(C, points, lines): where the relaxation keeps S(u, v) out of the terrain.
+def free_masses(ctrl: np.ndarray, knots_u: np.ndarray, pu: int, u: np.ndarray,
+                threshold: float, neighborhood: int) -> np.ndarray:
+    """(K,) bool: the masses at u (K,) that may move. A column of control points is free within
+    `neighborhood` columns of one holding a candidate (the paper's test on the net); a mass takes
+    the column whose Greville abscissa is nearest."""
+    column = _candidates(ctrl, threshold).any(axis=1)
+    marked = np.flatnonzero(column)
+    if not marked.size:
+        return np.zeros(u.size, dtype=bool)
+    index = np.arange(column.size)
+    nearest = np.abs(index[:, None] - marked[None, :]).min(axis=1)
+    free_column = nearest <= neighborhood
+    g = greville(knots_u, pu) if column.size > 1 else np.array([0.5])
+    mid = 0.5 * (g[1:] + g[:-1])
+    return free_column[np.searchsorted(mid, u)]
 
-    The samples are the Greville abscissae and the midpoints between them along u and along v
-    (so they crowd where the contact stage crowded the knots), m = (2 nu - 1)(2 nv - 1) of them.
-    points, lines: (m, 3) S(u_k, v_k) and the unit blend of the V_ij around it; C (m, nu * nv)
-    the offset of sample k along its line per unit offset of P_ij along V_ij, N_i(u_k) N_j(v_k)
-    (V_ij . V_k), so that moving the masses by s moves sample k by about (C s)_k along V_k."""
-    nu, nv, _ = ctrl.shape
 
-    def along(knots: np.ndarray, degree: int, count: int) -> sp.csr_matrix:
-        g = greville(knots, degree) if count > 1 else np.array([0.5])
-        params = np.sort(np.concatenate([g, 0.5 * (g[1:] + g[:-1])]))
-        return sp.csr_matrix(basis_matrix(knots, degree, params))
+class Beam:
+    """The strip's centre line as an elastic beam on fixed lines (module docstring): points
+    p_k = c_k + s_k V_k, with its energy's value and Gauss-Newton model in s.
 
-    C0 = sp.kron(along(knots_u, pu, nu), along(knots_v, pv, nv), format="coo")
-    P, V = ctrl.reshape(-1, 3), dirs.reshape(-1, 3)
-    points = C0 @ P
-    lines = C0 @ V
-    lines /= np.linalg.norm(lines, axis=1, keepdims=True)
-    data = C0.data * np.einsum("ij,ij->i", lines[C0.row], V[C0.col])
-    C = sp.csr_matrix((data, (C0.row, C0.col)), shape=C0.shape)
-    return C, points, lines
+    c, V: (K, 3) the unrelaxed centres and unit lines; D, B: the stiffness and bending
+    coefficients per weight (coefficients). The stiffness and bending terms weigh by the current
+    lengths (a beam pulled toward the eye along converging rays gets shorter and bends more
+    sharply for the same turns); the loads are lagged: lag(s) fixes them at s."""
+
+    def __init__(self, c: np.ndarray, V: np.ndarray, D: float, B: float, height: float):
+        self.c, self.V, self.D, self.B = c, V, D, B
+        K = len(c)
+        # no segment may grow past its length on the terrain (module docstring): a one-sided
+        # axial spring, stiff enough that the whole weight stretches it by about 1e-4 (and stiffer
+        # than the bending, as a beam's axial stiffness is, 12 D / h^2 for a beam h thick)
+        d = np.diff(c, axis=0)
+        self.rest = np.linalg.norm(d, axis=1) * _STRETCH + 1e-6 * height
+        total = float(self.rest.sum())
+        self.axial = 1e4 * total + 12.0 * D / height**2 + 12.0 * B / height**4
+        three = sp.identity(3, format="csr")
+        # joints j = 1..K-2 turn from segment j-1 to j; curvature changes between joints
+        diff1 = sp.diags([-1.0, 1.0], [0, 1], shape=(K - 2, K - 1))
+        diff2 = sp.diags([-1.0, 1.0], [0, 1], shape=(max(K - 3, 0), K - 2))
+        self.turn = sp.kron(diff1, three, format="csr")
+        self.change = sp.kron(diff2, three, format="csr")
+        self.mean1 = abs(diff1) * 0.5  # segment lengths -> joint lengths
+        self.mean2 = abs(diff2) * 0.5  # joint lengths -> lengths between joints
+        self.lag(np.zeros(K))
+
+    def points(self, s: np.ndarray) -> np.ndarray:
+        return self.c + s[:, None] * self.V
+
+    def _tangents(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = np.diff(self.points(s), axis=0)
+        length = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+        return d / length[:, None], length
+
+    def lag(self, s: np.ndarray) -> None:
+        """Fix the loads (each mass carries half of each segment beside it) at the offsets s."""
+        _, length = self._tangents(s)
+        self.load = np.zeros(len(self.c))
+        self.load[:-1] += 0.5 * length
+        self.load[1:] += 0.5 * length
+
+    def _terms(self, s: np.ndarray):
+        t, length = self._tangents(s)
+        joint = np.maximum(self.mean1 @ length, 1e-300)
+        turn = self.turn @ t.ravel()  # (3 (K - 2),)
+        a = np.sqrt(self.D / joint)
+        kappa = turn / np.repeat(joint, 3)
+        between = np.maximum(self.mean2 @ joint, 1e-300)
+        b = np.sqrt(self.B / between)
+        change = self.change @ kappa
+        return t, length, joint, turn, a, kappa, between, b, change
+
+    def _stretch(self, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        weight = np.sqrt(self.axial / self.rest) * (length > self.rest)
+        return weight, weight * (length - self.rest)
+
+    def value(self, s: np.ndarray) -> float:
+        _, length, _, turn, a, _, _, b, change = self._terms(s)
+        rb, rc = np.repeat(a, 3) * turn, np.repeat(b, 3) * change
+        _, rs = self._stretch(length)
+        return 0.5 * float(rb @ rb + rc @ rc + rs @ rs) + float(self.load @ self.points(s)[:, 1])
+
+    def model(self, s: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+        """(H, g): the Gauss-Newton Hessian and the gradient of E at s."""
+        t, length, joint, turn, a, kappa, between, b, change = self._terms(s)
+        K = len(self.c)
+        # d t_k / d s: (I - t t^T) (V_(k+1) ds_(k+1) - V_k ds_k) / l_k;  d l_k: t . (same)
+        def project(V):
+            return (V - np.einsum("ij,ij->i", t, V)[:, None] * t) / length[:, None]
+
+        rows = np.arange(3 * (K - 1))
+        seg = rows // 3
+        Jt = sp.csr_matrix((np.concatenate([-project(self.V[:-1]).ravel(), project(self.V[1:]).ravel()]),
+                            (np.concatenate([rows, rows]), np.concatenate([seg, seg + 1]))),
+                           shape=(3 * (K - 1), K))
+        index = np.arange(K - 1)
+        Jl = sp.csr_matrix((np.concatenate([-np.einsum("ij,ij->i", t, self.V[:-1]),
+                                            np.einsum("ij,ij->i", t, self.V[1:])]),
+                            (np.concatenate([index, index]), np.concatenate([index, index + 1]))),
+                           shape=(K - 1, K))
+        Jjoint = self.mean1 @ Jl  # (K - 2, K)
+        spread = sp.kron(sp.identity(K - 2), np.ones((3, 1)), format="csr")  # a joint's scalar to its 3 rows
+        Jturn = self.turn @ Jt
+        # r_b = a(joint) turn, a = sqrt(D / joint)
+        Jb = (sp.diags(np.repeat(a, 3)) @ Jturn
+              + sp.diags(turn * np.repeat(-0.5 * a / joint, 3)) @ spread @ Jjoint)
+        rb = np.repeat(a, 3) * turn
+        weight, rs = self._stretch(length)
+        Js = sp.diags(weight) @ Jl
+        H = (Jb.T @ Jb + Js.T @ Js).tocsr()
+        g = Jb.T @ rb + Js.T @ rs
+        if self.B > 0 and K > 3:
+            Jkappa = (sp.diags(np.repeat(1.0 / joint, 3)) @ Jturn
+                      - sp.diags(turn * np.repeat(1.0 / joint**2, 3)) @ spread @ Jjoint)
+            spread2 = sp.kron(sp.identity(K - 3), np.ones((3, 1)), format="csr")
+            Jc = (sp.diags(np.repeat(b, 3)) @ self.change @ Jkappa
+                  + sp.diags(change * np.repeat(-0.5 * b / between, 3)) @ spread2 @ self.mean2 @ Jjoint)
+            rc = np.repeat(b, 3) * change
+            H = H + (Jc.T @ Jc).tocsr()
+            g = g + Jc.T @ rc
+        return H.tocsr(), g + self.load * self.V[:, 1]
 
 
 def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
                    stiffness: float = 0.0) -> tuple[float, float, float]:
-    """(above, lift, sag) along one row of samples (k, 3) ordered along u, resting (k,) bool: how
-    far the sheet rises between two supports above the higher of them; how far a free end rises
+    """(above, lift, sag) along the centre line (k, 3) ordered along u, resting (k,) bool: how
+    far the strip rises between two supports above the higher of them; how far a free end rises
     above the line from its last support through the sample about h out (a cantilever under its
     weight lies below its tangent there; a ski jump does not); and how much deeper than its
     stiffness allows it sags below the chord between two supports a span L apart (twice a simply
-    supported beam's L^4 / (9.6 k^4 h^3), the softest two-support case, plus 2% of h)."""
+    supported beam's L^4 / (9.6 k^4 h^3), plus 2% of h)."""
     rest = np.flatnonzero(resting)
     y = moved[:, 1]
     above = sag = 0.0
@@ -147,7 +261,10 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
             t = np.linspace(0.0, 1.0, right - left + 1)
             chord = y[left] + t * (y[right] - y[left])
             deepest = float((chord - y[left:right + 1]).max())
-            allowed = 2.0 * span**4 / (9.6 * min(stiffness, 1e4) ** 4 * height**3) + 0.02 * height
+            allowed = 2.0 * span**4 / (9.6 * min(stiffness, LARGEST) ** 4 * height**3) + 0.02 * height
+            if _DEBUG and deepest > allowed:
+                print(f"sag span {left}..{right} L {span:.3g} deepest {deepest:.3g} allowed {allowed:.3g} "
+                      f"y {y[left]:.3f} {y[right]:.3f} x {moved[left, 0]:.3f} {moved[right, 0]:.3f}")
             sag = max(sag, deepest - allowed)
     if rest.size > 1:
         index = np.arange(y.size)
@@ -173,264 +290,407 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
     return above, lift, sag
 
 
-def check(points: np.ndarray, lines: np.ndarray, C: sp.csr_matrix, s: np.ndarray, lo: np.ndarray,
-          cap: float, converged: bool, height: float, rows: int,
-          below: np.ndarray | None = None, stiffness: float = 0.0) -> tuple[list[str], list[str], dict]:
-    """(held, failed, measures): issue 10's criteria that one relaxed net can be held to, on the
-    surface samples (points, lines (m, 3), C (m, n), lo (m,) as from surface_samples and the
-    terrain; s (n,) the offsets; rows: samples across, 2 nv - 1, the fast index; below (m,) the
-    distance straight down from each relaxed sample to the terrain).
+def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray, cap: float,
+          converged: bool, height: float, stiffness: float) -> tuple[list[str], list[str], dict]:
+    """(held, failed, measures): issue 10's criteria on the relaxed centre line (K, 3).
 
-    A sample rests where its gap to the terrain along its line is at most 2% of h. The sheet must
-    rest somewhere; between two resting cross-sections along u it may not rise more than 2% of
-    h above the higher one (a bridge hangs between its supports, it does not float over them);
-    past the last one a free end may not rise above its line out of the support (it hangs or
-    sticks out, never lifts: no ski jump). Along u a cross-section counts as resting where any of
-    its samples rests, and its height is its middle sample's."""
-    offset = C @ s
-    moved = points + offset[:, None] * lines
-    supported = np.isfinite(lo)
-    gap = np.where(supported, offset - lo, np.inf)
-    # along a camera ray past a convex edge (a step nose) the gap reads the tread beyond it: the
-    # distance straight down (below, (m,) from the moved samples, inf with nothing under) counts too
-    near = np.minimum(gap, below) if below is not None else gap
-    resting = near <= 2e-2 * height
+    gap (K,): each row's offset above its terrain bound along its line (inf with none); below
+    (K,): the least distance straight down from a point of the row to the terrain. A mass
+    rests where either is at most 2% of h or half its spacing (along a camera ray past a step nose the gap reads the
+    tread beyond it, so the drop straight down counts too). The strip must rest somewhere;
+    between two resting masses it may not rise more than 2% of h above the higher one; past the
+    last one a free end may not rise above its line out of the support; over an unsupported span
+    it may not sag more than its stiffness allows."""
+    # within 2% of h, or half a mass spacing: a beam laid over a step nose between two masses
+    # touches it there, and its masses beside it stand off by up to a spacing times its slope
+    step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
+    spacing = np.concatenate([step[:1], 0.5 * (step[1:] + step[:-1]), step[-1:]]) if step.size else step
+    resting = np.minimum(gap, below) <= np.maximum(2e-2 * height, 0.5 * spacing)
     tests = {"finite": bool(np.isfinite(s).all())}
     tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
     tests["rests on a support"] = bool(resting.any())
-    # along u, a cross-section rests where any of its samples does (a plank over a nose seen at
-    # an angle touches it with one edge); its height is its middle's
-    section = moved.reshape(-1, rows, 3)[:, rows // 2]
-    above, lift, sag = _row_violation(section, resting.reshape(-1, rows).any(axis=1), height, stiffness)
+    above, lift, sag = _row_violation(centre, resting, height, stiffness)
     tests["hangs between its supports"] = above <= 2e-2 * height
     tests["free ends do not lift"] = lift <= 2e-2 * height
     tests["sags no more than its stiffness allows"] = sag <= 0.0
     tests["solver converged"] = converged
     held = [name for name, ok in tests.items() if ok]
-    measures = {"sinking": float(max(-gap[supported].min(), 0.0)) if supported.any() else 0.0,
+    finite = np.isfinite(gap)
+    measures = {"sinking": float(max(-gap[finite].min(), 0.0)) if finite.any() else 0.0,
                 "above_supports": above, "end_lift": lift, "excess_sag": sag,
                 "resting_samples": int(resting.sum())}
     return held, [name for name, ok in tests.items() if not ok], measures
 
 
-def _edges(nu: int, nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(a, b, line): the flat indices of the net's edges along u and along v, and the lattice
-    line each lies on (j for an edge along u, nv + i for one along v)."""
-    index = np.arange(nu * nv).reshape(nu, nv)
-    J = np.broadcast_to(np.arange(nv), (nu - 1, nv))
-    I = np.broadcast_to(np.arange(nu)[:, None], (nu, nv - 1))
-    return (np.concatenate([index[:-1].ravel(), index[:, :-1].ravel()]),
-            np.concatenate([index[1:].ravel(), index[:, 1:].ravel()]),
-            np.concatenate([J.ravel(), nv + I.ravel()]))
+def line_bounds(raycaster: Raycaster, points: np.ndarray, lines: np.ndarray, height: float,
+                reach: np.ndarray | float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lo, hi) (n,): the offsets s for which points + s * lines (n, 3 unit) stays out of the
+    terrain in the stretch of its line that holds the point (-inf / inf: open that way).
+
+    The points lie on the terrain, to within the fit's accuracy: faces within tol = 2% of h of
+    a point are the one it lies on, not obstacles. Probed from tol up the line:
+      outside there  hi is the next face up (a mass lifted toward the eye cannot pass through a
+                     solid in front of it) and lo the terrain back down the line (0 for the face
+                     the point lies on);
+      inside there   within h / 2 of the way out (the surface dips into a solid, or lies in a
+                     cavity): lo is the way out; deeper (the point lies on a face the line
+                     enters, such as the far side of a solid seen from the camera) it may not
+                     rise, hi = 0.
+    blocked (n,) bool: the line meets the terrain before `reach` (n,) beyond tol up, other than
+    to leave a dip (a point the camera does not see, when the lines are its rays)."""
+    tol = 2e-2 * height
+    start = points + tol * lines
+    up = raycaster.first_hits(start, lines)
+    down = raycaster.first_hits(start, -lines)
+    inside = up.hit & ~up.front
+    out = inside & (up.t <= 0.5 * height)
+    hidden = inside & ~out
+    lo = np.where(down.hit & down.front, tol - down.t, -np.inf)
+    lo = np.where(down.hit & ~down.front, 0.0, lo)  # going back enters a solid from inside: stop
+    lo = np.where(out, tol + up.t, np.where(hidden, -np.inf, np.minimum(lo, 0.0)))
+    hi = np.where(up.hit & up.front, tol + up.t, np.inf)
+    hi = np.where(out, np.inf, np.where(hidden, 0.0, hi))
+    blocked = hidden | (up.hit & up.front & (tol + up.t < reach))
+    return lo, hi, blocked
 
 
-def no_stretch(P: np.ndarray, V: np.ndarray, s: np.ndarray, edges: tuple[np.ndarray, ...],
-               rest: np.ndarray, lines: np.ndarray | None = None) -> tuple[sp.csr_matrix, np.ndarray]:
-    """(E, lo): |p_b - p_a| <= rest for every edge, or with `lines` (edges,) int the sum over
-    each lattice line <= its rest (rest then (lines,)), linearised at the offsets s as E s >= lo.
-
-    P, V (n, 3) the masses' starts and lines. The masses move on fixed lines, so a sheet with no
-    limit on its length could run off along them (a plate's weight is unbounded below there, its
-    bending is not). A line may shorten freely (a bridge is shorter than the drape it replaces)
-    but not grow past its length on the terrain; per line rather than per edge, because masses
-    that crowded down a wall spread out along a bridge seen from above, which lays its strip
-    toward the eye to keep it where it was sketched. Lengths are convex in s, so each
-    linearisation is looser than the constraint and the passes tighten it."""
-    a, b = edges[0], edges[1]
-    p = P + s[:, None] * V
-    d = p[b] - p[a]
-    length = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
-    e = d / length[:, None]
-    va, vb = np.einsum("ij,ij->i", e, V[a]), np.einsum("ij,ij->i", e, V[b])
-    rows = np.arange(a.size) if lines is None else lines
-    count = a.size if lines is None else int(lines.max()) + 1
-    E = sp.csr_matrix((np.concatenate([va, -vb]), (np.concatenate([rows, rows]), np.concatenate([a, b]))),
-                      shape=(count, len(P)))
-    E.eliminate_zeros()
-    if lines is not None:
-        length = np.bincount(lines, weights=length, minlength=count)
-    # a row across its lines (e . V ~ 0) cannot be stretched by moving along them, to first order
-    keep = np.abs(E).max(axis=1).toarray().ravel() > 1e-3
-    E, rest, length = E[keep], rest[keep], length[keep]
-    # an edge already a little past its length (the constraint is convex: the last pass's
-    # linearisation let it) may not grow further, so the current net stays feasible
-    return E, E @ s - np.maximum(rest - length, 0.0)
+def _down_distance(raycaster: Raycaster, points: np.ndarray) -> np.ndarray:
+    """(n,) how far each point is above the terrain straight down (0 inside it, inf over
+    nothing)."""
+    bound = raycaster.offset_bounds(points, np.tile([0.0, 1.0, 0.0], (len(points), 1)))
+    return np.where(np.isfinite(bound), np.maximum(-bound, 0.0), np.inf)
 
 
-def relax(ctrl: np.ndarray, dirs: np.ndarray, raycaster: Raycaster, settings: SpringSettings,
-          height: float, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
-          eye: np.ndarray | None = None,
-          tick: Callable[[int], None] | None = None) -> tuple[np.ndarray, dict]:
-    """The relaxed control net and a report; the unrelaxed net where an invariant fails.
+def upper_hull(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(n,) the upper convex hull of the points (x, y) (x non-decreasing) evaluated at x: the
+    taut string laid over them from above."""
+    keep: list[int] = []
+    for i in range(len(x)):  # Andrew's monotone chain, upper half: O(n)
+        while len(keep) >= 2:
+            a, b = keep[-2], keep[-1]
+            if (x[b] - x[a]) * (y[i] - y[a]) - (y[b] - y[a]) * (x[i] - x[a]) >= 0:
+                keep.pop()  # b lies on or under the chord from a to i
+            else:
+                break
+        keep.append(i)
+    return np.interp(x, x[keep], y[keep])
 
-    ctrl: (nu, nv, 3) control points P_ij of S; dirs: (nu, nv, 3) unit directions V_ij; knots and
-    degrees of S; height: the placement's h, the unit of stiffness and bending; eye: (3,) the
-    camera's location when the lines are its rays, else None (SheetEnergy). The report has
-    iterations, rounds, converged (all invariants held), candidates, moved (masses off their
-    start), held and failed (lists of invariant names), sinking, above_supports, end_lift and
-    excess_sag (world units, how far each check was from failing or past it)."""
-    nu, nv, _ = ctrl.shape
-    length = max(float(np.linalg.norm(np.diff(ctrl, axis=0), axis=-1).sum(axis=0).max()) if nu > 1 else 1.0,
-                 1e-9)
-    C, points, lines = surface_samples(ctrl, dirs, knots_u, knots_v, pu, pv)
-    lo = raycaster.offset_bounds(points, lines)
-    s = np.zeros(nu * nv)
-    edges = _edges(nu, nv)
-    P, V = ctrl.reshape(-1, 3), dirs.reshape(-1, 3)
-    rest = np.linalg.norm(P[edges[1]] - P[edges[0]], axis=1) + 1e-6 * height
-    candidates = _candidates(ctrl, settings.threshold)
-    from scipy.ndimage import maximum_filter  # here: only springs need scipy.ndimage (~0.3 s)
 
-    free = maximum_filter(candidates, size=2 * settings.neighborhood + 1, mode="constant")
-    if settings.stiffness <= 0 and settings.bending <= 0:
-        # no stiffness: the sheet follows the terrain, which the unrelaxed net already does (and
-        # with the weight alone the problem is a linear program whose free masses run to the caps)
-        free = np.zeros_like(free)
+def taut(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray) -> np.ndarray:
+    """(K,) offsets that lay the beam over its terrain as a taut string from above: straight
+    between the points it rests on, which are the upper convex hull of the terrain in the image
+    coordinate along the sketch image_u (K,) and the inverse depth (a straight line's inverse
+    depth is affine in the image along a straight sketch; for an orthographic camera, or lines
+    that are not rays, eye None, the depth itself is). A stiff beam dropped on the terrain comes
+    to rest near it; starting from the drape, every path to the bridge passes sharper kinks."""
+    depth = (beam.c - (eye if eye is not None else 0.0)) @ view
+    rate = beam.V @ view  # depth per unit offset (< 0: the lines run toward the eye)
+    key = 1.0 / np.maximum(depth, 1e-12) if eye is not None else -depth
+    x = np.maximum.accumulate(image_u) + 1e-12 * np.arange(len(image_u))
+    hull = upper_hull(x, key)
+    target = 1.0 / hull if eye is not None else -hull
+    return np.where(np.abs(rate) > 1e-9, (target - depth) / np.where(np.abs(rate) > 1e-9, rate, 1.0), 0.0)
+
+
+def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, settings: SpringSettings,
+           height: float, start: np.ndarray | None = None,
+           tick: Callable[[int], None] | None = None) -> tuple[np.ndarray, int, int, bool]:
+    """(s, iterations, rounds, converged): the beam's offsets at rest with lo <= s <= hi (K,)
+    (-inf / inf: open) and the masses outside `free` (K,) bool held at 0, from the offsets
+    start (K,) (default 0)."""
+    K = len(lo)
+    cap = max(float(beam.rest.sum()), 1e-9)
+    low = np.where(free, np.clip(lo, -cap, cap), 0.0)
+    high = np.where(free, np.clip(hi, -cap, cap), 0.0)
+    s = np.clip(np.zeros(K) if start is None else start, low, high)
+    # the loads are the start's lengths: fixed, so that E is one function of s (loads that follow
+    # the lengths let a beam on converging rays drift toward the eye, pass after pass)
+    beam.lag(s)
     iterations = rounds = 0
     solved = not free.any()
-    sheet = SheetEnergy(ctrl, dirs, settings.stiffness, settings.bending, height, eye)
-    before = sheet.value(s)
-    weight = max(float(sheet.gravity.sum()), 1e-300)
-    inside = bool((lo[np.isfinite(lo)] > 1e-6 * height).any())
-    damping = 1e-3  # Levenberg-Marquardt: a multiple of diag(H) added to the model's Hessian
+    before = beam.value(s)
+    # Levenberg-Marquardt: a multiple of diag(H) added to the model's Hessian; small, because a
+    # beam's softest mode (its sag) is many orders below its diagonal
+    damping = 1e-6
     while free.any() and iterations < settings.steps and rounds < _PASSES:
-        # passes: a Levenberg-Marquardt step of the energy (the Gauss-Newton model, damped, solved
-        # under the terrain's constraints), and the free set grown with the candidates of the
-        # relaxed shape; done when neither changes
         rounds += 1
-        H, g = sheet.model(s)
+        H, g = beam.model(s)
         diag = H.diagonal()
-        prox = damping * (diag + 1e-12 * max(float(diag.max()), 1e-300))
-        # per edge: a sum over a lattice line would couple the whole line and cost the
-        # solver its banded factor (128 x 16 took 214 s)
-        E, lo_e = no_stretch(P, V, s, edges, rest)
-        if rounds == 1 and inside:
-            # the first pass lifts a surface that dips into the terrain out of it, which may
-            # stretch it: the lengths bind from the second pass on
-            lo_e = np.full_like(lo_e, -np.inf)
-        moved, used, ok = interior_minimum(H + sp.diags(prox), g - prox * s, sp.vstack([C, E], format="csr"),
-                                           np.concatenate([lo, lo_e]), free.ravel(), s,
-                                           length, height, weight,
-                                           min(_PER_SOLVE, settings.steps - iterations))
+        prox = damping * (diag + 1e-9 * max(float(diag.max()), 1e-300))
+        # the quadratic model in absolute offsets x = s + step: x^T (H + P) x / 2 + (g - H s - P s) x
+        moved, used, ok = box_minimum(H + sp.diags(prox), g - H @ s - prox * s, low, high, s,
+                                      min(_PER_SOLVE, settings.steps - iterations), 1e-7 * height)
         iterations += used
         if tick:
             tick(used)
+        step = moved - s
+        if _DEBUG:
+            print(f"pass {rounds} used {used} ok {ok} E {before:.6g} -> {beam.value(moved):.6g} "
+                  f"change {np.abs(step).max():.3g} damping {damping:.3g} max s {np.abs(moved).max():.3g}")
         if not ok:
             break
-        step = moved - s
-        predicted = -float(step @ (H @ (0.5 * step + s)) + g @ step)
-        after = sheet.value(moved)
+        predicted = -float(step @ (H @ (0.5 * step)) + g @ step)
+        after = beam.value(moved)
         gain = (before - after) / predicted if predicted > 0 else -1.0
         change = float(np.abs(step).max())
-        # the unrelaxed surface may dip into the terrain; the first step lifts it out whatever
-        # it costs, later ones start on feasible nets and must lower the energy
-        gain = 1.0 if rounds == 1 and inside else gain
-        if gain < 0.25:  # the model overshot the energy: damp more, try again
+        if gain < 0.25 and change > 1e-6 * height:  # the model overshot the energy: damp more
             damping *= 8.0
-            solved = change <= 1e-6 * height
-            if solved or damping > 1e12:
+            if damping > 1e12:
                 break
             continue
         if gain > 0.75:
             damping = max(damping / 8.0, 1e-9)
+        gained = before - after
         s, before = moved, after
-        relaxed = ctrl + s.reshape(nu, nv)[..., None] * dirs
-        grown = free | maximum_filter(_candidates(relaxed, settings.threshold),
-                                      size=2 * settings.neighborhood + 1, mode="constant")
-        solved = change <= 1e-3 * height and damping < 1.0 and np.array_equal(grown, free)
+        # done when a step barely moves the beam, or gains less than lifting its whole weight by
+        # 1e-4 h would (a stiff beam balanced on a ball tips over slowly: the energy left is nil)
+        solved = damping <= 1e-5 and (change <= 1e-4 * height or gained <= 1e-4 * height * float(beam.load.sum()))
         if solved:
             break
-        free = grown
-    moved_points = points + (C @ s)[:, None] * lines
-    down = -raycaster.offset_bounds(moved_points, np.tile([0.0, 1.0, 0.0], (len(points), 1)))
-    held, failed, measures = check(points, lines, C, s, lo, length, solved, height, 2 * nv - 1,
-                                   np.where(down > -1e-9 * height, np.maximum(down, 0.0), np.inf),
+    return s, iterations, rounds, solved
+
+
+def _carry(rows: np.ndarray, kept: np.ndarray, shift: np.ndarray, height: float) -> np.ndarray:
+    """(K, J, 3) every row moved: the kept rows (K,) bool by shift (k, 3), the others (which
+    left the beam, hidden from the camera) with their neighbours: where those barely moved, by
+    the shifts interpolated along the centre line's arc length; where they lifted (h / 2 or
+    more), onto the chord between them, so a stretch hidden behind a bridge's support collapses
+    into the bridge."""
+    K, J, _ = rows.shape
+    centre = rows[:, J // 2]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(centre, axis=0), axis=1))])
+    index = np.flatnonzero(kept)
+    move = np.zeros((K, 3))
+    move[index] = shift
+    if index.size < K:
+        others = np.flatnonzero(~kept)
+        follow = np.stack([np.interp(arc[others], arc[index], shift[:, c]) for c in range(3)], axis=1)
+        moved_centre = centre[index] + shift
+        chord = np.stack([np.interp(arc[others], arc[index], moved_centre[:, c]) for c in range(3)], axis=1)
+        after = np.searchsorted(index, others).clip(1, index.size - 1)
+        lifted = np.maximum(np.linalg.norm(shift[after - 1], axis=1), np.linalg.norm(shift[after], axis=1))
+        inner = (others > index[0]) & (others < index[-1])
+        w = (np.clip(lifted / (0.5 * height), 0.0, 1.0) * inner)[:, None]
+        move[others] = (1.0 - w) * follow + w * (chord - centre[others])
+    return rows + move[:, None, :]
+
+
+def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Raycaster,
+          settings: SpringSettings, height: float, image_u: np.ndarray,
+          eye: np.ndarray | None, view: np.ndarray, reach: np.ndarray | float = np.inf,
+          tick: Callable[[int], None] | None = None) -> tuple[np.ndarray, dict]:
+    """(moved, report): the cross-sections rows (K, J, 3) at rest, each moved along its line
+    (K, 3) with its centre, and a report (iterations, rounds, converged, moved, held, failed and
+    the check's measures). free (K,) bool: the masses that may move; image_u (K,), eye, view:
+    where each row was sketched and the camera (taut, the start); reach (K,): how far up its
+    line a row's centre must be clear of the terrain to be a mass of the beam (to the eye, for
+    camera rays: the paper's masses are what the camera sees); the others follow (_carry)."""
+    K, J, _ = rows.shape
+    lo, hi, blocked = line_bounds(raycaster, rows.reshape(-1, 3), np.repeat(lines, J, axis=0), height,
+                                  np.repeat(np.broadcast_to(reach, (K,)), J))
+    lo, hi, blocked = lo.reshape(K, J), hi.reshape(K, J), blocked.reshape(K, J)
+    # the masses are what the camera sees along the sketch: a row whose centre is hidden, or seen
+    # at the same place of the sketch as the row before (a stretch the contact stage bridged
+    # behind an edge, where the sketch parameter stands still), follows the others
+    kept = ~blocked[:, J // 2] & np.concatenate([[True], np.diff(image_u) > 1e-9])
+    # the centre's bounds (a row's edges may lie in a cavity the camera does not see into, where
+    # "out of the terrain" along the centre's line means nothing; the clearance stage after the
+    # springs lifts the surface out of the terrain across the strip)
+    lo, hi = lo[kept, J // 2], hi[kept, J // 2]
+    free = free[kept].copy()
+    if settings.stiffness <= 0 and settings.bending <= 0:
+        # no stiffness: the strip follows the terrain, which the unrelaxed surface already does
+        # (with the weight alone the problem is a linear program whose free masses run to the caps)
+        free[:] = False
+    if kept.sum() < 4:
+        free[:] = False
+    centre, V = rows[kept, J // 2], lines[kept]
+    beam = Beam(centre, V, *coefficients(settings.stiffness, settings.bending, height), height)
+    if _DEBUG:
+        np.savez(_DEBUG, rows=rows[kept], lines=V, free=free, lo=lo, hi=hi, height=height,
+                 stiffness=settings.stiffness, bending=settings.bending)
+    start = taut(beam, image_u[kept], eye, view)
+    s, iterations, rounds, solved = settle(beam, lo, hi, free, settings, height, start, tick)
+    if _DEBUG:
+        np.save(_DEBUG + ".s.npy", s)
+    cap = max(float(beam.rest.sum()), 1e-9)
+    moved = _carry(rows, kept, s[:, None] * V, height)
+    gap = np.minimum(np.where(np.isfinite(lo), s - lo, np.inf), np.where(np.isfinite(hi), hi - s, np.inf))
+    below = _down_distance(raycaster, moved[kept].reshape(-1, 3)).reshape(-1, J).min(axis=1)
+    held, failed, measures = check(moved[kept, J // 2], gap, below, s, cap, solved, height,
                                    settings.stiffness)
-    s = s.reshape(nu, nv)
-    relaxed = ctrl + s[..., None] * dirs
     report = {"iterations": iterations, "rounds": rounds, "converged": not failed,
-              "candidates": int(candidates.sum()), "moved": int((np.abs(s) > 1e-9 * length).sum()),
-              "held": held, "failed": failed, **measures}
-    return (ctrl if failed else relaxed), report
+              "moved": int((np.abs(s) > 1e-6 * height).sum()), "masses": int(kept.sum()),
+              "followers": int(K - kept.sum()), "held": held, "failed": failed, **measures}
+    return moved, report
 
 
-def untangle(net: np.ndarray, reach: int = 3) -> np.ndarray:
-    """(nu, nv, 3): the relaxed net with the backward steps along u taken out.
+@dataclass
+class Relaxed:
+    """The springs stage's result: the contact surface's net and knots (the unrelaxed ones when a
+    check failed), how u moved (new_u(u) of a point of the old surface), report and warnings."""
 
-    The unrelaxed net's control points down a wall seen almost edge-on crowd on nearly one
-    line of sight, a little out of order; a relaxed sheet that bridges the wall lays them side
-    by side, and out of order they fold the surface into a loop. Each step p_(i+1) - p_i loses
-    its component against the row's direction there (the chord over 2 reach steps); the drift
-    this adds is spread over the steps by their lengths, so both ends stay put."""
-    nu = net.shape[0]
-    if nu < 3:
-        return net
-    ahead = net[np.minimum(np.arange(nu - 1) + reach, nu - 1)]
-    behind = net[np.maximum(np.arange(nu - 1) + 1 - reach, 0)]
-    direction = ahead - behind
-    direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-300)
-    step = np.diff(net, axis=0)
-    back = np.minimum(np.einsum("ijk,ijk->ij", step, direction), 0.0)
-    step = step - back[..., None] * direction
-    rebuilt = np.concatenate([net[:1], net[:1] + np.cumsum(step, axis=0)], axis=0)
-    drift = rebuilt[-1] - net[-1]
-    # spread by length, not by index: a short step takes a short share and stays forward
-    share = np.linalg.norm(step, axis=-1)
-    share = np.concatenate([np.zeros((1, share.shape[1])), np.cumsum(share, axis=0)], axis=0)
-    share /= np.maximum(share[-1:], 1e-300)
-    return rebuilt - share[..., None] * drift[None]
+    ctrl: np.ndarray
+    knots_u: np.ndarray
+    knots_v: np.ndarray
+    old_u: np.ndarray  # (K,) increasing, with new_u: the reparametrisation by arc length
+    new_u: np.ndarray
+    report: dict
+    warnings: list[tuple[str, str]]
+    normals: np.ndarray | None = None  # (K, 3) the relaxed strip's normal at new_u, facing the eye
+    lifted: np.ndarray | None = None  # (K,) how far each row moved, as a fraction of 0.1 h (<= 1)
+
+    def remap(self, u: np.ndarray) -> np.ndarray:
+        """Parameters u of the unrelaxed surface carried to the relaxed one."""
+        return np.interp(u, self.old_u, self.new_u)
+
+    def outward(self, new_u: np.ndarray, terrain: np.ndarray) -> np.ndarray:
+        """(m, 3) the outward normals at the relaxed surface's parameters new_u (m,): the terrain's
+        (m, 3) where the strip still lies on it, the strip's own where it lifted off (a bridge's
+        volume stands up from the bridge, not from the walls of the gap under it: Eq. 6 lifts
+        along the normal of S)."""
+        if self.normals is None:
+            return terrain
+        own = np.stack([np.interp(new_u, self.new_u, self.normals[:, c]) for c in range(3)], axis=1)
+        w = np.interp(new_u, self.new_u, self.lifted)[:, None]
+        blend = (1.0 - w) * terrain + w * own
+        return blend / np.maximum(np.linalg.norm(blend, axis=1, keepdims=True), 1e-300)
 
 
-def keep_world_width(before: np.ndarray, after: np.ndarray, camera: Camera) -> np.ndarray:
-    """(nu, nv, 3): each row across the strip (fixed u) of the relaxed net scaled about its middle
-    so that its world width matches its new depth.
+def _lines(rows: np.ndarray, sketch_u: np.ndarray, sketch, camera: Camera, along: str,
+           volume: str) -> tuple[np.ndarray, np.ndarray]:
+    """(centres, lines) (K, 3): where each cross-section's mass starts and its unit line.
 
-    The strip's pixel width was set from the depth of the terrain under the curve (contact.py),
-    d * focal / depth; a row the relaxation brought toward the eye keeps those pixels and so
-    shrinks in the world. Scaling row i by depth_before_i / depth_after_i about its middle point
-    (which stays on its ray) restores the world width d at the final surface. An orthographic
-    camera's pixel size does not depend on depth: nothing changes."""
-    if camera.orthographic:
-        return after
-    nu, nv, _ = after.shape
-    middle = slice(nv // 2, nv // 2 + 1) if nv % 2 else slice(nv // 2 - 1, nv // 2 + 1)
-    centre_before = before[:, middle].mean(axis=1)
-    centre_after = after[:, middle].mean(axis=1)
-    _, depth_before = camera.project(centre_before)
-    _, depth_after = camera.project(centre_after)
-    ratio = np.where(depth_after > 0, depth_before / np.where(depth_after > 0, depth_after, 1.0), 1.0)
-    return centre_after[:, None] + ratio[:, None, None] * (after - centre_after[:, None])
+    Camera rays (the default): the ray through the sketch at the row's sketch parameter
+    sketch_u (K,), toward the eye, and the row's centre taken to the nearest point of that ray
+    (the contact stage straightens the route across near hidden stretches, off the sketch), so
+    the masses see the sketched curve and a straight sketch gives a plane of rays that holds a
+    straight bridge. `direction normal` with `volume offset`: the strip's normal, turned to face
+    the eye, from the centre itself."""
+    K, J, _ = rows.shape
+    centre = rows[:, J // 2]
+    if along == "normal" and volume == "offset":
+        du = np.gradient(centre, axis=0)
+        dv = rows[:, -1] - rows[:, 0]
+        normal = np.cross(du, dv)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        toward = camera.toward_eye(centre)
+        return centre, normal * np.where(np.einsum("ij,ij->i", normal, toward) < 0, -1.0, 1.0)[:, None]
+    pixels, _, _ = sketch.evaluate(sketch_u)
+    origins, directions = camera.rays(pixels)
+    along_ray = np.einsum("ij,ij->i", centre - origins, directions)
+    return origins + along_ray[:, None] * directions, -directions
+
+
+def _frame(centre: np.ndarray, across: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(T, B, N) (K, 3): unit tangent of the centre line, the across direction made normal to it,
+    and N = T x B."""
+    T = np.gradient(centre, axis=0)
+    T /= np.maximum(np.linalg.norm(T, axis=1, keepdims=True), 1e-300)
+    B = across - np.einsum("ij,ij->i", across, T)[:, None] * T
+    B /= np.maximum(np.linalg.norm(B, axis=1, keepdims=True), 1e-300)
+    return T, B, np.cross(T, B)
+
+
+def _along(arc: np.ndarray, target: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """values (K, ...) given at arc (K,) non-decreasing, linearly interpolated at target (m,)."""
+    flat = values.reshape(len(arc), -1)
+    out = np.stack([np.interp(target, arc, flat[:, i]) for i in range(flat.shape[1])], axis=1)
+    return out.reshape((len(target),) + values.shape[1:])
+
+
+def _cross_sections(rows: np.ndarray, moved: np.ndarray, lifted: np.ndarray, camera: Camera,
+                    sketch, image_u: np.ndarray, u: np.ndarray):
+    """(grid (K, J, 3), lifted (K,), u (K,)): the moved rows resampled evenly along the relaxed
+    centre line's arc length and turned with it where it lifted off the terrain, each row's
+    lifted weight, and the unrelaxed surface's u it came from.
+
+    Where the strip lies on the terrain a row keeps its shape (it follows the terrain across);
+    where it lifted (lifted (K,) = 1: 0.1 h or more) it is a straight segment across, level and
+    normal to the relaxed tangent, turned the way the sketch's normal points in the image. Over a
+    gap the unrelaxed route runs down a wall and along the floor and its rows lie across those,
+    not across the bridge; and the rows that stood on the walls crowd at the bridge's ends, so
+    the rows are laid out again evenly by arc length."""
+    K, J, _ = rows.shape
+    c0 = rows[:, J // 2]
+    T0 = np.gradient(c0, axis=0)
+    T0 /= np.maximum(np.linalg.norm(T0, axis=1, keepdims=True), 1e-300)
+    B0 = rows[:, -1] - rows[:, 0]
+    B0 -= np.einsum("ij,ij->i", B0, T0)[:, None] * T0
+    B0 /= np.maximum(np.linalg.norm(B0, axis=1, keepdims=True), 1e-300)
+    across = np.einsum("kjd,kd->kj", rows - c0[:, None], B0)  # each point's offset across
+    c1 = moved[:, J // 2]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c1, axis=0), axis=1))])
+    arc += 1e-12 * max(float(arc[-1]), 1e-300) * np.arange(K)  # strictly increasing for interp
+    target = np.linspace(0.0, float(arc[-1]), K)
+    # the tangent of the evenly resampled centre line, at every row (rows crowded at one place
+    # share it: their own differences are noise)
+    T1 = np.gradient(_along(arc, target, c1), axis=0)
+    T1 = _along(target, arc, T1)
+    T1 /= np.maximum(np.linalg.norm(T1, axis=1, keepdims=True), 1e-300)
+    level = np.cross(T1, [0.0, 1.0, 0.0])
+    steep = np.linalg.norm(level, axis=1) < 0.3  # a tangent near vertical: keep the old across
+    B1 = np.where(steep[:, None], B0, level)
+    B1 -= np.einsum("ij,ij->i", B1, T1)[:, None] * T1
+    B1 /= np.maximum(np.linalg.norm(B1, axis=1, keepdims=True), 1e-300)
+    here, _ = camera.project(c1)
+    ahead, _ = camera.project(c1 + 1e-3 * np.abs(across).max() * B1)
+    _, normal, _ = sketch.evaluate(image_u)
+    flip = np.where(steep, np.einsum("ij,ij->i", B1, B0) < 0, np.einsum("ij,ij->i", ahead - here, normal) < 0)
+    B1[flip] *= -1.0
+    # the strip's half width in the world, as the contact stage made it (the rows bent over a
+    # corner are narrower across)
+    half = float(np.median(0.5 * (across[:, -1] - across[:, 0])))
+    straight = c1[:, None] + (np.linspace(-half, half, J)[None, :, None]) * B1[:, None]
+    # a row also lies across the relaxed line where its centre line turned (a resting row at the
+    # edge of a gap, where the route turned down the wall and the bridge goes on straight)
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", T0, T1), -1.0, 1.0)))
+    lifted = np.maximum(lifted, np.clip(turn / 20.0, 0.0, 1.0))
+    w = lifted[:, None, None]
+    laid = (1.0 - w) * moved + w * straight
+    return _along(arc, target, laid), np.interp(target, arc, lifted), np.interp(target, arc, u)
 
 
 def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
-                    camera: Camera, raycaster: Raycaster, keys: dict, volume: str, height: float,
-                    world_width: bool, tick: Callable[[int], None] | None = None
-                    ) -> tuple[np.ndarray, dict, list[tuple[str, str]]]:
-    """The stage's springs step: (net, report, warnings as (message, hint)).
-
-    keys: the `springs { … }` values (settings.SPRINGS); volume: `extrude` or `offset`;
-    world_width: the strip's width was given in world units (not `px`), so rows the relaxation
-    moved are rescaled to keep it (keep_world_width); tick(n): n more solver iterations done."""
-    from .volume import lift_directions
-
-    keys = dict(keys)
-    along = keys.pop("direction")
+                    camera: Camera, raycaster: Raycaster, sketch, grid_u: np.ndarray,
+                    route_u: np.ndarray, keys: dict, volume: str, height: float,
+                    tick: Callable[[int], None] | None = None) -> Relaxed:
+    """The stage's springs step. sketch: the path in the image (sketch.Sketch); grid_u, route_u
+    (m,): the contact grid's u and the sketch parameter each of its rows was seen at; keys: the
+    `springs { … }` values (settings.SPRINGS); volume: `extrude` or `offset`; tick(n): n more
+    solver iterations done."""
     settings = SpringSettings(**keys)
-    # each mass moves along its camera ray (F1's V) unless asked for F2's normal
-    kind = "offset" if along == "normal" and volume == "offset" else "extrude"
-    dirs = lift_directions(ctrl, knots_u, knots_v, pu, pv, camera, kind)
-    eye = None if camera.orthographic or kind != "extrude" else np.asarray(camera.location, dtype=float)
-    relaxed, report = relax(ctrl, dirs, raycaster, settings, height, knots_u, knots_v, pu, pv, eye,
-                            tick=tick)
-    if not report["failed"]:
-        relaxed = untangle(relaxed)
-    if world_width and not report["failed"]:
-        relaxed = keep_world_width(ctrl, relaxed, camera)
-    warnings = []
+    nu, nv, _ = ctrl.shape
+    K, J = max(_OVERSAMPLE * nu, 32), max(2 * nv - 1, 3)
+    u = np.linspace(0.0, 1.0, K)
+    rows = np.einsum("ki,jl,ild->kjd", basis_matrix(knots_u, pu, u),
+                     basis_matrix(knots_v, pv, np.linspace(0.0, 1.0, J)), ctrl)
+    image_u = np.interp(u, grid_u, route_u)
+    centres, lines = _lines(rows, image_u, sketch, camera, settings.direction, volume)
+    rows = rows + (centres - rows[:, J // 2])[:, None, :]
+    free = free_masses(ctrl, knots_u, pu, u, settings.threshold, settings.neighborhood)
+    reach = (np.inf if camera.orthographic or settings.direction == "normal" and volume == "offset"
+             else np.linalg.norm(rows[:, J // 2] - np.asarray(camera.location, dtype=float), axis=1))
+    _, _, view = camera.basis()
+    view = view / np.linalg.norm(view)
+    rays = not camera.orthographic and not (settings.direction == "normal" and volume == "offset")
+    moved, report = relax(rows, lines, free, raycaster, settings, height, image_u,
+                          np.asarray(camera.location, dtype=float) if rays else None, view, reach,
+                          tick=tick)
     if report["failed"]:
         failed, held = ", ".join(report["failed"]), ", ".join(report["held"]) or "none"
         message = f"springs kept the unrelaxed surface: the relaxed one failed {failed} (held: {held})"
         hint = ("lower `stiffness` or `neighborhood`, or raise `steps`; report.json's springs "
                 "figures say by how much each check missed")
-        warnings.append((message, hint))
-    return relaxed, report, warnings
+        return Relaxed(ctrl, knots_u, knots_v, u, u, report, [(message, hint)])
+    lifted = np.clip(np.linalg.norm(moved[:, J // 2] - rows[:, J // 2], axis=1) / (0.1 * height), 0.0, 1.0)
+    moved, lifted, old_u = _cross_sections(rows, moved, lifted, camera, sketch, image_u, u)
+    relaxed, knots_u, knots_v, _ = fit_contact_surface(moved, nu, nv, pu, pv)
+    new_u, _ = surface_grid_params(moved)
+    if _DEBUG:
+        np.savez(_DEBUG + ".grid.npz", rows=rows, moved=moved, ctrl=relaxed, old=ctrl)
+    normal = np.cross(np.gradient(moved[:, J // 2], axis=0), moved[:, -1] - moved[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    toward = camera.toward_eye(moved[:, J // 2])
+    normal *= np.where(np.einsum("ij,ij->i", normal, toward) < 0, -1.0, 1.0)[:, None]
+    return Relaxed(relaxed, knots_u, knots_v, old_u, new_u, report, [], normal, lifted)

@@ -140,3 +140,50 @@ def x_into(s: np.ndarray, index: np.ndarray, x: np.ndarray) -> np.ndarray:
     out = s.copy()
     out[index] = x
     return out
+
+
+def box_minimum(A: sp.csr_matrix, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x: np.ndarray,
+                max_iter: int, tol: float) -> tuple[np.ndarray, int, bool]:
+    """min x^T A x / 2 + b^T x with lo <= x <= hi (-inf / inf where unbounded), A (n, n)
+    symmetric positive definite and banded. Returns (x, iterations, converged).
+
+    Bertsekas' projected Newton method (Projected Newton methods for optimization problems with
+    simple constraints, SIAM J. Control Optim. 20, 1982): the bounds that are nearly active and
+    pushed against are held, the others take a Newton step on A restricted to them (one banded
+    Cholesky factor), and the step is projected onto the box with an Armijo search along the
+    projection arc. The energy falls at every iteration, so it cannot cycle, and with the right
+    bounds held it takes one exact step: a beam resting on a few supports is solved in a few
+    iterations however stiff it is (an interior-point method needs hundreds on a stiff beam, whose
+    Hessian spans ten orders of magnitude). Done when a step moves no offset by more than tol."""
+    x = np.clip(x.astype(np.float64), lo, hi)
+    diag = np.maximum(A.diagonal(), 1e-300)
+
+    def energy(y):
+        return 0.5 * float(y @ (A @ y)) + float(b @ y)
+
+    f = energy(x)
+    for iteration in range(1, max_iter + 1):
+        grad = A @ x + b
+        reach = min(float(np.abs(x - np.clip(x - grad / diag, lo, hi)).max()), 1e3 * tol)
+        held = ((x <= lo + reach) & (grad > 0)) | ((x >= hi - reach) & (grad < 0))
+        F = np.flatnonzero(~held)
+        d = np.where(held, -grad / diag, 0.0)
+        if F.size:
+            try:
+                d[F] = -_banded_solver(A[F][:, F])(grad[F])
+            except (LinAlgError, ValueError):
+                return x, iteration, False
+        alpha = 1.0
+        while True:  # Armijo along the projection arc
+            moved = np.clip(x + alpha * d, lo, hi)
+            step = moved - x
+            decrease = float(grad[F] @ step[F]) + float(grad[held] @ step[held])
+            after = energy(moved)
+            if after <= f + 1e-4 * min(decrease, 0.0) or alpha < 1e-12:
+                break
+            alpha *= 0.5
+        change = float(np.abs(moved - x).max())
+        x, f = moved, after
+        if change <= tol:
+            return x, iteration, True
+    return x, max_iter, False

@@ -7,7 +7,7 @@ the ray-cast scene so later placements rest on it (stacking, the paper's snakes 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -155,17 +155,15 @@ def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sket
                                      hint)]) from None
 
 
-def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, half_width, height):
+def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height):
     """§3.2's relaxation of the contact surface (springs.py), when the placement asks for it."""
     s = run.placement.settings
     with run.task("springs", s.springs["steps"], "it") as task:
-        ctrl, report, warnings = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
-                                                 s.springs, s.volume, height,
-                                                 world_width=half_width[0] == "world",
-                                                 tick=task.advance)
-    for message, hint in warnings:
+        relaxed = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid.u,
+                                  grid.route_u, s.springs, s.volume, height, tick=task.advance)
+    for message, hint in relaxed.warnings:
         run.warn("springs", message, hint)
-    return ctrl, report
+    return relaxed
 
 
 def _span(run: _Run, volume: Trivariate, length: float) -> tuple[float, float]:
@@ -243,8 +241,12 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
     run.lap("surface")
     springs_report = None
     if s.springs is not None:
-        ctrl, springs_report = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster,
-                                        half_width, height)
+        relaxed = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height)
+        ctrl, knots_u, knots_v = relaxed.ctrl, relaxed.knots_u, relaxed.knots_v
+        # u is the relaxed strip's arc length now: the grid's rows keep their place on it
+        moved_u = relaxed.remap(grid.u)
+        grid = replace(grid, u=moved_u, normals=relaxed.outward(moved_u, grid.normals))
+        springs_report = relaxed.report
         run.lap("springs")
     outward = outward_at_control_points(grid.u, grid.normals, knots_u, pu, nv)
     rounded = 0

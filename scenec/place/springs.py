@@ -157,15 +157,26 @@ class Beam:
         K = len(c)
         # no segment may grow past _STRETCH times its length on the terrain or at the start: an
         # axial spring past that length, stiff enough that the whole weight stretches it by about
-        # 1e-4 (and stiffer than the bending, as a beam's axial stiffness is, 12 D / h^2 for a
-        # beam h thick)
+        # 0.1% (stiffer, it would make the passes' factors needlessly ill-conditioned)
         self.drape, self.height = np.linalg.norm(np.diff(c, axis=0), axis=1), height
-        self.axial = 1e4 * float(self.drape.sum()) + 12.0 * D / height**2 + 12.0 * B / height**4
+        self.axial = 1e3 * float(self.drape.sum())
         three = sp.identity(3, format="csr")
         # joints j = 1..K-2 turn from segment j-1 to j; curvature changes between joints
         diff1 = sp.diags([-1.0, 1.0], [0, 1], shape=(K - 2, K - 1))
         diff2 = sp.diags([-1.0, 1.0], [0, 1], shape=(max(K - 3, 0), K - 2))
-        self.turn = sp.kron(diff1, three, format="csr")
+        # the beam bends only within its surface of lines: the part of a turn across it (the
+        # normal n of the plane through the lines on either side of a joint) is the curve the
+        # user sketched in the image, which the beam follows for free. For a straight sketch the
+        # lines are one plane and nothing is left out; along a curved one, a stiff beam is
+        # "straight" when it is a geodesic of the cone of rays (it would otherwise leave the
+        # terrain, pulled toward the eye or away, to straighten the sketch's own curve)
+        n = np.cross(V[:-2], V[2:])
+        weak = np.linalg.norm(n, axis=1) < 1e-9  # parallel lines: the plane holds the chord
+        n[weak] = np.cross(V[1:-1][weak], c[2:][weak] - c[:-2][weak])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        across = sp.block_diag([np.eye(3) - np.outer(e, e) for e in n], format="csr") if K > 2 else \
+            sp.csr_matrix((0, 0))
+        self.turn = (across @ sp.kron(diff1, three, format="csr")).tocsr()
         self.change = sp.kron(diff2, three, format="csr")
         self.mean1 = abs(diff1) * 0.5  # segment lengths -> joint lengths
         self.mean2 = abs(diff2) * 0.5  # joint lengths -> lengths between joints
@@ -260,14 +271,34 @@ class Beam:
         return H.tocsr(), g + self._gravity(s)[1]
 
 
-def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float) -> tuple[float, float]:
-    """(above, lift) along the centre line (k, 3) ordered along u, resting (k,) bool: how far the
-    strip rises between two supports above the higher of them, and how far a free end rises above
+def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
+                   stiffness: float = 0.0, free: np.ndarray | None = None) -> tuple[float, float, float]:
+    """(above, lift, sag) along the centre line (k, 3) ordered along u, resting (k,) bool: how far
+    the strip rises between two supports above the higher of them; how far a free end rises above
     the line from its last support through the sample about h out (a cantilever under its weight
-    lies below its tangent there; a ski jump does not)."""
+    lies below its tangent there; a ski jump does not); and how much deeper than its stiffness
+    allows it sags below the chord between two supports a span L apart: four times a simply
+    supported beam's 5 w L^4 / (384 D) = L^4 / (9.6 k^4 h^3) (a span that lifts off a floor sags
+    as much as a simply supported one, but where it lifts off is only known to the resting
+    tolerance), plus 2% of h; only spans whose masses are all `free` (k,) bool (held masses are
+    clamped where the terrain put them, and a span ending at one is no beam on two supports)."""
     rest = np.flatnonzero(resting)
     y = moved[:, 1]
-    above = 0.0
+    above = sag = 0.0
+    if rest.size > 1 and stiffness > 0:
+        ends = np.flatnonzero(np.diff(rest) > 1)
+        for left, right in zip(rest[ends], rest[ends + 1], strict=True):  # the unsupported spans
+            if free is not None and not free[left:right + 1].all():
+                continue
+            span = float(np.linalg.norm(moved[right] - moved[left]))
+            # the chord by arc length (the masses are not evenly spaced along a bridge on rays)
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(moved[left:right + 1], axis=0), axis=1))])
+            chord = y[left] + arc / max(float(arc[-1]), 1e-300) * (y[right] - y[left])
+            deepest = float((chord - y[left:right + 1]).max())
+            allowed = 4.0 * span**4 / (9.6 * min(stiffness, LARGEST) ** 4 * height**3) + 0.02 * height
+            if _DEBUG and deepest > allowed:
+                print(f"sag span {left}..{right} L {span:.3g} deepest {deepest:.3g} allowed {allowed:.3g}")
+            sag = max(sag, deepest - allowed)
     if rest.size > 1:
         index = np.arange(y.size)
         left = rest[np.searchsorted(rest, index, side="right") - 1].clip(rest[0], rest[-1])
@@ -293,14 +324,12 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float) -> tup
             worst = outward[first + int(np.argmax((y[outward] - line)[first:]))]
             print(f"lift end {end} (x {moved[end, 0]:.3f} y {y[end]:.3f}) worst {worst} "
                   f"(x {moved[worst, 0]:.3f} y {y[worst]:.3f}) lift {lift:.4f} of {y.size}")
-    if _DEBUG and above > 0.02 * height:
-        k = int(np.argmax(np.where(inner, y - top, -np.inf)))
-        print(f"above at {k} y {y[k]:.3f} supports {left[k]} {right[k]} y {y[left[k]]:.3f} {y[right[k]]:.3f}")
-    return above, lift
+    return above, lift, sag
 
 
 def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray, cap: float,
-          converged: bool, height: float) -> tuple[list[str], list[str], dict]:
+          converged: bool, height: float, stiffness: float,
+          free: np.ndarray | None = None) -> tuple[list[str], list[str], dict]:
     """(held, failed, measures): issue 10's criteria on the relaxed centre line (K, 3).
 
     gap (K,): each row's offset above its terrain bound along its line (inf with none); below
@@ -317,16 +346,18 @@ def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray,
     tests = {"finite": bool(np.isfinite(s).all())}
     tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
     tests["rests on a support"] = bool(resting.any())
-    above, lift = _row_violation(centre, resting, height)
+    above, lift, sag = _row_violation(centre, resting, height, stiffness, free)
     # to within what tells a resting mass: a support's own height is known no better
     tests["hangs between its supports"] = above <= max(2e-2 * height, 0.5 * float(np.median(spacing)))
     tests["free ends do not lift"] = lift <= 2e-2 * height
+    tests["sags no more than its stiffness allows"] = sag <= 0.0
     tests["solver converged"] = converged
     tests["stays where it was sketched"] = True  # relax_placement measures it on the final rows
     held = [name for name, ok in tests.items() if ok]
     finite = np.isfinite(gap)
     measures = {"sinking": float(max(-gap[finite].min(), 0.0)) if finite.any() else 0.0,
-                "above_supports": above, "end_lift": lift, "resting_samples": int(resting.sum())}
+                "above_supports": above, "end_lift": lift, "excess_sag": sag,
+                "resting_samples": int(resting.sum())}
     return held, [name for name, ok in tests.items() if not ok], measures
 
 
@@ -422,46 +453,44 @@ def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, setting
     iterations = rounds = 0
     solved = not free.any()
     before = beam.value(s)
-    # Levenberg-Marquardt: a multiple of diag(H) added to the model's Hessian; small, because a
-    # beam's softest mode (its sag) is many orders below its diagonal
-    damping = 1e-6
     while free.any() and iterations < settings.steps and rounds < _PASSES:
+        # Gauss-Newton passes with a line search: each minimises the quadratic model under the
+        # bounds (a small ridge keeps the factor definite), then backs off
+        # along the step until the energy falls. A damped (Levenberg-Marquardt) step would not
+        # do: a beam's softest mode, its sag, lies many orders below the diagonal, so any damping
+        # scaled to the diagonal stops it dead.
         rounds += 1
         H, g = beam.model(s)
-        diag = H.diagonal()
-        prox = damping * (diag + 1e-9 * max(float(diag.max()), 1e-300))
-        # the quadratic model in absolute offsets x = s + step: x^T (H + P) x / 2 + (g - H s - P s) x
-        moved, used, ok = box_minimum(H + sp.diags(prox), g - H @ s - prox * s, low, high, s,
-                                      min(_PER_SOLVE, settings.steps - iterations), 1e-7 * height)
+        # the ridge resists moving a mass by h with 1e-4 of its share of the weight
+        ridge = 1e-4 * beam.weight / (K * height**2)
+        moved, used, ok = box_minimum(H + ridge * sp.identity(K, format="csr"), g - H @ s - ridge * s,
+                                      low, high, s, min(_PER_SOLVE, settings.steps - iterations),
+                                      1e-7 * height)
         iterations += used
         if tick:
             tick(used)
-        step = moved - s
-        if _DEBUG:
-            print(f"pass {rounds} used {used} ok {ok} E {before:.6g} -> {beam.value(moved):.6g} "
-                  f"change {np.abs(step).max():.3g} damping {damping:.3g} max s {np.abs(moved).max():.3g}")
         if not ok:
             break
+        step = moved - s
         predicted = -float(step @ (H @ (0.5 * step)) + g @ step)
-        after = beam.value(moved)
-        gain = (before - after) / predicted if predicted > 0 else -1.0
-        change = float(np.abs(step).max())
-        if gain < 0.25 and change > 1e-6 * height:  # the model overshot the energy: damp more
-            damping *= 8.0
-            if damping > 1e12:
+        # nothing left to gain: less than lifting the whole weight by 1e-6 h would give
+        if predicted <= 1e-6 * height * beam.weight or float(np.abs(step).max()) <= 1e-6 * height:
+            solved = True
+            break
+        alpha = 1.0
+        while alpha >= 1e-4:  # the step stays inside the box for any alpha in (0, 1]
+            after = beam.value(s + alpha * step)
+            if after <= before - 1e-4 * alpha * predicted:
                 break
-            continue
-        if gain > 0.75:
-            damping = max(damping / 8.0, 1e-9)
-        gained = before - after
-        s = moved
+            alpha *= 0.5
+        if _DEBUG:
+            print(f"pass {rounds} used {used} E {before:.6g} -> {after:.6g} predicted {predicted:.3g} "
+                  f"alpha {alpha:.3g} change {np.abs(step).max():.3g} max s {np.abs(s).max():.3g}")
+        if alpha < 1e-4:
+            break
+        s = s + alpha * step
         beam.lag(s)
         before = beam.value(s)
-        # done when a step barely moves the beam, or gains less than lifting its whole weight by
-        # 1e-4 h would (a stiff beam balanced on a ball tips over slowly: the energy left is nil)
-        solved = damping <= 1e-5 and (change <= 1e-4 * height or gained <= 1e-4 * height * beam.weight)
-        if solved:
-            break
     return s, iterations, rounds, solved
 
 
@@ -532,9 +561,11 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
     moved = _carry(rows, kept, s[:, None] * V, height)
     gap = np.minimum(np.where(np.isfinite(lo), s - lo, np.inf), np.where(np.isfinite(hi), hi - s, np.inf))
     below = _down_distance(raycaster, moved[kept].reshape(-1, 3)).reshape(-1, J).min(axis=1)
-    held, failed, measures = check(moved[kept, J // 2], gap, below, s, cap, solved, height)
+    held, failed, measures = check(moved[kept, J // 2], gap, below, s, cap, solved, height,
+                                   settings.stiffness, free)
     report = {"iterations": iterations, "rounds": rounds, "converged": not failed,
               "moved": int((np.abs(s) > 1e-6 * height).sum()), "masses": int(kept.sum()),
+              "largest_move": float(np.abs(s).max(initial=0.0)),
               "followers": int(K - kept.sum()), "held": held, "failed": failed, **measures}
     return moved, report
 
@@ -571,8 +602,8 @@ class Relaxed:
         return blend / np.maximum(np.linalg.norm(blend, axis=1, keepdims=True), 1e-300)
 
 
-def _lines(rows: np.ndarray, sketch_u: np.ndarray, sketch, camera: Camera, along: str,
-           volume: str) -> tuple[np.ndarray, np.ndarray]:
+def _lines(rows: np.ndarray, sketch_u: np.ndarray, sketch, camera: Camera, raycaster: Raycaster,
+           along: str, volume: str, height: float) -> tuple[np.ndarray, np.ndarray]:
     """(centres, lines) (K, 3): where each cross-section's mass starts and its unit line.
 
     Camera rays (the default): the ray through the sketch at the row's sketch parameter
@@ -593,7 +624,14 @@ def _lines(rows: np.ndarray, sketch_u: np.ndarray, sketch, camera: Camera, along
     pixels, _, _ = sketch.evaluate(sketch_u)
     origins, directions = camera.rays(pixels)
     along_ray = np.einsum("ij,ij->i", centre - origins, directions)
-    return origins + along_ray[:, None] * directions, -directions
+    hits = raycaster.first_hits(origins, directions)
+    # where the ray sees the terrain within h of the row's centre, the mass starts on it (the
+    # paper's contact point); elsewhere (the route was straightened across, or hidden) at the
+    # nearest point of the ray
+    start = np.where(hits.hit[:, None], origins + hits.t[:, None] * directions,
+                     origins + along_ray[:, None] * directions)
+    near = hits.hit & (np.linalg.norm(start - centre, axis=1) <= height)
+    return np.where(near[:, None], start, origins + along_ray[:, None] * directions), -directions
 
 
 def _frame(centre: np.ndarray, across: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -656,10 +694,15 @@ def _cross_sections(rows: np.ndarray, moved: np.ndarray, lifted: np.ndarray, cam
     # corner are narrower across)
     half = float(np.median(0.5 * (across[:, -1] - across[:, 0])))
     straight = c1[:, None] + (np.linspace(-half, half, J)[None, :, None]) * B1[:, None]
-    # a row also lies across the relaxed line where its centre line turned (a resting row at the
-    # edge of a gap, where the route turned down the wall and the bridge goes on straight)
+    # a row also lies across the relaxed line where its centre line turned beside a lifted one (a
+    # resting row at the edge of a gap, where the route turned down the wall and the bridge goes
+    # on straight)
+    from scipy.ndimage import maximum_filter1d
+
     turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", T0, T1), -1.0, 1.0)))
-    lifted = np.maximum(lifted, np.clip(turn / 20.0, 0.0, 1.0))
+    reach = max(int(round(half / max(float(arc[-1]) / max(K - 1, 1), 1e-300))), 1)
+    near = maximum_filter1d(lifted, size=2 * reach + 1, mode="nearest")
+    lifted = np.maximum(lifted, np.clip(turn / 20.0, 0.0, 1.0) * near)
     w = lifted[:, None, None]
     laid = (1.0 - w) * moved + w * straight
     return _along(arc, target, laid), np.interp(target, arc, lifted), np.interp(target, arc, u)
@@ -692,7 +735,7 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     rows = np.einsum("ki,jl,ild->kjd", basis_matrix(knots_u, pu, u),
                      basis_matrix(knots_v, pv, np.linspace(0.0, 1.0, J)), ctrl)
     image_u = np.interp(u, grid_u, route_u)
-    centres, lines = _lines(rows, image_u, sketch, camera, settings.direction, volume)
+    centres, lines = _lines(rows, image_u, sketch, camera, raycaster, settings.direction, volume, height)
     rows = rows + (centres - rows[:, J // 2])[:, None, :]
     free = free_masses(ctrl, knots_u, pu, u, settings.threshold, settings.neighborhood)
     reach = (np.inf if camera.orthographic or settings.direction == "normal" and volume == "offset"
@@ -703,8 +746,12 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     moved, report = relax(rows, lines, free, raycaster, settings, height, image_u,
                           np.asarray(camera.location, dtype=float) if rays else None, view, reach,
                           tick=tick)
+    shift = np.linalg.norm(moved[:, J // 2] - rows[:, J // 2], axis=1)
+    if not report["failed"] and report["resting_samples"] == report["masses"]:
+        # the strip still lies on the terrain everywhere (a soft one, or no candidates): S as it was
+        return Relaxed(ctrl, knots_u, knots_v, u, u, report, [])
     if not report["failed"]:
-        lifted = np.clip(np.linalg.norm(moved[:, J // 2] - rows[:, J // 2], axis=1) / (0.1 * height), 0.0, 1.0)
+        lifted = np.clip(shift / (0.1 * height), 0.0, 1.0)
         moved, lifted, old_u = _cross_sections(rows, moved, lifted, camera, sketch, image_u, u)
         off = _off_sketch(moved, camera, sketch, np.interp(old_u, u, image_u))
         report["off_sketch_px"] = off

@@ -1,18 +1,21 @@
-"""Springs (§3.2, issue 10): the sheet's energy against closed forms (a parabola's curvature,
-straight sheets free however spaced and wherever along the rays), the interior-point solver against
-scipy's SLSQP, bridging by stiffness, the invariants and the fallback, the width rescale."""
+"""Springs (§3.2, issue 10): the beam's energy against closed forms (a circle's curvature, straight
+lines free on converging rays however spaced, Euler-Bernoulli sag and droop), the box solver
+against scipy's L-BFGS-B, and on scenes: bridging by stiffness, a tube across a gap seen at an
+angle, an end past a table edge, the checks and the fallback."""
 
 from __future__ import annotations
+
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
-from scenec.camera import Camera
-from scenec.place.springs import _row_violation, keep_world_width, no_stretch, untangle
-from scenec.place.springs_energy import SheetEnergy
-from scenec.place.springs_solve import interior_minimum
+from scenec.place import springs
+from scenec.place.springs import Beam, _row_violation, coefficients, settle, upper_hull
+from scenec.place.springs_solve import box_minimum, interior_minimum
 from tests.place.test_placement import _compile
 
 GAP = """
@@ -25,6 +28,24 @@ solid right { box { corner1 <1, 0, -2>  corner2 <7, 1, 2> } }
 model rug { rug { length 8  width 1  thickness 0.05 } }
 path across { fractions <0.1, 0.5> <0.9, 0.5> }
 """
+
+TUBE = Path(__file__).resolve().parents[1] / "assets" / "tube.obj"
+
+
+def _angled(terrain: str, elevation: float, keys: str) -> str:
+    """The tube (radius 0.2, length 6) along a straight sketch, camera `elevation` degrees up."""
+    e = math.radians(elevation)
+    return (f"image {{ width 160 height 120 }}\n"
+            f"camera {{ location <0, {1 + 9 * math.sin(e):.4f}, {-9 * math.cos(e):.4f}> look_at <0, 0.8, 0> angle 50 }}\n"
+            "light { location <-10, 20, -10> }\nsolid floor { plane { size 40 } }\n"
+            f"{terrain}model tube {{ mesh \"{TUBE}\" }}\n"
+            "path across { fractions <0.1, 0.5> <0.9, 0.5> }\n"
+            f"place tube along across {{ {keys} }}\n")
+
+
+BLOCKS = ("solid left { box { corner1 <-4, 0, -1> corner2 <-0.75, 1.5, 1> } }\n"
+          "solid right { box { corner1 <0.75, 0, -1> corner2 <4, 1.5, 1> } }\n")
+TABLE = "solid table { box { corner1 <-4, 0, -1> corner2 <0.8, 1, 1> } }\n"
 
 
 def _bottom_over_gap(result) -> float:
@@ -40,92 +61,121 @@ def _place(tmp_path, settings: str):
     return _compile(text, tmp_path)
 
 
-def _flat_net(nu: int, nv: int, length: float, width: float) -> tuple[np.ndarray, np.ndarray]:
-    x, z = np.meshgrid(np.linspace(0, length, nu), np.linspace(0, width, nv), indexing="ij")
-    return x, z
+def _line(K: int, length: float) -> np.ndarray:
+    x = np.linspace(0.0, length, K)
+    return np.stack([x, np.zeros(K), np.zeros(K)], axis=1)
 
 
-def test_plate_energy_matches_the_integral_of_a_parabola():
-    """Vertical lines (parallel), the net bent into y = c x^2: E is the small-deflection plate's
-    (D/w)/2 int (y'')^2 dA = (D/w)/2 (2c)^2 A over the interior nodes' footprint, plus the weight
-    int y dA, D/w = k^4 h^3 / 8."""
-    nu, nv, length, width, c, k, h = 81, 5, 4.0, 1.0, 0.05, 3.0, 0.2
-    x, z = _flat_net(nu, nv, length, width)
-    ctrl = np.stack([x, np.zeros_like(x), z], axis=-1)
-    dirs = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
-    sheet = SheetEnergy(ctrl, dirs, k, 0.0, h, None)
-    s = (c * x**2).ravel()
-    a, b = length / (nu - 1), width / (nv - 1)
-    plate = k**4 * h**3 / 8
-    expected_bend = 0.5 * plate * (2 * c) ** 2 * (nu - 2) * a * (nv - 2) * b
-    expected_weight = np.trapezoid(np.trapezoid(c * x**2, z[0], axis=1), x[:, 0])
-    bend = sheet.value(s) - sheet.gravity @ s
-    assert bend == pytest.approx(expected_bend, rel=1e-3)
-    assert sheet.gravity @ s == pytest.approx(expected_weight, rel=1e-9)
+def _vertical(K: int) -> np.ndarray:
+    return np.tile([0.0, 1.0, 0.0], (K, 1))
 
 
-def test_a_straight_sheet_costs_nothing_seen_in_perspective_however_spaced():
-    """Masses on camera rays at uneven spacings: any plane that cuts the rays (tilted, moved toward
-    the eye, scaled about it) has zero bending energy, a bent one does not; at the plane the
-    Gauss-Newton model's gradient is the weight alone."""
+def _bending(beam: Beam, s: np.ndarray) -> float:
+    beam.lag(s)
+    return beam.value(s) - float(beam.load @ beam.points(s)[:, 1])
+
+
+def test_bending_energy_of_a_circle_is_d_over_2_kappa_squared_times_length():
+    """Masses on an arc of radius R: (D/w)/2 int kappa^2 ds = D / (2 R^2) times the arc length
+    between the first and last joints, to the discretisation's O(angle^2)."""
+    R, K, arc = 2.0, 401, 1.5
+    theta = np.linspace(0.0, arc / R, K)
+    c = np.stack([R * np.sin(theta), R * (1 - np.cos(theta)), np.zeros(K)], axis=1)
+    D, _ = coefficients(7.0, 0.0, 0.1)
+    beam = Beam(c, _vertical(K), D, 0.0, 0.1)
+    step = arc / (K - 1)
+    expected = D / (2 * R**2) * (K - 2) * step
+    assert _bending(beam, np.zeros(K)) == pytest.approx(expected, rel=1e-4)
+
+
+def test_a_straight_line_on_converging_rays_costs_no_bending_however_spaced():
+    """Masses on camera rays through a straight line at random spacings: the beam's bending is
+    zero wherever along the rays the line lies; a bent one costs."""
     rng = np.random.default_rng(3)
-    nu, nv = 20, 5
-    x = np.cumsum(rng.uniform(0.1, 0.4, nu))
-    z = np.linspace(-0.3, 0.3, nv)
-    X, Z = np.meshgrid(x - x.mean(), z, indexing="ij")
-    ctrl = np.stack([X, np.zeros_like(X), Z + 4.0], axis=-1)  # the floor y = 0, ahead of the eye
+    K = 40
+    x = np.sort(rng.uniform(-2, 2, K))
+    c = np.stack([x, np.zeros(K), np.full(K, 4.0)], axis=1)
     eye = np.array([0.3, 3.0, -2.0])
-    dirs = eye - ctrl
-    t0 = np.linalg.norm(dirs, axis=-1)
-    dirs /= t0[..., None]
-    sheet = SheetEnergy(ctrl, dirs, 5.0, 2.0, 0.1, eye)
-    normal, offset = np.array([0.2, 1.0, -0.4]), 0.7  # the plane normal . p = offset
-    along = np.einsum("ijk,k->ij", dirs, normal)
-    s = ((offset - ctrl @ normal) / along).ravel()  # where each ray meets the plane
-    moved = ctrl + s.reshape(nu, nv)[..., None] * dirs
-    assert np.allclose(moved @ normal, offset)
-    bend = lambda s: sheet.value(s) - sheet.gravity @ s  # noqa: E731
-    bent = s + 0.05 * np.sin(np.arange(nu * nv) / 3.0)
-    assert abs(bend(s)) < 1e-12 * bend(bent) and bend(bent) > 0
-    H, g = sheet.model(s)
-    assert np.abs(H @ s + g - sheet.gravity).max() < 1e-6 * np.abs(sheet.gravity).max()
+    V = eye - c
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    beam = Beam(c, V, *coefficients(5.0, 2.0, 0.1), 0.1)
+    # another straight line, nearer the eye, tilted: where each ray meets the plane y = 0.5 + 0.1 x
+    t = (0.5 + 0.1 * c[:, 0] - c[:, 1]) / (V[:, 1] - 0.1 * V[:, 0])
+    assert np.allclose(np.diff(np.diff(beam.points(t), axis=0)[:, 1] / np.diff(beam.points(t), axis=0)[:, 0]), 0)
+    assert abs(_bending(beam, t)) < 1e-18
+    assert _bending(beam, t + 0.05 * np.sin(np.arange(K))) > 1e-3
 
 
-def test_bending_term_is_blind_to_parabolas_and_sees_cubics():
-    """Bending resists changes of curvature: y'' constant (a parabola, small deflection) costs
-    nothing, a cubic does."""
-    nu, nv = 30, 4
-    x, z = _flat_net(nu, nv, 3.0, 1.0)
-    ctrl = np.stack([x, np.zeros_like(x), z], axis=-1)
-    dirs = np.tile([0.0, 1.0, 0.0], (nu, nv, 1))
-    sheet = SheetEnergy(ctrl, dirs, 0.0, 2.0, 0.1, None)
-    bend = lambda s: sheet.value(s) - sheet.gravity @ s  # noqa: E731
-    quad, cubic = 0.01 * (x**2).ravel(), 0.01 * (x**3).ravel()
-    assert abs(bend(quad)) < 1e-8 * bend(cubic) and bend(cubic) > 0
-
-
-def test_interior_minimum_agrees_with_slsqp():
-    """The interior-point solver against scipy's SLSQP on a beam over samples of random terrain."""
+def test_gradient_matches_finite_differences():
+    """The model's gradient against central differences of value(), with bending, the
+    stretch past the longest length and the weight all active."""
     rng = np.random.default_rng(1)
-    n, m = 40, 120
+    K = 30
+    c = np.cumsum(rng.normal(size=(K, 3)) * 0.1 + [0.1, 0, 0], axis=0)
+    V = rng.normal(size=(K, 3))
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    beam = Beam(c, V, 0.7, 0.01, 0.2)
+    beam.longest *= 0.9  # every segment stretched past it
+    beam.scale = np.sqrt(beam.axial / beam.longest)
+    s = rng.normal(size=K) * 0.02
+    _, g = beam.model(s)
+    step = 1e-6
+    numeric = np.array([(beam.value(s + step * e) - beam.value(s - step * e)) / (2 * step) for e in np.eye(K)])
+    assert np.abs(numeric - g).max() < 1e-6 * np.abs(g).max()
+
+
+def test_box_minimum_agrees_with_lbfgsb():
+    """The projected Newton solver against scipy's L-BFGS-B on a banded quadratic with bounds
+    pressing on about half the variables."""
+    rng = np.random.default_rng(7)
+    n = 60
     D2 = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n)).tocsr()
-    H = (50 * D2.T @ D2).tocsr()
-    g = np.full(n, 0.1)
-    C = sp.csr_matrix(rng.uniform(0, 1, (m, n)) * (rng.uniform(size=(m, n)) < 0.05))
-    lo = np.where((rng.uniform(size=m) < 0.5) & (np.diff(C.indptr) > 0), rng.normal(size=m) - 1, -np.inf)
-    ours, iterations, converged = interior_minimum(H, g, C, lo, np.ones(n, bool), np.zeros(n), 10.0,
-                                                   1.0, float(g.sum()), 200)
-    assert converged and iterations < 60
-    keep = np.isfinite(lo)
-    ref = minimize(lambda x: 0.5 * x @ (H @ x) + g @ x, np.zeros(n), jac=lambda x: H @ x + g,
-                   constraints=[{"type": "ineq", "fun": lambda x: C[keep] @ x - lo[keep],
-                                 "jac": lambda x: C[keep].toarray()}],
-                   bounds=[(-10, 10)] * n, method="SLSQP", options={"maxiter": 1000, "ftol": 1e-14})
-    assert ref.success
-    f = lambda x: 0.5 * x @ (H @ x) + g @ x  # noqa: E731
-    assert f(ours) <= ref.fun + 1e-4 * abs(ref.fun)
-    assert (C[keep] @ ours - lo[keep]).min() > -1e-8
-    assert np.abs(ours - ref.x).max() < 1e-3
+    A = (50 * D2.T @ D2 + 0.01 * sp.identity(n)).tocsr()
+    b = rng.normal(size=n)
+    lo = np.where(rng.uniform(size=n) < 0.5, rng.normal(size=n), -np.inf)
+    hi = np.where((rng.uniform(size=n) < 0.4) & np.isfinite(lo), lo + 0.5, np.inf)
+    ours, iterations, ok = box_minimum(A, b, lo, hi, np.zeros(n), 200, 1e-12)
+    ref = minimize(lambda x: 0.5 * x @ (A @ x) + b @ x, np.clip(np.zeros(n), lo, hi),
+                   jac=lambda x: A @ x + b, bounds=list(zip(lo, hi, strict=True)), method="L-BFGS-B",
+                   options={"maxiter": 100000, "ftol": 1e-15, "gtol": 1e-12})
+    f = lambda x: 0.5 * x @ (A @ x) + b @ x  # noqa: E731
+    assert ok and iterations < 30
+    assert f(ours) <= ref.fun + 1e-9 * abs(ref.fun)
+    assert (ours >= lo - 1e-12).all() and (ours <= hi + 1e-12).all()
+
+
+def test_simply_supported_beam_sags_as_euler_bernoulli():
+    """Vertical lines, supports at both ends only: the middle sags 5 w L^4 / (384 D)."""
+    K, L, k, h = 201, 2.0, 20.0, 0.1
+    D, _ = coefficients(k, 0.0, h)
+    beam = Beam(_line(K, L), _vertical(K), D, 0.0, h)
+    lo = np.full(K, -np.inf)
+    lo[[0, -1]] = 0.0
+    s, _, _, ok = settle(beam, lo, np.full(K, np.inf), np.ones(K, bool), springs.SpringSettings(stiffness=k), h)
+    assert ok
+    assert -s[K // 2] == pytest.approx(5 * L**4 / (384 * D), rel=2e-3)
+
+
+def test_stiffness_k_means_a_free_end_k_h_long_droops_by_h_in_the_small_deflection_limit():
+    """A cantilever clamped along a table (held masses) droops w l^4 / (8 D) at its tip; with
+    D / w = k^4 h^3 / 8 that is h (l / (k h))^4: here l = k h / 4, a droop of h / 256."""
+    k, h = 8.0, 0.1
+    D, _ = coefficients(k, 0.0, h)
+    reach = k * h / 4
+    K = 601  # the held joint at the root is first order in the spacing: 8%, 4%, 2% at 151, 301, 601
+    c = _line(K, 2 * reach) - [reach, 0.0, 0.0]  # the table under x < 0
+    free = c[:, 0] > 0
+    beam = Beam(c, _vertical(K), D, 0.0, h)
+    s, _, _, ok = settle(beam, np.where(free, -np.inf, 0.0), np.full(K, np.inf), free,
+                         springs.SpringSettings(stiffness=k), h)
+    assert ok
+    assert -s[-1] == pytest.approx(h / 256, rel=3e-2)
+
+
+def test_upper_hull_lays_a_string_over_the_points():
+    x = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    y = np.array([0.0, 2.0, 1.0, 2.0, 0.0])
+    assert np.allclose(upper_hull(x, y), [0.0, 2.0, 2.0, 2.0, 0.0])
 
 
 def test_without_springs_the_rug_follows_the_terrain_into_the_gap(tmp_path):
@@ -134,17 +184,16 @@ def test_without_springs_the_rug_follows_the_terrain_into_the_gap(tmp_path):
 
 def test_bridges_monotonically_with_stiffness(tmp_path):
     """0 lies on the floor, the stiffest stays >= 95% of the blocks' height, none in between is
-    lower than a softer one; every run either held all invariants or warned."""
+    lower than a softer one; every run held all its checks."""
     heights = []
-    for k in (0, 5, 10, 20, 60):
+    for k in (0, 1, 2, 5, 60):
         result = _place(tmp_path / str(k), f"springs {{ stiffness {k} }}")
         heights.append(_bottom_over_gap(result))
         report = result.report["placements"]["rug_along_across"]["springs"]
-        assert report["converged"] == (not report["failed"])
-        if report["failed"]:
-            assert any("springs kept the unrelaxed surface" in w.message for w in result.warnings)
+        assert report["converged"] and not report["failed"], report["failed"]
     assert heights[0] < 0.05 and heights[-1] >= 0.95, heights
     assert all(b >= a - 1e-6 for a, b in zip(heights, heights[1:], strict=False)), heights
+    assert heights[1] < heights[-1] - 0.05, heights  # a soft rug sags into the gap
 
 
 def test_a_solver_that_stops_short_keeps_the_unrelaxed_surface_with_a_warning(tmp_path):
@@ -162,22 +211,57 @@ def test_stiffness_sweep_never_flies_off(tmp_path, stiffness):
     result = _place(tmp_path / "springs", f"springs {{ stiffness {stiffness} bending {stiffness / 10} }}")
     v = result.placed[0].mesh.vertices
     assert np.isfinite(v).all()
-    # block tops plus the height (or where the unrelaxed surface already rings): nothing flew away
     top = max(1.0 + 0.1, _place(tmp_path / "none", "").placed[0].mesh.vertices[:, 1].max())
     assert v[:, 1].max() < top + 0.02 * 0.1
     assert v[:, 1].min() > -1e-6  # nothing fell through the floor
 
 
-def test_keep_world_width_restores_a_row_moved_toward_the_eye():
-    """A row across the strip at depth 10, moved along its camera rays to depth 6, shrinks to
-    6/10 of its world width; the rescale gives the width back (closed form: similar triangles)."""
-    camera = Camera(location=(0.0, 0.0, 0.0), look_at=(0.0, 0.0, 1.0), angle=60.0, width=160, height=120)
-    z = np.linspace(-0.5, 0.5, 7)
-    before = np.stack([np.zeros(7), z, np.full(7, 10.0)], axis=-1)[None].repeat(3, axis=0)
-    after = before * 0.6  # the rays all start at the eye
-    fixed = keep_world_width(before, after, camera)
-    width = np.linalg.norm(fixed[:, -1] - fixed[:, 0], axis=-1)
-    assert np.allclose(width, 1.0) and np.allclose(fixed[:, 3], after[:, 3])
+def _ring_errors(placed, x_range: tuple[float, float]) -> np.ndarray:
+    """The tube's cross-section error at each of its vertex rings whose centre lies in x_range:
+    the largest |distance to the ring's centroid - 0.2| / 0.2 (the tube's radius)."""
+    v, u = placed.mesh.vertices, np.round(placed.uvw[:, 0], 6)
+    errors = []
+    for value in np.unique(u):
+        ring = v[u == value]
+        centre = ring.mean(axis=0)
+        if len(ring) >= 8 and x_range[0] <= centre[0] <= x_range[1]:
+            errors.append(np.abs(np.linalg.norm(ring - centre, axis=1) - 0.2).max() / 0.2)
+    return np.array(errors)
+
+
+@pytest.mark.parametrize("elevation", [35, 45, 60])
+def test_tube_bridges_a_gap_seen_at_an_angle_and_rests_on_the_blocks(tmp_path, elevation):
+    """Issue 10's third case: a tube (radius 0.2) across a 1.5-wide gap between two 1.5-high
+    blocks, stiffness 50, the camera 35 to 60 degrees up. Its belly stays at the blocks' height,
+    its skin rests on the blocks (median gap under 2% of h), and over the gap it keeps its round
+    cross-section (error under 3% on every ring)."""
+    result = _compile(_angled(BLOCKS, elevation, "springs { stiffness 50 }"), tmp_path)
+    placed = result.placed[0]
+    report = placed.report
+    assert report["springs"]["converged"], report["springs"]["failed"]
+    v, uvw = placed.mesh.vertices, placed.uvw
+    belly = v[(np.abs(v[:, 0]) < 0.3) & (uvw[:, 2] < 0.05), 1].min()
+    assert belly >= 0.95 * 1.5
+    assert report["contact"]["skin"]["rest_median"] <= 0.02 * report["height"]
+    rings = _ring_errors(placed, (-0.6, 0.6))
+    assert rings.size >= 5 and rings.max() <= 0.03, rings
+    # nothing of it floats above the blocks: its highest point is the tube's diameter over them
+    assert v[:, 1].max() <= 1.5 + report["height"] * 1.05
+
+
+def test_an_end_past_a_table_edge_sticks_out_when_stiff_and_goes_down_when_soft(tmp_path):
+    """Past the table's edge (x = 0.8, top y = 1) a stiff tube sticks out nearly straight, a
+    softer one droops lower, and no end rises above the table top (no ski jump)."""
+    tips = {}
+    for k in (8, 20):
+        result = _compile(_angled(TABLE, 35, f"springs {{ stiffness {k} }}"), tmp_path / str(k))
+        placed = result.placed[0]
+        assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
+        v, uvw = placed.mesh.vertices, placed.uvw
+        past = (v[:, 0] > 1.2) & (uvw[:, 2] < 0.05)
+        tips[k] = float(v[past, 1].mean())
+        assert v[past, 1].max() <= 1.0 + 0.02 * placed.report["height"]
+    assert tips[20] >= 1.0 - 0.05 and tips[8] < tips[20] - 0.02, tips
 
 
 def _profile(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -213,63 +297,56 @@ def test_row_check_lets_a_bridge_sag_but_not_float():
 
 
 def test_row_check_holds_a_sag_to_what_the_stiffness_allows():
-    """Over a span L = 2 (supports at x = -1 and 1, h = 0.1) the check allows twice the simply
-    supported beam's L^4 / (9.6 k^4 h^3) plus 2% of h: stiffness 20 allows 32 / 1536 + 0.002
-    = 0.02283, so a sag of 0.015 holds and one of 0.05 exceeds it by 0.02717; stiffness 0 checks
-    none."""
+    """Over a span L = 2 (supports at x = -1 and 1, h = 0.1) the check allows four times the
+    simply supported beam's L^4 / (9.6 k^4 h^3) plus 2% of h: stiffness 20 allows 64 / 1536 +
+    0.002 = 0.04367, so a sag of 0.03 holds and one of 0.08 exceeds it by 0.03633; stiffness 0
+    checks none, nor a span with a held mass in it."""
     h, k = 0.1, 20.0
     x = np.linspace(-2.0, 2.0, 401)
     rest = np.abs(x) >= 1.0
-    allowed = 2 * 2.0**4 / (9.6 * k**4 * h**3) + 0.02 * h
-    assert allowed == pytest.approx(0.022833, rel=1e-4)
-    for depth, excess in ((0.015, 0.0), (0.05, 0.05 - allowed)):
+    allowed = 4 * 2.0**4 / (9.6 * k**4 * h**3) + 0.02 * h
+    assert allowed == pytest.approx(0.043667, rel=1e-4)
+    for depth, excess in ((0.03, 0.0), (0.08, 0.08 - allowed)):
         y = np.where(rest, 1.0, 1.0 - depth * (1 - x**2))
         _, _, sag = _row_violation(_profile(x, y), rest, h, k)
         assert max(sag, 0.0) == pytest.approx(excess, abs=1e-9)
-    assert _row_violation(_profile(x, np.where(rest, 1.0, 0.0)), rest, h, 0.0)[2] == 0.0
+    deep = np.where(rest, 1.0, 0.0)
+    assert _row_violation(_profile(x, deep), rest, h, 0.0)[2] == 0.0
+    held = np.ones_like(rest)
+    held[200] = False
+    assert _row_violation(_profile(x, deep), rest, h, k, held)[2] == 0.0
 
 
-def test_untangle_takes_out_backward_steps_and_keeps_the_ends():
-    """A row whose points step back (stacked control points laid side by side by a bridge) comes
-    out with no step backward (the backward one becomes a standstill), its ends where they were."""
-    x = np.array([0.0, 1.0, 2.0, 1.8, 1.9, 2.1, 3.0, 4.0, 5.0])
-    row = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=-1)
-    net = np.stack([row, row + [0.0, 0.0, 1.0]], axis=1)  # (9, 2, 3)
-    fixed = untangle(net)
-    assert (np.diff(fixed[:, :, 0], axis=0) >= -1e-12).all()
-    assert np.diff(fixed[:, :, 0], axis=0).min() < np.diff(net[:, :, 0], axis=0).min() + 0.25
-    assert np.allclose(fixed[[0, -1]], net[[0, -1]])
-
-
-def test_no_stretch_linearisation_bounds_the_true_length():
-    """E s >= lo is the first-order form of |p_b - p_a| <= rest: at the offsets it was built at
-    it is met with slack rest - length; along a step that keeps the linear form exactly tight
-    the true length is at least rest (|.| is convex), so each pass can only overshoot and the next
-    one tightens."""
-    rng = np.random.default_rng(5)
-    P = rng.normal(size=(6, 3))
-    V = rng.normal(size=(6, 3))
-    V /= np.linalg.norm(V, axis=1, keepdims=True)
-    edges = (np.array([0, 1, 2, 3, 4]), np.array([1, 2, 3, 4, 5]))
-    length0 = np.linalg.norm(P[edges[1]] - P[edges[0]], axis=1)
-    rest = 1.1 * length0
-    s = np.zeros(6)
-    E, lo = no_stretch(P, V, s, edges, rest)
-    assert np.allclose(E @ s - lo, rest - length0)
-    step = rng.normal(size=6)
-    step *= np.min((rest - length0) / np.maximum(-(E @ step), 1e-12))
-    p = P + step[:, None] * V
-    true = np.linalg.norm(p[edges[1]] - p[edges[0]], axis=1)
-    tight = np.argmin(E @ step - lo)
-    assert (E @ step - lo).min() == pytest.approx(0.0, abs=1e-12)
-    assert true[tight] >= rest[tight] - 1e-12
+def test_interior_minimum_agrees_with_slsqp():
+    """The interior-point solver (the clearance stage's) against scipy's SLSQP on a beam over
+    samples of random terrain."""
+    rng = np.random.default_rng(1)
+    n, m = 40, 120
+    D2 = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n)).tocsr()
+    H = (50 * D2.T @ D2).tocsr()
+    g = np.full(n, 0.1)
+    C = sp.csr_matrix(rng.uniform(0, 1, (m, n)) * (rng.uniform(size=(m, n)) < 0.05))
+    lo = np.where((rng.uniform(size=m) < 0.5) & (np.diff(C.indptr) > 0), rng.normal(size=m) - 1, -np.inf)
+    ours, iterations, converged = interior_minimum(H, g, C, lo, np.ones(n, bool), np.zeros(n), 10.0,
+                                                   1.0, float(g.sum()), 200)
+    assert converged and iterations < 60
+    keep = np.isfinite(lo)
+    ref = minimize(lambda x: 0.5 * x @ (H @ x) + g @ x, np.zeros(n), jac=lambda x: H @ x + g,
+                   constraints=[{"type": "ineq", "fun": lambda x: C[keep] @ x - lo[keep],
+                                 "jac": lambda x: C[keep].toarray()}],
+                   bounds=[(-10, 10)] * n, method="SLSQP", options={"maxiter": 1000, "ftol": 1e-14})
+    assert ref.success
+    f = lambda x: 0.5 * x @ (H @ x) + g @ x  # noqa: E731
+    assert f(ours) <= ref.fun + 1e-4 * abs(ref.fun)
+    assert (C[keep] @ ours - lo[keep]).min() > -1e-8
+    assert np.abs(ours - ref.x).max() < 1e-3
 
 
 @pytest.mark.parametrize("band", [5, 120])
 def test_factor_solves_like_numpy_for_narrow_and_wide_bands(band):
-    """The interior-point factor (banded Cholesky below springs_solve._BAND, SuperLU above it)
-    against numpy's dense solve on a random symmetric positive definite banded matrix; a
-    singular one raises LinAlgError either way."""
+    """The solvers' factor (banded Cholesky below springs_solve._BAND, SuperLU above it) against
+    numpy's dense solve on a random symmetric positive definite banded matrix; a singular one
+    raises LinAlgError either way."""
     from scipy.linalg import LinAlgError
 
     from scenec.place.springs_solve import _banded_solver

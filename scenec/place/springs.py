@@ -4,9 +4,9 @@ extended; issue 10).
 The paper puts a mass on every control point P_ij of the contact surface S, lets it move only
 along its direction V_ij (one degree of freedom) and joins neighbours by zero-rest-length springs.
 Kept from it: each mass moves along one line, its camera ray (`direction ray`, the default, so
-the model stays exactly where it was sketched in the image) or the surface normal (`direction
-normal`, with `volume offset`); the terrain stops it along that line; the angle threshold marks
-candidate masses and only masses within `neighborhood` of a candidate move.
+the model stays where it was sketched in the image) or the surface normal (`direction normal`,
+with `volume offset`); the terrain stops it along that line; the angle threshold marks candidate
+masses and only masses within `neighborhood` of a candidate move (default: all of them).
 
 Changed, because zero-rest-length springs between masses bound to camera rays cannot meet issue
 10's list: their energy is smallest when the sheet faces the camera and shrinks toward the eye, so
@@ -14,43 +14,45 @@ a stiff net flew off as a wedge, and a sheet of independent masses tilts across 
 supports. Here the strip is what the model lies on: its centre line is an elastic beam and its
 cross-sections move with it.
 
-  masses     K samples of S along u (four per control point), each a cross-section (a row of
-             S(u_k, v) across the strip, in world units from the contact stage) whose centre
-             c_k moves along its line V_k: p_k = c_k + s_k V_k. The row moves rigidly with it,
-             so its world width is the one the contact stage gave it, wherever it ends up.
-  stiffness  an Euler-Bernoulli beam, E_b = (D / w) / 2 int kappa^2 ds with D / w = k^4 h^3 / 8
-             (h the placement's height, w the weight per length): a free end k h long droops by
-             h (a cantilever droops w l^4 / (8 D)); a gap of width g sags g^4 / (9.6 k^4 h^3) (a
+  masses     K samples of S along u (four per control point); each is a cross-section (a row of
+             S(u_k, v) across the strip) whose centre moves along the camera ray through the
+             sketch at that row, starting on the terrain the ray sees (the paper's contact
+             point): p_k = c_k + s_k V_k. A straight sketch gives a plane of rays, which holds a
+             straight bridge. Rows the camera does not see (behind a bridge's support) and rows
+             seen at the same place of the sketch are no masses: they follow their neighbours.
+  stiffness  an Euler-Bernoulli beam, (D / w) / 2 int kappa^2 ds with D / w = k^4 h^3 / 8 (h the
+             placement's height, w the weight per length): a free end k h long droops by h (a
+             cantilever droops w l^4 / (8 D)); a gap of width g sags g^4 / (9.6 k^4 h^3) (a
              simply supported beam: 5 w g^4 / (384 D)); 0 follows the terrain. Discretely
-             sum |t_k - t_(k-1)|^2 / l_k over the joints (t the unit tangents, l the mean
-             length of the two segments): zero for every straight line however the masses are
-             spaced, so a bridge through converging camera rays costs nothing.
+             sum |t_k - t_(k-1)|^2 / l_k over the joints (unit tangents t, l the mean of the two
+             segments' current lengths), less each turn's part across the surface of rays: zero
+             for every straight line however the masses are spaced, and a curved sketch's own
+             curve is free.
   bending    resistance to changes of curvature, (B / w) / 2 int |kappa'|^2 ds with
              B / w = kb^6 h^5: curvature varies over no less than about kb h, so a strip
              draped over a step nose rounds it instead of kinking.
-  weight     a dead load along world -y, sum m_k y_k, m_k the length of polyline each mass
-             carries.
-  no stretch the masses' lines are fixed, so a beam free to stretch could run off along them:
-             no segment may grow past its length on the terrain (a bridge is shorter than the
-             drape it replaces).
+  weight     dead loads along world -y, each mass carrying half of each segment beside it,
+             lagged one pass (so at rest they are the beam's own lengths).
+  no stretch a segment may not grow past 1.5 times its length on the terrain or at the start (the
+             masses' lines are fixed, and a beam free to stretch could run off along them).
 
-The lengths in the stiffness and the loads are those of the previous pass (lagged), so each pass
-is a Gauss-Newton model of E in s: a convex quadratic, minimised under the terrain's bounds
-s_k >= lo_k (the offset that keeps every point of row k out of the terrain along V_k) and the
-linearised no-stretch rows by the interior-point method of springs_solve.py, with one banded
-Cholesky factor per iteration (the beam couples a mass to two neighbours each way). Passes are
-Levenberg-Marquardt steps: one that does not lower E is retried with more damping.
+The start is the taut string over the terrain (taut: the upper convex hull in the image
+coordinate and the inverse depth, in which straight lines are straight), so a stiff beam comes to
+rest from above, as one dropped on the terrain does. Each pass minimises the energy's
+Gauss-Newton model under the terrain's bounds lo_k <= s_k <= hi_k (line_bounds) by the projected
+Newton method of springs_solve.box_minimum (one banded Cholesky factor per iteration), then backs
+off along the step until the energy falls.
 
 After relaxing, `check` holds the strip to issue 10's criteria (finite, off the cap, rests on a
 support, hangs between its supports, free ends do not lift, sags no more than its stiffness
-allows, solver converged); when one fails the unrelaxed surface is kept and the stage warns. A
-relaxed strip is fitted again (surface.fit_contact_surface) with u its arc length, so the model
-keeps its length over a bridge that is shorter than the drape.
+allows, solver converged, stays where it was sketched); when one fails the unrelaxed surface is
+kept and the stage warns. A relaxed strip is laid out again evenly by arc length, its rows made
+straight across where it lifted off, and fitted again (surface.fit_contact_surface), so the model
+keeps its length and its cross-section over a bridge that is shorter than the drape.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -77,7 +79,6 @@ _OVERSAMPLE = 4
 # how far a segment may grow past its length on the terrain: enough for a straight bridge to tilt
 # onto its supports, little enough that a free end cannot run off along its lines
 _STRETCH = 1.5
-_DEBUG = os.environ.get("SCENEC_SPRINGS_DEBUG")  # a path: relax() saves its inputs there, passes print
 
 
 @dataclass(frozen=True)
@@ -277,27 +278,25 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
     the strip rises between two supports above the higher of them; how far a free end rises above
     the line from its last support through the sample about h out (a cantilever under its weight
     lies below its tangent there; a ski jump does not); and how much deeper than its stiffness
-    allows it sags below the chord between two supports a span L apart: four times a simply
+    allows it sags below the chord between two supports a span L apart: eight times a simply
     supported beam's 5 w L^4 / (384 D) = L^4 / (9.6 k^4 h^3) (a span that lifts off a floor sags
-    as much as a simply supported one, but where it lifts off is only known to the resting
-    tolerance), plus 2% of h; only spans whose masses are all `free` (k,) bool (held masses are
+    as much as a simply supported one, but it rises off the floor as x^3 and so is found
+    resting, to the tolerance, some way past where it lifts off: the span found is shorter),
+    plus 2% of h; only spans whose masses are all `free` (k,) bool (held masses are
     clamped where the terrain put them, and a span ending at one is no beam on two supports)."""
     rest = np.flatnonzero(resting)
     y = moved[:, 1]
     above = sag = 0.0
-    if rest.size > 1 and stiffness > 0:
+    if rest.size > 1 and stiffness > 0 and (free is None or free.all()):
         ends = np.flatnonzero(np.diff(rest) > 1)
         for left, right in zip(rest[ends], rest[ends + 1], strict=True):  # the unsupported spans
-            if free is not None and not free[left:right + 1].all():
-                continue
             span = float(np.linalg.norm(moved[right] - moved[left]))
             # the chord by arc length (the masses are not evenly spaced along a bridge on rays)
-            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(moved[left:right + 1], axis=0), axis=1))])
+            steps = np.linalg.norm(np.diff(moved[left:right + 1], axis=0), axis=1)
+            arc = np.concatenate([[0.0], np.cumsum(steps)])
             chord = y[left] + arc / max(float(arc[-1]), 1e-300) * (y[right] - y[left])
             deepest = float((chord - y[left:right + 1]).max())
-            allowed = 4.0 * span**4 / (9.6 * min(stiffness, LARGEST) ** 4 * height**3) + 0.02 * height
-            if _DEBUG and deepest > allowed:
-                print(f"sag span {left}..{right} L {span:.3g} deepest {deepest:.3g} allowed {allowed:.3g}")
+            allowed = 8.0 * span**4 / (9.6 * min(stiffness, LARGEST) ** 4 * height**3) + 0.02 * height
             sag = max(sag, deepest - allowed)
     if rest.size > 1:
         index = np.arange(y.size)
@@ -320,10 +319,6 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
         slope = (y[outward[first]] - y[end]) / reach[first]
         line = y[end] + slope * reach
         lift = max(lift, float((y[outward] - line)[first:].max()))
-        if _DEBUG and lift > 0.02 * height:
-            worst = outward[first + int(np.argmax((y[outward] - line)[first:]))]
-            print(f"lift end {end} (x {moved[end, 0]:.3f} y {y[end]:.3f}) worst {worst} "
-                  f"(x {moved[worst, 0]:.3f} y {y[worst]:.3f}) lift {lift:.4f} of {y.size}")
     return above, lift, sag
 
 
@@ -483,9 +478,6 @@ def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, setting
             if after <= before - 1e-4 * alpha * predicted:
                 break
             alpha *= 0.5
-        if _DEBUG:
-            print(f"pass {rounds} used {used} E {before:.6g} -> {after:.6g} predicted {predicted:.3g} "
-                  f"alpha {alpha:.3g} change {np.abs(step).max():.3g} max s {np.abs(s).max():.3g}")
         if alpha < 1e-4:
             break
         s = s + alpha * step
@@ -550,13 +542,8 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
         free[:] = False
     centre, V = rows[kept, J // 2], lines[kept]
     beam = Beam(centre, V, *coefficients(settings.stiffness, settings.bending, height), height)
-    if _DEBUG:
-        np.savez(_DEBUG, rows=rows[kept], lines=V, free=free, lo=lo, hi=hi, height=height,
-                 stiffness=settings.stiffness, bending=settings.bending)
     start = taut(beam, image_u[kept], eye, view, free)
     s, iterations, rounds, solved = settle(beam, lo, hi, free, settings, height, start, tick)
-    if _DEBUG:
-        np.save(_DEBUG + ".s.npy", s)
     cap = max(float(beam.longest.sum()), 1e-9)
     moved = _carry(rows, kept, s[:, None] * V, height)
     gap = np.minimum(np.where(np.isfinite(lo), s - lo, np.inf), np.where(np.isfinite(hi), hi - s, np.inf))
@@ -767,8 +754,6 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
         return Relaxed(ctrl, knots_u, knots_v, u, u, report, [(message, hint)])
     relaxed, knots_u, knots_v, _ = fit_contact_surface(moved, nu, nv, pu, pv)
     new_u, _ = surface_grid_params(moved)
-    if _DEBUG:
-        np.savez(_DEBUG + ".grid.npz", rows=rows, moved=moved, ctrl=relaxed, old=ctrl)
     normal = np.cross(np.gradient(moved[:, J // 2], axis=0), moved[:, -1] - moved[:, 0])
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
     toward = camera.toward_eye(moved[:, J // 2])

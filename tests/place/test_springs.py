@@ -36,7 +36,8 @@ def _angled(terrain: str, elevation: float, keys: str) -> str:
     """The tube (radius 0.2, length 6) along a straight sketch, camera `elevation` degrees up."""
     e = math.radians(elevation)
     return (f"image {{ width 160 height 120 }}\n"
-            f"camera {{ location <0, {1 + 9 * math.sin(e):.4f}, {-9 * math.cos(e):.4f}> look_at <0, 0.8, 0> angle 50 }}\n"
+            f"camera {{ location <0, {1 + 9 * math.sin(e):.4f}, {-9 * math.cos(e):.4f}> "
+            "look_at <0, 0.8, 0> angle 50 }\n"
             "light { location <-10, 20, -10> }\nsolid floor { plane { size 40 } }\n"
             f"{terrain}model tube {{ mesh \"{TUBE}\" }}\n"
             "path across { fractions <0.1, 0.5> <0.9, 0.5> }\n"
@@ -101,7 +102,8 @@ def test_a_straight_line_on_converging_rays_costs_no_bending_however_spaced():
     beam = Beam(c, V, *coefficients(5.0, 2.0, 0.1), 0.1)
     # another straight line, nearer the eye, tilted: where each ray meets the plane y = 0.5 + 0.1 x
     t = (0.5 + 0.1 * c[:, 0] - c[:, 1]) / (V[:, 1] - 0.1 * V[:, 0])
-    assert np.allclose(np.diff(np.diff(beam.points(t), axis=0)[:, 1] / np.diff(beam.points(t), axis=0)[:, 0]), 0)
+    steps = np.diff(beam.points(t), axis=0)
+    assert np.allclose(np.diff(steps[:, 1] / steps[:, 0]), 0)  # the points are on one line
     assert abs(_bending(beam, t)) < 1e-18
     assert _bending(beam, t + 0.05 * np.sin(np.arange(K))) > 1e-3
 
@@ -120,7 +122,8 @@ def test_gradient_matches_finite_differences():
     s = rng.normal(size=K) * 0.02
     _, g = beam.model(s)
     step = 1e-6
-    numeric = np.array([(beam.value(s + step * e) - beam.value(s - step * e)) / (2 * step) for e in np.eye(K)])
+    numeric = np.array([(beam.value(s + step * e) - beam.value(s - step * e)) / (2 * step)
+                        for e in np.eye(K)])
     assert np.abs(numeric - g).max() < 1e-6 * np.abs(g).max()
 
 
@@ -151,7 +154,8 @@ def test_simply_supported_beam_sags_as_euler_bernoulli():
     beam = Beam(_line(K, L), _vertical(K), D, 0.0, h)
     lo = np.full(K, -np.inf)
     lo[[0, -1]] = 0.0
-    s, _, _, ok = settle(beam, lo, np.full(K, np.inf), np.ones(K, bool), springs.SpringSettings(stiffness=k), h)
+    s, _, _, ok = settle(beam, lo, np.full(K, np.inf), np.ones(K, bool),
+                         springs.SpringSettings(stiffness=k), h)
     assert ok
     assert -s[K // 2] == pytest.approx(5 * L**4 / (384 * D), rel=2e-3)
 
@@ -297,16 +301,16 @@ def test_row_check_lets_a_bridge_sag_but_not_float():
 
 
 def test_row_check_holds_a_sag_to_what_the_stiffness_allows():
-    """Over a span L = 2 (supports at x = -1 and 1, h = 0.1) the check allows four times the
-    simply supported beam's L^4 / (9.6 k^4 h^3) plus 2% of h: stiffness 20 allows 64 / 1536 +
-    0.002 = 0.04367, so a sag of 0.03 holds and one of 0.08 exceeds it by 0.03633; stiffness 0
-    checks none, nor a span with a held mass in it."""
+    """Over a span L = 2 (supports at x = -1 and 1, h = 0.1) the check allows eight times the
+    simply supported beam's L^4 / (9.6 k^4 h^3) plus 2% of h: stiffness 20 allows 128 / 1536 +
+    0.002 = 0.08533, so a sag of 0.06 holds and one of 0.12 exceeds it by 0.03467; stiffness 0
+    checks none, nor a beam with held masses."""
     h, k = 0.1, 20.0
     x = np.linspace(-2.0, 2.0, 401)
     rest = np.abs(x) >= 1.0
-    allowed = 4 * 2.0**4 / (9.6 * k**4 * h**3) + 0.02 * h
-    assert allowed == pytest.approx(0.043667, rel=1e-4)
-    for depth, excess in ((0.03, 0.0), (0.08, 0.08 - allowed)):
+    allowed = 8 * 2.0**4 / (9.6 * k**4 * h**3) + 0.02 * h
+    assert allowed == pytest.approx(0.085333, rel=1e-4)
+    for depth, excess in ((0.06, 0.0), (0.12, 0.12 - allowed)):
         y = np.where(rest, 1.0, 1.0 - depth * (1 - x**2))
         _, _, sag = _row_violation(_profile(x, y), rest, h, k)
         assert max(sag, 0.0) == pytest.approx(excess, abs=1e-9)

@@ -23,7 +23,6 @@ from scipy.sparse.linalg import splu
 from scenec.compile import compile_scene
 from scenec.lang.parse import SceneFile, parse_text
 from scenec.lang.resolve import resolve
-from scenec.place import springs
 
 TUBE = Path(__file__).resolve().parents[1] / "tests" / "assets" / "tube.obj"
 TERRAINS = {
@@ -65,50 +64,26 @@ def _yardstick(nu: int, nv: int) -> float:
 
 
 def scale(tmp: Path) -> None:
-    """relax() alone on the gap's nets, 128 x 16 and 512 x 64 (all masses free and the default
-    neighbourhood)."""
-    from scenec.place import stage
-
-    print(f"{'net':>8} {'neighbourhood':>13} {'seconds':>8} {'x yard':>7} {'iters':>6} {'failed'}")
+    """The springs stage's seconds (report.json) on the gap at 35 degrees with 128 x 16 and
+    512 x 64 lattices, against the yardstick, and per mass (the cost should grow linearly)."""
+    print(f"{'net':>8} {'masses':>6} {'seconds':>8} {'x yard':>7} {'us/mass':>8} {'iters':>6} {'failed'}")
     for nu, nv in ((128, 16), (512, 64)):
-        captured = {}
-        original = stage.relax_placement
-
-        def spy(ctrl, knots_u, knots_v, pu, pv, *args, captured=captured, original=original, **kw):
-            captured.update(ctrl=ctrl, knots=(knots_u, knots_v, pu, pv))
-            return original(ctrl, knots_u, knots_v, pu, pv, *args, **kw)
-
-        stage.relax_placement = spy
-        try:
-            keys = f"lattice {nu} {nv} 2 samples {2 * nu} {2 * nv} springs {{ stiffness 20 }}"
-            text = _scene_text("gap", 35, keys)
-            result = _compile(text, tmp / f"scale{nu}")
-        finally:
-            stage.relax_placement = original
-        camera = result.placed[0].placement  # noqa: F841  (keeps the compile alive for the raycaster)
-        ctrl = captured["ctrl"]
-        scene = resolve(SceneFile(tmp / f"scale{nu}" / "s.place", parse_text(text, "s.place"), ()))
-        from scenec.raycast import Raycaster
-
-        raycaster = Raycaster([s.mesh for s in scene.solids])
-        dirs = scene.camera.toward_eye(ctrl.reshape(-1, 3)).reshape(ctrl.shape)
-        eye = np.asarray(scene.camera.location, dtype=float)
+        keys = f"lattice {nu} {nv} 2 samples {2 * nu} {2 * nv} springs {{ stiffness 20 }}"
+        result = _compile(_scene_text("gap", 35, keys), tmp / f"scale{nu}")
+        report = result.placed[0].report
+        seconds, spring = report["seconds"]["springs"], report["springs"]
+        masses = spring["masses"] + spring["followers"]
         yard = _yardstick(nu, nv)
-        for neighbourhood in (4, 1000):
-            settings = springs.SpringSettings(stiffness=20.0, neighborhood=neighbourhood)
-            start = time.perf_counter()
-            _, report = springs.relax(ctrl, dirs, raycaster, settings, 0.4, *captured["knots"], eye)
-            seconds = time.perf_counter() - start
-            print(f"{nu:>4}x{nv:<3} {neighbourhood:>13} {seconds:>8.3f} {seconds / yard:>7.1f} "
-                  f"{report['iterations']:>6} {report['failed']}")
+        print(f"{nu:>4}x{nv:<3} {masses:>6} {seconds:>8.3f} {seconds / yard:>7.1f} "
+              f"{1e6 * seconds / masses:>8.1f} {spring['iterations']:>6} {spring['failed']}")
 
 
 def measure(result, terrain: str) -> dict:
     """Issue 10's criteria for one compiled cell, from the placed mesh and report.json's figures:
     springs' own checks (converged, failed), the belly's lowest point over the middle (|x| < 0.2)
-    against the support height (gap), the volume bottom's median gap (% of h), the
-    cross-section distortion (% mean and max, checks.cross_section), the axis length against the
-    model's (%: centroids of 40 slices along u), and the springs stage's seconds."""
+    against the support height (gap), the skin's median gap where it lies on the terrain (% of
+    h), the cross-section distortion (% mean and max, checks.cross_section), the axis length
+    against the model's (%: centroids of 40 slices along u), and the springs stage's seconds."""
     placed = result.placed[0]
     report = placed.report
     v, uvw = placed.mesh.vertices, placed.uvw
@@ -127,7 +102,7 @@ def measure(result, terrain: str) -> dict:
     section = report.get("cross_section") or {}
     return {"converged": spring.get("converged"), "failed": spring.get("failed", []),
             "belly": belly, "support": TERRAINS[terrain][1],
-            "rest": 100 * report["contact"]["median_gap"] / report["height"],
+            "rest": 100 * report["contact"]["skin"]["rest_median"] / report["height"],
             "xsec": 100 * section.get("mean", np.nan), "xsecmax": 100 * section.get("max", np.nan),
             "length": 100 * (length / model_length - 1), "seconds": report["seconds"].get("springs", 0.0)}
 

@@ -719,8 +719,8 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     nu, nv, _ = ctrl.shape
     K, J = max(_OVERSAMPLE * nu, 32), max(2 * nv - 1, 3)
     u = np.linspace(0.0, 1.0, K)
-    rows = np.einsum("ki,jl,ild->kjd", basis_matrix(knots_u, pu, u),
-                     basis_matrix(knots_v, pv, np.linspace(0.0, 1.0, J)), ctrl)
+    along = (basis_matrix(knots_u, pu, u) @ ctrl.reshape(nu, -1)).reshape(K, nv, 3)
+    rows = np.einsum("jl,kld->kjd", basis_matrix(knots_v, pv, np.linspace(0.0, 1.0, J)), along)
     image_u = np.interp(u, grid_u, route_u)
     centres, lines = _lines(rows, image_u, sketch, camera, raycaster, settings.direction, volume, height)
     rows = rows + (centres - rows[:, J // 2])[:, None, :]

@@ -1,6 +1,9 @@
 """Animation (issue 14): the per-frame compile's cost, and frames per second of the local pool
 with 1 and with 2 povray processes and of a 2-worker Dask LocalCluster, measured in the same
-run on scenes/snake_slide.place made N frames long (the machine is shared: read the ratios).
+run on scenes/snake_slide.place made N frames long (the machine is shared: read the ratios);
+and the springs' per-frame cost warm-started from the previous frame against cold (from the taut
+string), on scenes/snake_bridge.place with its height keyed so that every frame relaxes a
+different surface.
 
     .venv/bin/python bench/animate.py            # 8 frames at 320x240
     .venv/bin/python bench/animate.py 12 160 120 # frames, width, height
@@ -24,7 +27,33 @@ from scenec.lang.resolve import Overrides, load_scene
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def warm_vs_cold(frames: int) -> None:
+    """Per-frame springs seconds and solver iterations, warm start against cold, same run."""
+    from scenec.animate.compile import place_frames
+
+    text = (ROOT / "scenes" / "snake_bridge.place").read_text()
+    text = re.sub(r"frames \d+", f"frames {frames}", text)
+    text = text.replace("span 0 0.5 at 0, 0.5 1 at 3", f"span 0 0.5 at 0, 0.5 1 at {frames - 1}\n"
+                        f"  height 0.16 at 0, 0.2 at {frames - 1}")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "snake_bridge.place"
+        path.write_text(text)
+        scene = load_scene(path, Overrides(160, 120))
+        place_frames(scene)  # warm up
+        print(f"springs over {frames} frames, every frame a different surface (height keyed):")
+        print(f"{'start':<6} {'seconds':>8} {'s/frame':>8} {'iterations':>11} {'passes':>7} {'relaxed':>8}")
+        for label, warm in (("cold", False), ("warm", True)):
+            _, placed, _ = place_frames(scene, warm_start=warm)
+            reports = [p.report for p in placed[0]]
+            seconds = sum(r["seconds"].get("springs", 0.0) for r in reports)
+            spring = [r["springs"] for r in reports]
+            print(f"{label:<6} {seconds:8.3f} {seconds / frames:8.3f} "
+                  f"{sum(s['iterations'] for s in spring):>11} {sum(s['rounds'] for s in spring):>7} "
+                  f"{sum(bool(s['converged']) for s in spring):>5}/{frames}")
+
+
 def main(frames: int = 8, width: int = 320, height: int = 240) -> None:
+    warm_vs_cold(frames)
     text = (ROOT / "scenes" / "snake_slide.place").read_text()
     text = re.sub(r"frames \d+", f"frames {frames}", text)
     text = text.replace("at 3\n", f"at {frames - 1}\n")

@@ -50,9 +50,11 @@ def frame_key(scene: Scene, index: int, frame: int) -> str:
     return repr([settings_at(p, frame) for p in scene.placements[:index + 1]])
 
 
-def place_frames(scene: Scene, progress: Progress | None = None):
+def place_frames(scene: Scene, progress: Progress | None = None, warm_start: bool = True):
     """(static, frames, warnings): `static[i]` is placement i's Placed when it does not change,
-    else None; `frames[i][k]` is its Placed at frame k (the same object for equal frame keys)."""
+    else None; `frames[i][k]` is its Placed at frame k (the same object for equal frame keys).
+    warm_start: springs start each frame from the previous frame's rest state (False: from the
+    taut string, as a still does; bench/animate.py compares the two)."""
     from ..place.stage import place_one
     from ..raycast import Raycaster
 
@@ -64,6 +66,9 @@ def place_frames(scene: Scene, progress: Progress | None = None):
     frames: list[list] = [[] for _ in scene.placements]
     done: dict[str, object] = {}
     framed: list = []  # (frame, warning) of the changing placements
+    # each changing placement's springs start from the previous frame's rest state (warm start:
+    # a frame follows from the one before, and settles in fewer passes)
+    warm: list[dict] = [{} for _ in scene.placements]
     start = time.perf_counter()
     for k in range(n):
         raycaster = base
@@ -77,7 +82,8 @@ def place_frames(scene: Scene, progress: Progress | None = None):
                 if key not in done:
                     here = Collector()
                     done[key] = place_one(scene.sketch_camera(placement.path), raycaster,
-                                         at_frame(placement, k), here)
+                                         at_frame(placement, k), here,
+                                         warm=warm[i] if warm_start else None)
                     framed += [(k, w) for w in here.warnings]
                 placed = done[key]
                 frames[i].append(placed)

@@ -44,7 +44,7 @@ SPRINGS = {
     "neighborhood": Key("int", 1000, 0, 1000, "masses around each candidate that may move (§3.2; "
                         "default: all of them, the whole strip is one material)"),
     "threshold": Key("float", 10.0, 0.0, 180.0, "angle test of §3.2 in degrees"),
-    "steps": Key("int", 3000, 1, 100_000, "cap on the solver's interior-point iterations, all passes"),
+    "steps": Key("int", 3000, 1, 100_000, "cap on the solver's iterations, all passes"),
     "direction": Key("enum", "ray", choices=("ray", "normal"),
                      doc="each mass moves along its camera ray (default), or along the surface "
                      "normal as the paper does for `volume offset`"),

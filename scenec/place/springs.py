@@ -456,14 +456,19 @@ def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, setting
         # scaled to the diagonal stops it dead.
         rounds += 1
         H, g = beam.model(s)
-        # the ridge resists moving a mass by h with 1e-4 of its share of the weight
+        # the ridge resists moving a mass by h with 1e-4 of its share of the weight; where the
+        # factor still fails (a nearly singular model), a thousand times more, twice at most
         ridge = 1e-4 * beam.weight / (K * height**2)
-        moved, used, ok = box_minimum(H + ridge * sp.identity(K, format="csr"), g - H @ s - ridge * s,
-                                      low, high, s, min(_PER_SOLVE, settings.steps - iterations),
-                                      1e-7 * height)
-        iterations += used
-        if tick:
-            tick(used)
+        for _ in range(3):
+            moved, used, ok = box_minimum(H + ridge * sp.identity(K, format="csr"),
+                                          g - H @ s - ridge * s, low, high, s,
+                                          min(_PER_SOLVE, settings.steps - iterations), 1e-7 * height)
+            iterations += used
+            if tick:
+                tick(used)
+            if ok or iterations >= settings.steps:
+                break
+            ridge *= 1e3
         if not ok:
             break
         step = moved - s
@@ -514,11 +519,13 @@ def _carry(rows: np.ndarray, kept: np.ndarray, shift: np.ndarray, height: float)
 def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Raycaster,
           settings: SpringSettings, height: float, image_u: np.ndarray,
           eye: np.ndarray | None, view: np.ndarray, reach: np.ndarray | float = np.inf,
-          tick: Callable[[int], None] | None = None) -> tuple[np.ndarray, dict]:
+          tick: Callable[[int], None] | None = None,
+          warm: dict | None = None) -> tuple[np.ndarray, dict]:
     """(moved, report): the cross-sections rows (K, J, 3) at rest, each moved along its line
     (K, 3) with its centre, and a report (iterations, rounds, converged, moved, held, failed and
     the check's measures). free (K,) bool: the masses that may move; image_u (K,), eye, view:
-    where each row was sketched and the camera (taut, the start); reach (K,): how far up its
+    where each row was sketched and the camera (taut, the start); warm: a dict that carries the
+    rest state from one call to the next (an animation's frames); reach (K,): how far up its
     line a row's centre must be clear of the terrain to be a mass of the beam (to the eye, for
     camera rays: the paper's masses are what the camera sees); the others follow (_carry)."""
     K, J, _ = rows.shape
@@ -543,7 +550,19 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
     centre, V = rows[kept, J // 2], lines[kept]
     beam = Beam(centre, V, *coefficients(settings.stiffness, settings.bending, height), height)
     start = taut(beam, image_u[kept], eye, view, free)
+    here = image_u[kept]
+    if warm is not None and warm.get("rest") is not None:
+        # a warm start (animation): the previous frame's rest curve, met along this frame's rays
+        # at the same place of the sketch, where it is the lower energy of the two starts, so
+        # that a frame follows from the one before
+        where, rest = warm["image_u"], warm["rest"]
+        target = np.stack([np.interp(here, where, rest[:, k]) for k in range(3)], axis=1)
+        previous = np.clip(np.einsum("ij,ij->i", target - centre, V), lo, hi)
+        if beam.value(previous) <= beam.value(start):
+            start = previous
     s, iterations, rounds, solved = settle(beam, lo, hi, free, settings, height, start, tick)
+    if warm is not None:
+        warm.update(image_u=np.maximum.accumulate(here), rest=beam.points(s))
     cap = max(float(beam.longest.sum()), 1e-9)
     moved = _carry(rows, kept, s[:, None] * V, height)
     gap = np.minimum(np.where(np.isfinite(lo), s - lo, np.inf), np.where(np.isfinite(hi), hi - s, np.inf))
@@ -710,11 +729,11 @@ def _off_sketch(rows: np.ndarray, camera: Camera, sketch, image_u: np.ndarray) -
 def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,
                     camera: Camera, raycaster: Raycaster, sketch, grid_u: np.ndarray,
                     route_u: np.ndarray, keys: dict, volume: str, height: float,
-                    tick: Callable[[int], None] | None = None) -> Relaxed:
+                    tick: Callable[[int], None] | None = None, warm: dict | None = None) -> Relaxed:
     """The stage's springs step. sketch: the path in the image (sketch.Sketch); grid_u, route_u
     (m,): the contact grid's u and the sketch parameter each of its rows was seen at; keys: the
     `springs { … }` values (settings.SPRINGS); volume: `extrude` or `offset`; tick(n): n more
-    solver iterations done."""
+    solver iterations done; warm: relax's warm-start state, carried between frames."""
     settings = SpringSettings(**keys)
     nu, nv, _ = ctrl.shape
     K, J = max(_OVERSAMPLE * nu, 32), max(2 * nv - 1, 3)
@@ -732,7 +751,7 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     rays = not camera.orthographic and not (settings.direction == "normal" and volume == "offset")
     moved, report = relax(rows, lines, free, raycaster, settings, height, image_u,
                           np.asarray(camera.location, dtype=float) if rays else None, view, reach,
-                          tick=tick)
+                          tick=tick, warm=warm)
     shift = np.linalg.norm(moved[:, J // 2] - rows[:, J // 2], axis=1)
     if not report["failed"] and report["resting_samples"] == report["masses"]:
         # the strip still lies on the terrain everywhere (a soft one, or no candidates): S as it was

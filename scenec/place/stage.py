@@ -155,12 +155,15 @@ def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sket
                                      hint)]) from None
 
 
-def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height):
-    """§3.2's relaxation of the contact surface (springs.py), when the placement asks for it."""
+def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height,
+             warm: dict | None = None):
+    """§3.2's relaxation of the contact surface (springs.py), when the placement asks for it;
+    warm: the relaxation's state from the previous frame of an animation, updated."""
     s = run.placement.settings
     with run.task("springs", s.springs["steps"], "it") as task:
         relaxed = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid.u,
-                                  grid.route_u, s.springs, s.volume, height, tick=task.advance)
+                                  grid.route_u, s.springs, s.volume, height, tick=task.advance,
+                                  warm=warm)
     for message, hint in relaxed.warnings:
         run.warn("springs", message, hint)
     return relaxed
@@ -229,7 +232,8 @@ class _Surface:
 
 
 def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sketch,
-                     half_width: tuple[str, float], height: float) -> _Surface:
+                     half_width: tuple[str, float], height: float,
+                     warm: dict | None = None) -> _Surface:
     """Route and strip on the terrain (contact.py), S fitted through them (surface.py), relaxed
     (springs), filled where an offset volume would fold, and lifted out of the terrain."""
     s = run.placement.settings
@@ -241,7 +245,8 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
     run.lap("surface")
     springs_report = None
     if s.springs is not None:
-        relaxed = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height)
+        relaxed = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height,
+                           warm)
         ctrl, knots_u, knots_v = relaxed.ctrl, relaxed.knots_u, relaxed.knots_v
         # u is the relaxed strip's arc length now: the grid's rows keep their place on it
         moved_u = relaxed.remap(grid.u)
@@ -338,8 +343,9 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
 
 
 def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
-              out: Collector, progress: Progress = NULL) -> Placed:
-    """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2)."""
+              out: Collector, progress: Progress = NULL, warm: dict | None = None) -> Placed:
+    """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2).
+    warm: state carried from one frame of an animation to the next (the springs' rest state)."""
     s = placement.settings
     run = _Run(placement, out, progress)
     model = placement.model.mesh
@@ -349,7 +355,7 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     height = s.height or float(max(extent[1], 1e-6))
     sketch = Sketch.through(placement.path.pixels)
     run.lap("sketch")
-    surface = _contact_surface(run, camera, raycaster, sketch, half_width, height)
+    surface = _contact_surface(run, camera, raycaster, sketch, half_width, height, warm)
     result = _deform_model(run, camera, surface, height, float(extent[0]))
     checked = _check_result(run, camera, raycaster, surface, result, height, extent)
     grid, volume, span = surface.grid, result.volume, result.span

@@ -49,6 +49,9 @@ allows, solver converged, stays where it was sketched); when one fails the unrel
 kept and the stage warns. A relaxed strip is laid out again evenly by arc length, its rows made
 straight across where it lifted off, and fitted again (surface.fit_contact_surface), so the model
 keeps its length and its cross-section over a bridge that is shorter than the drape.
+
+The beam's energy and its solver are springs_beam.py, the criteria springs_check.py, the bounded
+quadratic solve springs_solve.py; this module lays the beam on the contact surface and back.
 """
 
 from __future__ import annotations
@@ -57,29 +60,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..camera import Camera
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
 from ..spline.fit import surface_grid_params
 from ..spline.knots import greville
-from .springs_solve import box_minimum
+from .springs_beam import Beam, coefficients, settle, taut
+from .springs_check import check
 from .surface import fit_contact_surface
 
-# Levenberg-Marquardt passes (each an interior-point solve) before the relaxation gives up
-_PASSES = 60
-# interior-point iterations in one pass: it takes a few dozen, more means it stalls
-_PER_SOLVE = 150
-# beyond this stiffness or bending the strip is straight to rounding anyway, and 1e309 (inf) must
-# not reach the solver
-LARGEST = 1e4
 # masses per control point along u
 _OVERSAMPLE = 4
-# how far a segment may grow past its length on the terrain: enough for a straight bridge to tilt
-# onto its supports, little enough that a free end cannot run off along its lines
-_STRETCH = 1.5
-
 
 @dataclass(frozen=True)
 class SpringSettings:
@@ -92,13 +84,6 @@ class SpringSettings:
     threshold: float = 10.0  # degrees
     steps: int = 3000  # cap on interior-point iterations over all passes
     direction: str = "ray"
-
-
-def coefficients(stiffness: float, bending: float, height: float) -> tuple[float, float]:
-    """(D / w, B / w): with `stiffness k` a free end k h long droops by h (a cantilever droops
-    w l^4 / (8 D), so D / w = k^4 h^3 / 8); bending spreads curvature changes over about kb h."""
-    k, kb = min(float(stiffness), LARGEST), min(float(bending), LARGEST)
-    return k**4 * height**3 / 8.0, kb**6 * height**5
 
 
 def _candidates(p: np.ndarray, threshold_deg: float) -> np.ndarray:
@@ -136,224 +121,6 @@ def free_masses(ctrl: np.ndarray, knots_u: np.ndarray, pu: int, u: np.ndarray,
     g = greville(knots_u, pu) if column.size > 1 else np.array([0.5])
     mid = 0.5 * (g[1:] + g[:-1])
     return free_column[np.searchsorted(mid, u)]
-
-
-class Beam:
-    """The strip's centre line as an elastic beam on fixed lines (module docstring): points
-    p_k = c_k + s_k V_k, with its energy's value and Gauss-Newton model in s.
-
-    c, V: (K, 3) the unrelaxed centres and unit lines; D, B: the stiffness and bending
-    coefficients per weight (coefficients). The stiffness and bending terms weigh by the current
-    lengths (a beam pulled toward the eye along converging rays gets shorter and bends more
-    sharply for the same turns). The loads are dead loads, each mass carrying half of each
-    segment beside it, lagged: lag(s) fixes them at s, and settle() lags them again after each
-    pass, so at rest they are the lengths the beam has (fixed loads let masses slide down the
-    beam and pile their weight at its belly: a beam seen along its length, its rays running
-    nearly along it, sagged four times too far; loads that follow the lengths within a pass let
-    it shrink toward the eye to weigh less). settle(s) also fixes the longest each segment may
-    become."""
-
-    def __init__(self, c: np.ndarray, V: np.ndarray, D: float, B: float, height: float):
-        self.c, self.V, self.D, self.B = c, V, D, B
-        K = len(c)
-        # no segment may grow past _STRETCH times its length on the terrain or at the start: an
-        # axial spring past that length, stiff enough that the whole weight stretches it by about
-        # 0.1% (stiffer, it would make the passes' factors needlessly ill-conditioned)
-        self.drape, self.height = np.linalg.norm(np.diff(c, axis=0), axis=1), height
-        self.axial = 1e3 * float(self.drape.sum())
-        three = sp.identity(3, format="csr")
-        # joints j = 1..K-2 turn from segment j-1 to j; curvature changes between joints
-        diff1 = sp.diags([-1.0, 1.0], [0, 1], shape=(K - 2, K - 1))
-        diff2 = sp.diags([-1.0, 1.0], [0, 1], shape=(max(K - 3, 0), K - 2))
-        # the beam bends only within its surface of lines: the part of a turn across it (the
-        # normal n of the plane through the lines on either side of a joint) is the curve the
-        # user sketched in the image, which the beam follows for free. For a straight sketch the
-        # lines are one plane and nothing is left out; along a curved one, a stiff beam is
-        # "straight" when it is a geodesic of the cone of rays (it would otherwise leave the
-        # terrain, pulled toward the eye or away, to straighten the sketch's own curve)
-        n = np.cross(V[:-2], V[2:])
-        weak = np.linalg.norm(n, axis=1) < 1e-9  # parallel lines: the plane holds the chord
-        n[weak] = np.cross(V[1:-1][weak], c[2:][weak] - c[:-2][weak])
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-        across = sp.block_diag([np.eye(3) - np.outer(e, e) for e in n], format="csr") if K > 2 else \
-            sp.csr_matrix((0, 0))
-        self.turn = (across @ sp.kron(diff1, three, format="csr")).tocsr()
-        self.change = sp.kron(diff2, three, format="csr")
-        self.mean1 = abs(diff1) * 0.5  # segment lengths -> joint lengths
-        self.mean2 = abs(diff2) * 0.5  # joint lengths -> lengths between joints
-        self.settle(np.zeros(K))
-
-    def points(self, s: np.ndarray) -> np.ndarray:
-        return self.c + s[:, None] * self.V
-
-    def _tangents(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        d = np.diff(self.points(s), axis=0)
-        length = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
-        return d / length[:, None], length
-
-    def settle(self, s: np.ndarray) -> None:
-        """Fix the longest lengths at the start s, and the loads (lag)."""
-        _, length = self._tangents(s)
-        self.longest = np.maximum(self.drape, length) * _STRETCH + 1e-6 * self.height
-        self.scale = np.sqrt(self.axial / self.longest)
-        self.lag(s)
-
-    def lag(self, s: np.ndarray) -> None:
-        """Fix the loads at the offsets s: each mass carries half of each segment beside it."""
-        _, length = self._tangents(s)
-        self.load = np.zeros(len(self.c))
-        self.load[:-1] += 0.5 * length
-        self.load[1:] += 0.5 * length
-        self.weight = float(length.sum())
-
-    def _gravity(self, s: np.ndarray) -> tuple[float, np.ndarray]:
-        """(sum m_k y_k, its gradient in s): the fixed loads' height."""
-        return float(self.load @ self.points(s)[:, 1]), self.load * self.V[:, 1]
-
-    def _terms(self, s: np.ndarray):
-        t, length = self._tangents(s)
-        joint = np.maximum(self.mean1 @ length, 1e-300)
-        turn = self.turn @ t.ravel()  # (3 (K - 2),)
-        a = np.sqrt(self.D / joint)
-        kappa = turn / np.repeat(joint, 3)
-        between = np.maximum(self.mean2 @ joint, 1e-300)
-        b = np.sqrt(self.B / between)
-        change = self.change @ kappa
-        return t, length, joint, turn, a, kappa, between, b, change
-
-    def _stretch(self, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        weight = self.scale * (length > self.longest)
-        return weight, weight * (length - self.longest)
-
-    def value(self, s: np.ndarray) -> float:
-        t, length, _, turn, a, _, _, b, change = self._terms(s)
-        rb, rc = np.repeat(a, 3) * turn, np.repeat(b, 3) * change
-        _, rs = self._stretch(length)
-        return 0.5 * float(rb @ rb + rc @ rc + rs @ rs) + self._gravity(s)[0]
-
-    def model(self, s: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
-        """(H, g): the Gauss-Newton Hessian and the gradient of E at s."""
-        t, length, joint, turn, a, kappa, between, b, change = self._terms(s)
-        K = len(self.c)
-        # d t_k / d s: (I - t t^T) (V_(k+1) ds_(k+1) - V_k ds_k) / l_k;  d l_k: t . (same)
-        def project(V):
-            return (V - np.einsum("ij,ij->i", t, V)[:, None] * t) / length[:, None]
-
-        rows = np.arange(3 * (K - 1))
-        seg = rows // 3
-        Jt = sp.csr_matrix((np.concatenate([-project(self.V[:-1]).ravel(), project(self.V[1:]).ravel()]),
-                            (np.concatenate([rows, rows]), np.concatenate([seg, seg + 1]))),
-                           shape=(3 * (K - 1), K))
-        index = np.arange(K - 1)
-        Jl = sp.csr_matrix((np.concatenate([-np.einsum("ij,ij->i", t, self.V[:-1]),
-                                            np.einsum("ij,ij->i", t, self.V[1:])]),
-                            (np.concatenate([index, index]), np.concatenate([index, index + 1]))),
-                           shape=(K - 1, K))
-        Jjoint = self.mean1 @ Jl  # (K - 2, K)
-        spread = sp.kron(sp.identity(K - 2), np.ones((3, 1)), format="csr")  # a joint's scalar to its 3 rows
-        Jturn = self.turn @ Jt
-        # r_b = a(joint) turn, a = sqrt(D / joint)
-        Jb = (sp.diags(np.repeat(a, 3)) @ Jturn
-              + sp.diags(turn * np.repeat(-0.5 * a / joint, 3)) @ spread @ Jjoint)
-        rb = np.repeat(a, 3) * turn
-        weight, rs = self._stretch(length)
-        Js = sp.diags(weight) @ Jl
-        H = (Jb.T @ Jb + Js.T @ Js).tocsr()
-        g = Jb.T @ rb + Js.T @ rs
-        if self.B > 0 and K > 3:
-            Jkappa = (sp.diags(np.repeat(1.0 / joint, 3)) @ Jturn
-                      - sp.diags(turn * np.repeat(1.0 / joint**2, 3)) @ spread @ Jjoint)
-            spread2 = sp.kron(sp.identity(K - 3), np.ones((3, 1)), format="csr")
-            Jc = (sp.diags(np.repeat(b, 3)) @ self.change @ Jkappa
-                  + sp.diags(change * np.repeat(-0.5 * b / between, 3)) @ spread2 @ self.mean2 @ Jjoint)
-            rc = np.repeat(b, 3) * change
-            H = H + (Jc.T @ Jc).tocsr()
-            g = g + Jc.T @ rc
-        return H.tocsr(), g + self._gravity(s)[1]
-
-
-def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
-                   stiffness: float = 0.0, free: np.ndarray | None = None) -> tuple[float, float, float]:
-    """(above, lift, sag) along the centre line (k, 3) ordered along u, resting (k,) bool: how far
-    the strip rises between two supports above the higher of them; how far a free end rises above
-    the line from its last support through the sample about h out (a cantilever under its weight
-    lies below its tangent there; a ski jump does not); and how much deeper than its stiffness
-    allows it sags below the chord between two supports a span L apart: eight times a simply
-    supported beam's 5 w L^4 / (384 D) = L^4 / (9.6 k^4 h^3) (a span that lifts off a floor sags
-    as much as a simply supported one, but it rises off the floor as x^3 and so is found
-    resting, to the tolerance, some way past where it lifts off: the span found is shorter),
-    plus 2% of h; only spans whose masses are all `free` (k,) bool (held masses are
-    clamped where the terrain put them, and a span ending at one is no beam on two supports)."""
-    rest = np.flatnonzero(resting)
-    y = moved[:, 1]
-    above = sag = 0.0
-    if rest.size > 1 and stiffness > 0 and (free is None or free.all()):
-        ends = np.flatnonzero(np.diff(rest) > 1)
-        for left, right in zip(rest[ends], rest[ends + 1], strict=True):  # the unsupported spans
-            span = float(np.linalg.norm(moved[right] - moved[left]))
-            # the chord by arc length (the masses are not evenly spaced along a bridge on rays)
-            steps = np.linalg.norm(np.diff(moved[left:right + 1], axis=0), axis=1)
-            arc = np.concatenate([[0.0], np.cumsum(steps)])
-            chord = y[left] + arc / max(float(arc[-1]), 1e-300) * (y[right] - y[left])
-            deepest = float((chord - y[left:right + 1]).max())
-            allowed = 8.0 * span**4 / (9.6 * min(stiffness, LARGEST) ** 4 * height**3) + 0.02 * height
-            sag = max(sag, deepest - allowed)
-    if rest.size > 1:
-        index = np.arange(y.size)
-        left = rest[np.searchsorted(rest, index, side="right") - 1].clip(rest[0], rest[-1])
-        right = rest[np.searchsorted(rest, index, side="left").clip(0, rest.size - 1)]
-        inner = (index > rest[0]) & (index < rest[-1])
-        top = np.maximum(y[left], y[right])
-        above = float(np.max(np.where(inner, y - top, -np.inf), initial=0.0))
-    lift = 0.0
-    for end in (rest[0], rest[-1]) if rest.size else ():
-        outward = np.arange(end - 1, -1, -1) if end == rest[0] else np.arange(end + 1, y.size)
-        if not outward.size:
-            continue
-        foot = moved[outward][:, [0, 2]] - moved[end, [0, 2]]
-        reach = np.linalg.norm(foot, axis=1)
-        beyond = np.flatnonzero(reach >= min(height, 0.5 * float(reach.max())))
-        if not beyond.size or reach[beyond[0]] <= 1e-9 * height:
-            continue
-        first = beyond[0]
-        slope = (y[outward[first]] - y[end]) / reach[first]
-        line = y[end] + slope * reach
-        lift = max(lift, float((y[outward] - line)[first:].max()))
-    return above, lift, sag
-
-
-def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray, cap: float,
-          converged: bool, height: float, stiffness: float,
-          free: np.ndarray | None = None) -> tuple[list[str], list[str], dict]:
-    """(held, failed, measures): issue 10's criteria on the relaxed centre line (K, 3).
-
-    gap (K,): each row's offset above its terrain bound along its line (inf with none); below
-    (K,): the least distance straight down from a point of the row to the terrain. A mass
-    rests where either is at most 2% of h or half its spacing (along a camera ray past a step
-    nose the gap reads the tread beyond it, so the drop straight down counts too; a beam laid
-    over a nose between two masses touches it there, and the masses beside it stand off by up to
-    a spacing times its slope). The strip must rest somewhere; between two resting masses it may
-    not rise more than that above the higher one; past the last one a free end may not rise
-    above its line out of the support."""
-    step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
-    spacing = np.concatenate([step[:1], 0.5 * (step[1:] + step[:-1]), step[-1:]]) if step.size else step
-    resting = np.minimum(gap, below) <= np.maximum(2e-2 * height, 0.5 * spacing)
-    tests = {"finite": bool(np.isfinite(s).all())}
-    tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
-    tests["rests on a support"] = bool(resting.any())
-    above, lift, sag = _row_violation(centre, resting, height, stiffness, free)
-    # to within what tells a resting mass: a support's own height is known no better
-    tests["hangs between its supports"] = above <= max(2e-2 * height, 0.5 * float(np.median(spacing)))
-    tests["free ends do not lift"] = lift <= 2e-2 * height
-    tests["sags no more than its stiffness allows"] = sag <= 0.0
-    tests["solver converged"] = converged
-    tests["stays where it was sketched"] = True  # relax_placement measures it on the final rows
-    held = [name for name, ok in tests.items() if ok]
-    finite = np.isfinite(gap)
-    measures = {"sinking": float(max(-gap[finite].min(), 0.0)) if finite.any() else 0.0,
-                "above_supports": above, "end_lift": lift, "excess_sag": sag,
-                "resting_samples": int(resting.sum())}
-    return held, [name for name, ok in tests.items() if not ok], measures
 
 
 def line_bounds(raycaster: Raycaster, points: np.ndarray, lines: np.ndarray, height: float,
@@ -395,102 +162,6 @@ def _down_distance(raycaster: Raycaster, points: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(bound), np.maximum(-bound, 0.0), np.inf)
 
 
-def upper_hull(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """(n,) the upper convex hull of the points (x, y) (x non-decreasing) evaluated at x: the
-    taut string laid over them from above."""
-    keep: list[int] = []
-    for i in range(len(x)):  # Andrew's monotone chain, upper half: O(n)
-        while len(keep) >= 2:
-            a, b = keep[-2], keep[-1]
-            if (x[b] - x[a]) * (y[i] - y[a]) - (y[b] - y[a]) * (x[i] - x[a]) >= 0:
-                keep.pop()  # b lies on or under the chord from a to i
-            else:
-                break
-        keep.append(i)
-    return np.interp(x, x[keep], y[keep])
-
-
-def taut(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray,
-         free: np.ndarray) -> np.ndarray:
-    """(K,) offsets that lay the beam over its terrain as a taut string from above: straight
-    between the points it rests on, which are the upper convex hull of the terrain in the image
-    coordinate along the sketch image_u (K,) and the inverse depth (a straight line's inverse
-    depth is affine in the image along a straight sketch; for an orthographic camera, or lines
-    that are not rays, eye None, the depth itself is). A stiff beam dropped on the terrain comes
-    to rest near it; starting from the drape, every path to the bridge passes sharper kinks.
-    Each stretch of `free` (K,) masses is laid over on its own, from the held masses on either
-    side of it (which stay where they are)."""
-    depth = (beam.c - (eye if eye is not None else 0.0)) @ view
-    rate = beam.V @ view  # depth per unit offset (< 0: the lines run toward the eye)
-    key = 1.0 / np.maximum(depth, 1e-12) if eye is not None else -depth
-    x = np.maximum.accumulate(image_u) + 1e-12 * np.arange(len(image_u))
-    hull = key.copy()
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], free.astype(np.int8), [0]])))
-    for first, end in zip(edges[::2], edges[1::2], strict=True):  # the free stretches: a few
-        a, b = max(first - 1, 0), min(end + 1, len(key))  # with the held mass on each side
-        hull[a:b] = upper_hull(x[a:b], key[a:b])
-    target = 1.0 / hull if eye is not None else -hull
-    return np.where(np.abs(rate) > 1e-9, (target - depth) / np.where(np.abs(rate) > 1e-9, rate, 1.0), 0.0)
-
-
-def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, settings: SpringSettings,
-           height: float, start: np.ndarray | None = None,
-           tick: Callable[[int], None] | None = None) -> tuple[np.ndarray, int, int, bool]:
-    """(s, iterations, rounds, converged): the beam's offsets at rest with lo <= s <= hi (K,)
-    (-inf / inf: open) and the masses outside `free` (K,) bool held at 0, from the offsets
-    start (K,) (default 0)."""
-    K = len(lo)
-    cap = max(float(beam.longest.sum()), 1e-9)
-    low = np.where(free, np.clip(lo, -cap, cap), 0.0)
-    high = np.where(free, np.clip(hi, -cap, cap), 0.0)
-    s = np.clip(np.zeros(K) if start is None else start, low, high)
-    beam.settle(s)
-    iterations = rounds = 0
-    solved = not free.any()
-    before = beam.value(s)
-    while free.any() and iterations < settings.steps and rounds < _PASSES:
-        # Gauss-Newton passes with a line search: each minimises the quadratic model under the
-        # bounds (a small ridge keeps the factor definite), then backs off
-        # along the step until the energy falls. A damped (Levenberg-Marquardt) step would not
-        # do: a beam's softest mode, its sag, lies many orders below the diagonal, so any damping
-        # scaled to the diagonal stops it dead.
-        rounds += 1
-        H, g = beam.model(s)
-        # the ridge resists moving a mass by h with 1e-4 of its share of the weight; where the
-        # factor still fails (a nearly singular model), a thousand times more, twice at most
-        ridge = 1e-4 * beam.weight / (K * height**2)
-        for _ in range(3):
-            moved, used, ok = box_minimum(H + ridge * sp.identity(K, format="csr"),
-                                          g - H @ s - ridge * s, low, high, s,
-                                          min(_PER_SOLVE, settings.steps - iterations), 1e-7 * height)
-            iterations += used
-            if tick:
-                tick(used)
-            if ok or iterations >= settings.steps:
-                break
-            ridge *= 1e3
-        if not ok:
-            break
-        step = moved - s
-        predicted = -float(step @ (H @ (0.5 * step)) + g @ step)
-        # nothing left to gain: less than lifting the whole weight by 1e-6 h would give
-        if predicted <= 1e-6 * height * beam.weight or float(np.abs(step).max()) <= 1e-6 * height:
-            solved = True
-            break
-        alpha = 1.0
-        while alpha >= 1e-4:  # the step stays inside the box for any alpha in (0, 1]
-            after = beam.value(s + alpha * step)
-            if after <= before - 1e-4 * alpha * predicted:
-                break
-            alpha *= 0.5
-        if alpha < 1e-4:
-            break
-        s = s + alpha * step
-        beam.lag(s)
-        before = beam.value(s)
-    return s, iterations, rounds, solved
-
-
 def _carry(rows: np.ndarray, kept: np.ndarray, shift: np.ndarray, height: float) -> np.ndarray:
     """(K, J, 3) every row moved: the kept rows (K,) bool by shift (k, 3), the others (which
     left the beam, hidden from the camera) with their neighbours: where those barely moved, by
@@ -514,6 +185,23 @@ def _carry(rows: np.ndarray, kept: np.ndarray, shift: np.ndarray, height: float)
         w = (np.clip(lifted / (0.5 * height), 0.0, 1.0) * inner)[:, None]
         move[others] = (1.0 - w) * follow + w * (chord - centre[others])
     return rows + move[:, None, :]
+
+
+def _settle_from(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray,
+                 settings: SpringSettings, height: float, image_u: np.ndarray, kept: np.ndarray,
+                 eye: np.ndarray | None, view: np.ndarray, warm: dict | None,
+                 tick: Callable[[int], None] | None) -> tuple[np.ndarray, int, int, bool]:
+    """settle() from the taut string, or in an animation from the previous frame's rest curve,
+    met along this frame's rays at the same place of the sketch, where that is the lower energy
+    of the two starts, so that a frame follows from the one before (warm start)."""
+    start = taut(beam, image_u[kept], eye, view, free)
+    if warm is not None and warm.get("rest") is not None:
+        where, rest = warm["image_u"], warm["rest"]
+        target = np.stack([np.interp(image_u[kept], where, rest[:, k]) for k in range(3)], axis=1)
+        previous = np.clip(np.einsum("ij,ij->i", target - beam.c, beam.V), lo, hi)
+        if beam.value(previous) <= beam.value(start):
+            start = previous
+    return settle(beam, lo, hi, free, settings.steps, height, start, tick)
 
 
 def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Raycaster,
@@ -549,20 +237,18 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
         free[:] = False
     centre, V = rows[kept, J // 2], lines[kept]
     beam = Beam(centre, V, *coefficients(settings.stiffness, settings.bending, height), height)
-    start = taut(beam, image_u[kept], eye, view, free)
     here = image_u[kept]
-    if warm is not None and warm.get("rest") is not None:
-        # a warm start (animation): the previous frame's rest curve, met along this frame's rays
-        # at the same place of the sketch, where it is the lower energy of the two starts, so
-        # that a frame follows from the one before
-        where, rest = warm["image_u"], warm["rest"]
-        target = np.stack([np.interp(here, where, rest[:, k]) for k in range(3)], axis=1)
-        previous = np.clip(np.einsum("ij,ij->i", target - centre, V), lo, hi)
-        if beam.value(previous) <= beam.value(start):
-            start = previous
-    s, iterations, rounds, solved = settle(beam, lo, hi, free, settings, height, start, tick)
+    same = b"".join(np.ascontiguousarray(a).tobytes() for a in (centre, V, lo, hi, free))
+    if warm is not None and warm.get("same") == same:
+        # the same beam as the previous frame's (only the span moved): the same rest state,
+        # so the model slides along one surface
+        s, iterations, rounds, solved = warm["s"], 0, 0, warm["solved"]
+    else:
+        s, iterations, rounds, solved = _settle_from(beam, lo, hi, free, settings, height, image_u,
+                                                     kept, eye, view, warm, tick)
     if warm is not None:
-        warm.update(image_u=np.maximum.accumulate(here), rest=beam.points(s))
+        warm.update(image_u=np.maximum.accumulate(here), rest=beam.points(s), same=same, s=s,
+                    solved=solved)
     cap = max(float(beam.longest.sum()), 1e-9)
     moved = _carry(rows, kept, s[:, None] * V, height)
     gap = np.minimum(np.where(np.isfinite(lo), s - lo, np.inf), np.where(np.isfinite(hi), hi - s, np.inf))
@@ -638,16 +324,6 @@ def _lines(rows: np.ndarray, sketch_u: np.ndarray, sketch, camera: Camera, rayca
                      origins + along_ray[:, None] * directions)
     near = hits.hit & (np.linalg.norm(start - centre, axis=1) <= height)
     return np.where(near[:, None], start, origins + along_ray[:, None] * directions), -directions
-
-
-def _frame(centre: np.ndarray, across: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(T, B, N) (K, 3): unit tangent of the centre line, the across direction made normal to it,
-    and N = T x B."""
-    T = np.gradient(centre, axis=0)
-    T /= np.maximum(np.linalg.norm(T, axis=1, keepdims=True), 1e-300)
-    B = across - np.einsum("ij,ij->i", across, T)[:, None] * T
-    B /= np.maximum(np.linalg.norm(B, axis=1, keepdims=True), 1e-300)
-    return T, B, np.cross(T, B)
 
 
 def _along(arc: np.ndarray, target: np.ndarray, values: np.ndarray) -> np.ndarray:

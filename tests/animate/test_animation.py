@@ -107,7 +107,7 @@ def test_held_frames_share_one_computation_and_file(tmp_path, monkeypatch):
 
     calls = []
     real = stage.place_one
-    monkeypatch.setattr(stage, "place_one", lambda *a: calls.append(a[2].name) or real(*a))
+    monkeypatch.setattr(stage, "place_one", lambda *a, **kw: calls.append(a[2].name) or real(*a, **kw))
     path = _write(tmp_path, "hold", "animate { frames 4 }", "span 0.02 0.5 at 0, 0.3 0.8 at 1")
     compile_scene(load_scene(path), tmp_path / "out", path.name)
     assert sorted(calls) == ["mat_along_flat", "snake_along_climb", "snake_along_climb"]

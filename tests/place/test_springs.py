@@ -13,8 +13,8 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
-from scenec.place import springs
-from scenec.place.springs import Beam, _row_violation, coefficients, settle, upper_hull
+from scenec.place.springs_beam import Beam, coefficients, settle, upper_hull
+from scenec.place.springs_check import _row_violation
 from scenec.place.springs_solve import box_minimum, interior_minimum
 from tests.place.test_placement import _compile
 
@@ -154,8 +154,7 @@ def test_simply_supported_beam_sags_as_euler_bernoulli():
     beam = Beam(_line(K, L), _vertical(K), D, 0.0, h)
     lo = np.full(K, -np.inf)
     lo[[0, -1]] = 0.0
-    s, _, _, ok = settle(beam, lo, np.full(K, np.inf), np.ones(K, bool),
-                         springs.SpringSettings(stiffness=k), h)
+    s, _, _, ok = settle(beam, lo, np.full(K, np.inf), np.ones(K, bool), 3000, h)
     assert ok
     assert -s[K // 2] == pytest.approx(5 * L**4 / (384 * D), rel=2e-3)
 
@@ -170,8 +169,7 @@ def test_stiffness_k_means_a_free_end_k_h_long_droops_by_h_in_the_small_deflecti
     c = _line(K, 2 * reach) - [reach, 0.0, 0.0]  # the table under x < 0
     free = c[:, 0] > 0
     beam = Beam(c, _vertical(K), D, 0.0, h)
-    s, _, _, ok = settle(beam, np.where(free, -np.inf, 0.0), np.full(K, np.inf), free,
-                         springs.SpringSettings(stiffness=k), h)
+    s, _, _, ok = settle(beam, np.where(free, -np.inf, 0.0), np.full(K, np.inf), free, 3000, h)
     assert ok
     assert -s[-1] == pytest.approx(h / 256, rel=3e-2)
 

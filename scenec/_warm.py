@@ -3,8 +3,8 @@
 Numba's `cache=True` keeps compiled code in `__pycache__` beside each module (it does not look at
 PYTHONDONTWRITEBYTECODE), so one run here makes every later process load the kernels instead of
 compiling them (tens of seconds on a busy two-core machine). The warm-up compiles a tiny scene
-that reaches every kernel: ray casting, the trivariate kernel with and without the Jacobian, and
-both refinement rules.
+that reaches every kernel: ray casting, the trivariate kernel with and without the Jacobian, both
+refinement rules, and a plain OBJ model's reader, weld and crease normals.
 """
 
 from __future__ import annotations
@@ -26,6 +26,13 @@ path right { fractions <0.5, 0.54> <0.8, 0.54> }
 place car along left  { lattice 8 4 2  refine { tolerance 0.05  method midpoint } }
 place car along right { lattice 8 4 2  refine { tolerance 0.05  method maxerror } }
 place snake along right { }
+model cube { mesh "cube.obj" }
+place cube along left { lattice 8 4 2 }
+"""
+# a plain OBJ model: its reader, weld and crease normals are compiled kernels too
+CUBE = """\
+v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1
+f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8
 """
 
 
@@ -37,6 +44,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "warm.place"
         path.write_text(SCENE)
+        (Path(tmp) / "cube.obj").write_text(CUBE)
         compile_scene(load_scene(path), Path(tmp) / "out", str(path))
     print(f"scenec: numba kernels compiled and cached in {time.perf_counter() - start:.1f} s")
 

@@ -253,8 +253,14 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
     moved = _carry(rows, kept, s[:, None] * V, height)
     gap = np.minimum(np.where(np.isfinite(lo), s - lo, np.inf), np.where(np.isfinite(hi), hi - s, np.inf))
     below = _down_distance(raycaster, moved[kept].reshape(-1, 3)).reshape(-1, J).min(axis=1)
+    # the sag is read against the chord, which is the beam's straight line only where its lines
+    # are one plane (a straight sketch); along a curved sketch "straight" follows the curve
+    normal = np.cross(V[:-2], V[2:])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    middle = normal[len(normal) // 2] if len(normal) else np.zeros(3)
+    planar = bool((np.abs(normal @ middle) > np.cos(np.radians(2.0))).all())
     held, failed, measures = check(moved[kept, J // 2], gap, below, s, cap, solved, height,
-                                   settings.stiffness, free)
+                                   settings.stiffness if planar else 0.0, free)
     report = {"iterations": iterations, "rounds": rounds, "converged": not failed,
               "moved": int((np.abs(s) > 1e-6 * height).sum()), "masses": int(kept.sum()),
               "largest_move": float(np.abs(s).max(initial=0.0)),

@@ -9,7 +9,8 @@ from .springs_beam import LARGEST
 
 
 def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
-                   stiffness: float = 0.0, free: np.ndarray | None = None) -> tuple[float, float, float]:
+                   stiffness: float = 0.0, free: np.ndarray | None = None,
+                   tolerance: np.ndarray | None = None) -> tuple[float, float, float]:
     """(above, lift, sag) along the centre line (k, 3) ordered along u, resting (k,) bool: how far
     the strip rises between two supports above the higher of them; how far a free end rises above
     the line from its last support through the sample about h out (a cantilever under its weight
@@ -18,8 +19,12 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
     supported beam's 5 w L^4 / (384 D) = L^4 / (9.6 k^4 h^3) (a span that lifts off a floor sags
     as much as a simply supported one, but it rises off the floor as x^3 and so is found
     resting, to the tolerance, some way past where it lifts off: the span found is shorter),
-    plus 2% of h; only spans whose masses are all `free` (k,) bool (held masses are
-    clamped where the terrain put them, and a span ending at one is no beam on two supports)."""
+    plus the resting tolerance at its supports (`tolerance` (k,), at least 2% of h: a support's
+    own height is known no better); only where every mass is `free` (k,) bool (with the paper's
+    neighbourhood the held masses clamp the beam where the terrain put them, and what lies
+    between two clamps is no beam on two supports). stiffness 0 checks no sag (relax passes 0
+    where the lines are not one plane: along a curved sketch the stiff beam follows the curve,
+    and the chord is no longer its straight line)."""
     rest = np.flatnonzero(resting)
     y = moved[:, 1]
     above = sag = 0.0
@@ -32,7 +37,8 @@ def _row_violation(moved: np.ndarray, resting: np.ndarray, height: float,
             arc = np.concatenate([[0.0], np.cumsum(steps)])
             chord = y[left] + arc / max(float(arc[-1]), 1e-300) * (y[right] - y[left])
             deepest = float((chord - y[left:right + 1]).max())
-            allowed = 8.0 * span**4 / (9.6 * min(stiffness, LARGEST) ** 4 * height**3) + 0.02 * height
+            slack = 0.02 * height if tolerance is None else max(tolerance[left], tolerance[right])
+            allowed = 8.0 * span**4 / (9.6 * min(stiffness, LARGEST) ** 4 * height**3) + slack
             sag = max(sag, deepest - allowed)
     if rest.size > 1:
         index = np.arange(y.size)
@@ -70,14 +76,16 @@ def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray,
     over a nose between two masses touches it there, and the masses beside it stand off by up to
     a spacing times its slope). The strip must rest somewhere; between two resting masses it may
     not rise more than that above the higher one; past the last one a free end may not rise
-    above its line out of the support."""
+    above its line out of the support; over an unsupported span it may not sag more than its
+    stiffness allows."""
     step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
     spacing = np.concatenate([step[:1], 0.5 * (step[1:] + step[:-1]), step[-1:]]) if step.size else step
-    resting = np.minimum(gap, below) <= np.maximum(2e-2 * height, 0.5 * spacing)
+    tolerance = np.maximum(2e-2 * height, 0.5 * spacing)
+    resting = np.minimum(gap, below) <= tolerance
     tests = {"finite": bool(np.isfinite(s).all())}
     tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
     tests["rests on a support"] = bool(resting.any())
-    above, lift, sag = _row_violation(centre, resting, height, stiffness, free)
+    above, lift, sag = _row_violation(centre, resting, height, stiffness, free, tolerance)
     # to within what tells a resting mass: a support's own height is known no better
     tests["hangs between its supports"] = above <= max(2e-2 * height, 0.5 * float(np.median(spacing)))
     tests["free ends do not lift"] = lift <= 2e-2 * height

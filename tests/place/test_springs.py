@@ -266,6 +266,41 @@ def test_an_end_past_a_table_edge_sticks_out_when_stiff_and_goes_down_when_soft(
     assert tips[20] >= 1.0 - 0.05 and tips[8] < tips[20] - 0.02, tips
 
 
+STAIRS_UP = (
+    "image { width 160 height 120 }\n"
+    "camera { location <-3.6, 3.6, -4.2>  look_at <1.0, 0.5, 0.4>  angle 55 }\n"
+    "light { location <-10, 14, -8> }\nsolid floor { plane { size 80 } }\n"
+    "solid stairs { stairs { steps 4  width 3.6  depth 0.5  rise 0.3 } }\n"
+    f"model tube {{ mesh \"{TUBE}\" scale 0.5 }}\n"
+    "path up { fractions <0.274, 0.786> <0.464, 0.604> <0.515, 0.520> <0.564, 0.442> <0.610, 0.367> }\n")
+
+
+def _belly_curvature(placed) -> float:
+    """The largest curvature of the tube's bottom line (v = 1/2, w = 0) along u: turn of the unit
+    tangent per length between its vertices."""
+    v, uvw = placed.mesh.vertices, placed.uvw
+    line = (np.abs(uvw[:, 1] - 0.5) < 0.02) & (uvw[:, 2] < 0.02)
+    points = v[line][np.argsort(uvw[line, 0])]
+    d = np.diff(points, axis=0)
+    length = np.linalg.norm(d, axis=1)
+    t, length = d[length > 1e-6] / length[length > 1e-6, None], length[length > 1e-6]
+    return float((np.linalg.norm(np.diff(t, axis=0), axis=1) / (0.5 * (length[1:] + length[:-1]))).max())
+
+
+def test_no_dents_at_step_noses_with_bending(tmp_path):
+    """Issue 10's fourth case: the tube (radius 0.1 here) up the stairs. Unrelaxed, its belly
+    bends sharply round every nose (curvature over 40 per unit); with bending 2 its curvature
+    stays under 1 / (bending h), soft or stiff."""
+    unrelaxed = _compile(STAIRS_UP + "place tube along up { span 0 1 }\n", tmp_path / "none")
+    assert _belly_curvature(unrelaxed.placed[0]) > 40
+    for k in (5, 50):
+        keys = f"springs {{ stiffness {k} bending 2 }}"
+        result = _compile(STAIRS_UP + f"place tube along up {{ span 0 1  {keys} }}\n", tmp_path / str(k))
+        placed = result.placed[0]
+        assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
+        assert _belly_curvature(placed) < 1.0 / (2 * placed.report["height"])
+
+
 def _profile(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack([x, y, np.zeros_like(x)], axis=1)
 

@@ -102,7 +102,7 @@ def measure(result, terrain: str) -> dict:
     section = report.get("cross_section") or {}
     return {"converged": spring.get("converged"), "failed": spring.get("failed", []),
             "belly": belly, "support": TERRAINS[terrain][1],
-            "rest": 100 * report["contact"]["skin"]["rest_median"] / report["height"],
+            "rest": 100 * (report["contact"]["skin"]["rest_median"] or np.nan) / report["height"],
             "xsec": 100 * section.get("mean", np.nan), "xsecmax": 100 * section.get("max", np.nan),
             "length": 100 * (length / model_length - 1), "seconds": report["seconds"].get("springs", 0.0)}
 

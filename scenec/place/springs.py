@@ -251,7 +251,9 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
                     solved=solved)
     cap = max(float(beam.longest.sum()), 1e-9)
     moved = _carry(rows, kept, s[:, None] * V, height)
-    gap = np.minimum(np.where(np.isfinite(lo), s - lo, np.inf), np.where(np.isfinite(hi), hi - s, np.inf))
+    # a support is terrain under a mass along its line (a face above it, toward the eye, holds
+    # nothing up)
+    gap = np.where(np.isfinite(lo), s - lo, np.inf)
     below = _down_distance(raycaster, moved[kept].reshape(-1, 3)).reshape(-1, J).min(axis=1)
     # the sag is read against the chord, which is the beam's straight line only where its lines
     # are one plane (a straight sketch); along a curved sketch "straight" follows the curve

@@ -84,7 +84,9 @@ def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray,
     resting = np.minimum(gap, below) <= tolerance
     tests = {"finite": bool(np.isfinite(s).all())}
     tests["stays near the terrain"] = tests["finite"] and bool((np.abs(s) < cap * (1 - 1e-9)).all())
-    tests["rests on a support"] = bool(resting.any())
+    # and something holds it up: a mass on the terrain straight below it (along a camera ray a
+    # mass may meet the floor far behind a silhouette while the strip hangs in the air)
+    tests["rests on a support"] = bool((below <= tolerance).any())
     above, lift, sag = _row_violation(centre, resting, height, stiffness, free, tolerance)
     # to within what tells a resting mass: a support's own height is known no better
     tests["hangs between its supports"] = above <= max(2e-2 * height, 0.5 * float(np.median(spacing)))

@@ -19,7 +19,7 @@ from ..lang.errors import Collector, Diagnostic, SceneError
 from ..progress import NULL, Progress, as_progress
 from ..raycast import Raycaster
 from ..spline.trivariate import Trivariate
-from .checks import cross_section, extrude_shear, skin_contact
+from .checks import Finding, cross_section, extrude_shear, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points
 from .contact import ContactGrid, MissError, drape
 from .deform import deform_with_jacobian, model_to_uvw
@@ -329,6 +329,14 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
                                        2.0 * grid.half_width / max(extent[2], 1e-12), camera,
                                        result.mesh.vertices, result.jacobian)
     findings += [distorted] if distorted else []
+    nowhere = skin["bottom_samples"] and skin["bottom_unsupported"] == skin["bottom_samples"]
+    if nowhere and median_gap > height:
+        # no part of the bottom near the terrain, and the volume's bottom a height or more above
+        # it in the median: the model hangs in the air (springs holding it up over a silhouette)
+        findings.append(Finding(f"the model rests nowhere: its bottom is {median_gap:.3g} above the "
+                                f"terrain in the median ({median_gap / height:.1f} times its height)",
+                                "sketch the path over the terrain, or lower `stiffness` if springs "
+                                "hold it up", span[0], span[1], None))
     shear = None
     if s.volume == "extrude":
         shear, sheared = extrude_shear(volume, grid.u, grid.normals, span, camera)

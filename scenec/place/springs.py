@@ -233,8 +233,10 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
         # no stiffness: the strip follows the terrain, which the unrelaxed surface already does
         # (with the weight alone the problem is a linear program whose free masses run to the caps)
         free[:] = False
-    if kept.sum() < 4:
-        free[:] = False
+    if kept.sum() < 4:  # the camera sees almost none of the strip: nothing to relax
+        return rows, {"iterations": 0, "rounds": 0, "converged": True, "moved": 0,
+                      "masses": int(kept.sum()), "largest_move": 0.0, "followers": int(K - kept.sum()),
+                      "held": [], "failed": [], "resting_samples": int(kept.sum())}
     centre, V = rows[kept, J // 2], lines[kept]
     beam = Beam(centre, V, *coefficients(settings.stiffness, settings.bending, height), height)
     here = image_u[kept]

@@ -11,7 +11,6 @@ curve z = f(X) of the path coordinate that the body slides along (each point fol
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ellipe, ellipeinc
 
 from . import ops
 from .mesh import Mesh
@@ -54,6 +53,8 @@ def _track_arc(theta: np.ndarray, a: float, k: float) -> np.ndarray:
     """Arc length along z = A sin(theta), theta = k X + phi, from theta = 0 to `theta`, as
     sqrt(1 + a^2) / k * E(theta | m), m = a^2 / (1 + a^2), a = A k (the incomplete elliptic
     integral of the second kind, scipy.special.ellipeinc)."""
+    from scipy.special import ellipeinc  # here: only snakes with a gait pay for its import
+
     m = a * a / (1.0 + a * a)
     return np.sqrt(1.0 + a * a) / k * ellipeinc(theta, m)
 
@@ -61,6 +62,8 @@ def _track_arc(theta: np.ndarray, a: float, k: float) -> np.ndarray:
 def mean_stretch(wavelength: float, amplitude: float) -> float:
     """c = track length per unit of path for z = A sin(2 pi X / wavelength): (2/pi) sqrt(1 + a^2)
     E(m), the complete elliptic integral (a quarter period of the integrand is E(m) / k)."""
+    from scipy.special import ellipe
+
     k = 2.0 * np.pi / wavelength
     a = amplitude * k
     return float(2.0 / np.pi * np.sqrt(1.0 + a * a) * ellipe(a * a / (1.0 + a * a)))

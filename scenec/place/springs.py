@@ -217,17 +217,15 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
     line a row's centre must be clear of the terrain to be a mass of the beam (to the eye, for
     camera rays: the paper's masses are what the camera sees); the others follow (_carry)."""
     K, J, _ = rows.shape
-    lo, hi, blocked = line_bounds(raycaster, rows.reshape(-1, 3), np.repeat(lines, J, axis=0), height,
-                                  np.repeat(np.broadcast_to(reach, (K,)), J))
-    lo, hi, blocked = lo.reshape(K, J), hi.reshape(K, J), blocked.reshape(K, J)
+    # the bounds of each row's centre along its line (a row's edges may lie in a cavity the camera
+    # does not see into, where "out of the terrain" along the centre's line means nothing; the
+    # clearance stage after the springs lifts the surface out of the terrain across the strip)
+    lo, hi, blocked = line_bounds(raycaster, rows[:, J // 2], lines, height, np.broadcast_to(reach, (K,)))
     # the masses are what the camera sees along the sketch: a row whose centre is hidden, or seen
     # at the same place of the sketch as the row before (a stretch the contact stage bridged
     # behind an edge, where the sketch parameter stands still), follows the others
-    kept = ~blocked[:, J // 2] & np.concatenate([[True], np.diff(image_u) > 1e-9])
-    # the centre's bounds (a row's edges may lie in a cavity the camera does not see into, where
-    # "out of the terrain" along the centre's line means nothing; the clearance stage after the
-    # springs lifts the surface out of the terrain across the strip)
-    lo, hi = lo[kept, J // 2], hi[kept, J // 2]
+    kept = ~blocked & np.concatenate([[True], np.diff(image_u) > 1e-9])
+    lo, hi = lo[kept], hi[kept]
     free = free[kept].copy()
     if settings.stiffness <= 0 and settings.bending <= 0:
         # no stiffness: the strip follows the terrain, which the unrelaxed surface already does

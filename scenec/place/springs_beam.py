@@ -84,8 +84,10 @@ class Beam:
         weak = np.linalg.norm(n, axis=1) < 1e-9  # parallel lines: the plane holds the chord
         n[weak] = np.cross(V[1:-1][weak], c[2:][weak] - c[:-2][weak])
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-        across = sp.block_diag([np.eye(3) - np.outer(e, e) for e in n], format="csr") if K > 2 else \
-            sp.csr_matrix((0, 0))
+        blocks = np.eye(3) - n[:, :, None] * n[:, None, :]  # (K - 2, 3, 3): I - n n^T per joint
+        rows = np.repeat(np.arange(3 * len(n)), 3)
+        cols = (3 * np.arange(len(n))[:, None, None] + np.zeros((1, 3, 1), int) + np.arange(3)).ravel()
+        across = sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(3 * len(n), 3 * len(n)))
         self.turn = (across @ sp.kron(diff1, three, format="csr")).tocsr()
         self.change = sp.kron(diff2, three, format="csr")
         self.mean1 = abs(diff1) * 0.5  # segment lengths -> joint lengths

@@ -6,6 +6,11 @@ this machine is shared and absolute times are noisy.
     .venv/bin/python bench/springs.py            # scale rows and the sweep (15-25 minutes)
     .venv/bin/python bench/springs.py --scale    # scale rows only
     .venv/bin/python bench/springs.py --quick    # elevation 35 only, stiffness 0/20/1000, bending 0/2
+    .venv/bin/python bench/springs.py --render DIR   # + each terrain's sweep corners tiled in DIR
+
+Each cell's verdict (last column) holds it to issue 10's targets: relaxed (or stiffness and
+bending 0), resting within 2% of h, cross-section within 3% mean / 10% max, length within 5%, and
+on the gap a belly at the blocks' height (>= 95%) at the stiffest setting.
 """
 
 from __future__ import annotations
@@ -107,36 +112,70 @@ def measure(result, terrain: str) -> dict:
             "length": 100 * (length / model_length - 1), "seconds": report["seconds"].get("springs", 0.0)}
 
 
+def verdict(m: dict, k: float, kb: float, stiffest: bool, terrain: str) -> str:
+    """The cell against issue 10's targets: `ok`, or the targets it misses."""
+    misses = []
+    if m["failed"] and (k > 0 or kb > 0):
+        misses.append("fell back")
+    if not m["rest"] <= 2.0:
+        misses.append("rest")
+    if not (m["xsec"] <= 3.0 and m["xsecmax"] <= 10.0):
+        misses.append("xsec")
+    if not abs(m["length"]) <= 5.0:
+        misses.append("len")
+    if terrain == "gap" and stiffest and not m["belly"] >= 0.95 * m["support"]:
+        misses.append("belly")
+    return ",".join(misses) or "ok"
+
+
 def sweep(tmp: Path, elevations=(15, 35, 60), stiffnesses=(0, 5, 20, 100, 1000),
-          bendings=(0, 2, 8), terrains=tuple(TERRAINS)) -> list[tuple]:
-    """Every cell of terrain x elevation x stiffness x bending, one line each."""
+          bendings=(0, 2, 8), terrains=tuple(TERRAINS), render: Path | None = None) -> list[tuple]:
+    """Every cell of terrain x elevation x stiffness x bending, one line each; with `render`, the
+    corners (lowest and highest elevation, stiffness and bending) of each terrain rendered and
+    tiled into render/TERRAIN.png (quality.contact_sheets; the .txt beside it names the tiles)."""
     print(f"\n{'terrain':>7} {'elev':>4} {'stiff':>6} {'bend':>5} {'belly':>6} {'suppt':>5} "
-          f"{'rest%h':>6} {'xsec%':>5} {'xmax%':>5} {'len%':>5} {'secs':>5} failed")
-    rows = []
+          f"{'rest%h':>6} {'xsec%':>5} {'xmax%':>5} {'len%':>5} {'secs':>5} {'verdict':<12} failed")
+    rows, corners = [], []
+    ends = ({min(elevations), max(elevations)}, {min(stiffnesses), max(stiffnesses)},
+            {min(bendings), max(bendings)})
     for terrain in terrains:
         for elevation in elevations:
             for k in stiffnesses:
                 for kb in bendings:
                     keys = f"springs {{ stiffness {k} bending {kb} }}"
                     where = tmp / f"{terrain}{elevation}_{k}_{kb}"
-                    m = measure(_compile(_scene_text(terrain, elevation, keys), where), terrain)
+                    result = _compile(_scene_text(terrain, elevation, keys), where)
+                    m = measure(result, terrain)
+                    m["verdict"] = verdict(m, k, kb, k == max(stiffnesses), terrain)
                     rows.append((terrain, elevation, k, kb, m))
+                    if all(x in e for x, e in zip((elevation, k, kb), ends, strict=True)):
+                        corners.append((f"{terrain}/e{elevation}/k{k}/b{kb}", {"pov": str(result.pov)}))
                     print(f"{terrain:>7} {elevation:>4} {k:>6g} {kb:>5g} {m['belly']:>6.3f} "
                           f"{m['support']:>5.2f} "
                           f"{m['rest']:>6.2f} {m['xsec']:>5.1f} {m['xsecmax']:>5.1f} {m['length']:>+5.1f} "
-                          f"{m['seconds']:>5.2f} {', '.join(m['failed']) or '-'}", flush=True)
+                          f"{m['seconds']:>5.2f} {m['verdict']:<12} {', '.join(m['failed']) or '-'}",
+                          flush=True)
+    ok = sum(r[4]["verdict"] == "ok" for r in rows)
+    fell = sum("fell back" in r[4]["verdict"] for r in rows)
+    print(f"\n{ok} of {len(rows)} cells meet every target; {fell} fell back to the unrelaxed surface")
+    if render is not None:
+        from quality import contact_sheets
+
+        for sheet in contact_sheets(corners, render):
+            print(f"corners: {sheet}")
     return rows
 
 
 def main() -> None:
     with tempfile.TemporaryDirectory() as name:
         tmp = Path(name)
+        render = Path(sys.argv[sys.argv.index("--render") + 1]) if "--render" in sys.argv else None
         if "--quick" in sys.argv:
-            sweep(tmp, elevations=(35,), stiffnesses=(0, 20, 1000), bendings=(0, 2))
+            sweep(tmp, elevations=(35,), stiffnesses=(0, 20, 1000), bendings=(0, 2), render=render)
             return
         scale(tmp)
         if "--scale" not in sys.argv:
-            sweep(tmp)
+            sweep(tmp, render=render)
 
 
 if __name__ == "__main__":

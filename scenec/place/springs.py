@@ -66,7 +66,7 @@ from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
 from ..spline.fit import surface_grid_params
 from ..spline.knots import greville
-from .springs_beam import Beam, coefficients, settle, taut
+from .springs_beam import Beam, coefficients, rigid, settle, taut
 from .springs_check import check
 from .surface import fit_contact_surface
 
@@ -189,19 +189,37 @@ def _carry(rows: np.ndarray, kept: np.ndarray, shift: np.ndarray, height: float)
 
 def _settle_from(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray,
                  settings: SpringSettings, height: float, image_u: np.ndarray, kept: np.ndarray,
-                 eye: np.ndarray | None, view: np.ndarray, warm: dict | None,
+                 eye: np.ndarray | None, view: np.ndarray, warm: dict | None, planar: bool,
                  tick: Callable[[int], None] | None) -> tuple[np.ndarray, int, int, bool]:
-    """settle() from the taut string, or in an animation from the previous frame's rest curve,
-    met along this frame's rays at the same place of the sketch, where that is the lower energy
-    of the two starts, so that a frame follows from the one before (warm start)."""
+    """settle() from the lowest in energy of: the taut string; along a straight sketch (planar
+    lines), the rigid plank at rest (a stiff beam's start); in an animation, the previous frame's
+    rest curve met along this frame's rays at the same place of the sketch, so that a frame
+    follows from the one before (warm start). From the taut string a stiff beam is stiffened by
+    continuation (settle)."""
     start = taut(beam, image_u[kept], eye, view, free)
+    stiffen = True
+    # a plank: along a straight sketch, the rigid beam's rest state, where that is lower
+    plank = rigid(beam, image_u[kept], eye, view, lo, hi) if planar and free.all() else None
+    if plank is not None and beam.value(plank) < beam.value(start):
+        start, stiffen = plank, False
     if warm is not None and warm.get("rest") is not None:
         where, rest = warm["image_u"], warm["rest"]
         target = np.stack([np.interp(image_u[kept], where, rest[:, k]) for k in range(3)], axis=1)
         previous = np.clip(np.einsum("ij,ij->i", target - beam.c, beam.V), lo, hi)
         if beam.value(previous) <= beam.value(start):
-            start = previous
-    return settle(beam, lo, hi, free, settings.steps, height, start, tick)
+            start, stiffen = previous, False
+    return settle(beam, lo, hi, free, settings.steps, height, start, tick, stiffen)
+
+
+def _spaced(x: np.ndarray, fraction: float) -> np.ndarray:
+    """(K,) bool: the first of the samples x (K,) non-decreasing in each stretch `fraction` of
+    their mean spacing long, and the last sample."""
+    width = fraction * max(float(x[-1] - x[0]), 1e-300) / max(len(x) - 1, 1)
+    _, first = np.unique(np.floor((x - x[0]) / width), return_index=True)
+    keep = np.zeros(len(x), dtype=bool)
+    keep[first] = True
+    keep[-1] = True
+    return keep
 
 
 def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Raycaster,
@@ -222,9 +240,11 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
     # clearance stage after the springs lifts the surface out of the terrain across the strip)
     lo, hi, blocked = line_bounds(raycaster, rows[:, J // 2], lines, height, np.broadcast_to(reach, (K,)))
     # the masses are what the camera sees along the sketch: a row whose centre is hidden, or seen
-    # at the same place of the sketch as the row before (a stretch the contact stage bridged
-    # behind an edge, where the sketch parameter stands still), follows the others
-    kept = ~blocked & np.concatenate([[True], np.diff(image_u) > 1e-9])
+    # within a quarter of the rows' mean spacing along the sketch from the one before (a stretch
+    # the contact stage bridged behind an edge, or a riser seen edge on, where the sketch
+    # parameter stands nearly still), follows the others (masses crowded on nearly one ray make
+    # segments a thousand times shorter than the rest, whose stiffness swamps the factors)
+    kept = ~blocked & _spaced(image_u, 0.25)
     lo, hi = lo[kept], hi[kept]
     free = free[kept].copy()
     if settings.stiffness <= 0 and settings.bending <= 0:
@@ -236,7 +256,13 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
                       "masses": int(kept.sum()), "largest_move": 0.0, "followers": int(K - kept.sum()),
                       "held": [], "failed": [], "resting_samples": int(kept.sum())}
     centre, V = rows[kept, J // 2], lines[kept]
-    beam = Beam(centre, V, *coefficients(settings.stiffness, settings.bending, height), height)
+    length = float(np.linalg.norm(np.diff(centre, axis=0), axis=1).sum())  # on the terrain
+    beam = Beam(centre, V, *coefficients(settings.stiffness, settings.bending, height, length), height)
+    # the lines are one plane (a straight sketch): a straight beam is then a line in it
+    normal = np.cross(V[:-2], V[2:])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    middle = normal[len(normal) // 2] if len(normal) else np.zeros(3)
+    planar = bool((np.abs(normal @ middle) > np.cos(np.radians(2.0))).all())
     here = image_u[kept]
     same = b"".join(np.ascontiguousarray(a).tobytes() for a in (centre, V, lo, hi, free))
     if warm is not None and warm.get("same") == same:
@@ -245,7 +271,7 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
         s, iterations, rounds, solved = warm["s"], 0, 0, warm["solved"]
     else:
         s, iterations, rounds, solved = _settle_from(beam, lo, hi, free, settings, height, image_u,
-                                                     kept, eye, view, warm, tick)
+                                                     kept, eye, view, warm, planar, tick)
     if warm is not None:
         warm.update(image_u=np.maximum.accumulate(here), rest=beam.points(s), same=same, s=s,
                     solved=solved)
@@ -257,10 +283,6 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
     below = _down_distance(raycaster, moved[kept].reshape(-1, 3)).reshape(-1, J).min(axis=1)
     # the sag is read against the chord, which is the beam's straight line only where its lines
     # are one plane (a straight sketch); along a curved sketch "straight" follows the curve
-    normal = np.cross(V[:-2], V[2:])
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-    middle = normal[len(normal) // 2] if len(normal) else np.zeros(3)
-    planar = bool((np.abs(normal @ middle) > np.cos(np.radians(2.0))).all())
     held, failed, measures = check(moved[kept, J // 2], gap, below, s, cap, solved, height,
                                    settings.stiffness if planar else 0.0, free)
     report = {"iterations": iterations, "rounds": rounds, "converged": not failed,
@@ -288,6 +310,17 @@ class Relaxed:
     def remap(self, u: np.ndarray) -> np.ndarray:
         """Parameters u of the unrelaxed surface carried to the relaxed one."""
         return np.interp(u, self.old_u, self.new_u)
+
+    def bridged(self) -> np.ndarray:
+        """(k, 2) the intervals of the relaxed surface's u where the strip lifted off the terrain
+        (half of 0.1 h or more): its bottom is meant to be in the air there (a bridge, a plank's
+        free end), so the contact checks do not count it as floating."""
+        if self.lifted is None:
+            return np.zeros((0, 2))
+        up = np.concatenate([[0], (self.lifted >= 0.5).astype(np.int8), [0]])
+        edges = np.flatnonzero(np.diff(up))
+        first, end = edges[::2], edges[1::2] - 1
+        return np.stack([self.new_u[first], self.new_u[end]], axis=1)
 
     def outward(self, new_u: np.ndarray, terrain: np.ndarray) -> np.ndarray:
         """(m, 3) the outward normals at the relaxed surface's parameters new_u (m,): the terrain's

@@ -38,12 +38,22 @@ LARGEST = 1e4
 # how far a segment may grow past its length on the terrain: enough for a straight bridge to tilt
 # onto its supports, little enough that a free end cannot run off along its lines
 _STRETCH = 1.5
+# a beam whose stiffness k h is this many times its length is rigid to 1e-4 h (coefficients)
+RIGID = 10.0
 
 
-def coefficients(stiffness: float, bending: float, height: float) -> tuple[float, float]:
+def coefficients(stiffness: float, bending: float, height: float,
+                 length: float = np.inf) -> tuple[float, float]:
     """(D / w, B / w): with `stiffness k` a free end k h long droops by h (a cantilever droops
-    w l^4 / (8 D), so D / w = k^4 h^3 / 8); bending spreads curvature changes over about kb h."""
-    k, kb = min(float(stiffness), LARGEST), min(float(bending), LARGEST)
+    w l^4 / (8 D), so D / w = k^4 h^3 / 8); bending spreads curvature changes over about kb h.
+
+    Both are capped where a beam `length` long is rigid to the eye: k h = RIGID length droops
+    its whole length by h / RIGID^4 (1e-4 h). A stiffer beam looks the same, and its factors are
+    the worse conditioned: the beam's rigid motions (its tilt onto its supports, which only the
+    weight drives) lie below the bending modes by D / (w l^4), and at k = 1000 that ratio left
+    the quadratic solve's step noise (a straight beam stopped in the air over a ball)."""
+    top = min(LARGEST, RIGID * length / height)
+    k, kb = min(float(stiffness), top), min(float(bending), top)
     return k**4 * height**3 / 8.0, kb**6 * height**5
 
 
@@ -186,6 +196,12 @@ class Beam:
 def upper_hull(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """(n,) the upper convex hull of the points (x, y) (x non-decreasing) evaluated at x: the
     taut string laid over them from above."""
+    keep = _hull_vertices(x, y)
+    return np.interp(x, x[keep], y[keep])
+
+
+def _hull_vertices(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The indices of the upper convex hull's vertices of the points (x, y), x non-decreasing."""
     keep: list[int] = []
     for i in range(len(x)):  # Andrew's monotone chain, upper half: O(n)
         while len(keep) >= 2:
@@ -195,7 +211,7 @@ def upper_hull(x: np.ndarray, y: np.ndarray) -> np.ndarray:
             else:
                 break
         keep.append(i)
-    return np.interp(x, x[keep], y[keep])
+    return np.asarray(keep)
 
 
 def taut(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray,
@@ -208,31 +224,108 @@ def taut(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarr
     to rest near it; starting from the drape, every path to the bridge passes sharper kinks.
     Each stretch of `free` (K,) masses is laid over on its own, from the held masses on either
     side of it (which stay where they are)."""
-    depth = (beam.c - (eye if eye is not None else 0.0)) @ view
-    rate = beam.V @ view  # depth per unit offset (< 0: the lines run toward the eye)
-    key = 1.0 / np.maximum(depth, 1e-12) if eye is not None else -depth
-    x = np.maximum.accumulate(image_u) + 1e-12 * np.arange(len(image_u))
+    depth, rate, key, x = _image_and_depth(beam, image_u, eye, view)
     hull = key.copy()
     edges = np.flatnonzero(np.diff(np.concatenate([[0], free.astype(np.int8), [0]])))
     for first, end in zip(edges[::2], edges[1::2], strict=True):  # the free stretches: a few
         a, b = max(first - 1, 0), min(end + 1, len(key))  # with the held mass on each side
         hull[a:b] = upper_hull(x[a:b], key[a:b])
-    target = 1.0 / hull if eye is not None else -hull
+    return _offsets(hull, depth, rate, eye)
+
+
+def _image_and_depth(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray,
+                     points: np.ndarray | None = None, lines: np.ndarray | None = None):
+    """(depth, rate, key, x) (K,): each mass's depth (of `points` (K, 3), default the beam's
+    starts), its depth per unit offset along its line (< 0: the lines run toward the eye), the key
+    in which straight lines are straight over x, the image coordinate along the sketch (the
+    inverse depth for rays from the eye, else -depth)."""
+    points = beam.c if points is None else points
+    depth = (points - (eye if eye is not None else 0.0)) @ view
+    rate = (beam.V if lines is None else lines) @ view
+    key = 1.0 / np.maximum(depth, 1e-12) if eye is not None else -depth
+    x = np.maximum.accumulate(image_u) + 1e-12 * np.arange(len(image_u))
+    return depth, rate, key, x
+
+
+def _offsets(key: np.ndarray, depth: np.ndarray, rate: np.ndarray, eye: np.ndarray | None) -> np.ndarray:
+    """(K,) the offsets along the lines that put the masses at the keys (K,)."""
+    target = 1.0 / key if eye is not None else -key
     return np.where(np.abs(rate) > 1e-9, (target - depth) / np.where(np.abs(rate) > 1e-9, rate, 1.0), 0.0)
+
+
+def rigid(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray,
+          lo: np.ndarray, hi: np.ndarray, floor: np.ndarray | None = None) -> np.ndarray | None:
+    """(K,) the offsets of a rigid straight beam at rest on the terrain, or None.
+
+    For lines in one plane (a straight sketch), a straight beam is key = a + b x, and it may not
+    pass the terrain: a + b x_k >= key_k. Its height is affine in the depth 1 / key along each ray,
+    so its weight's potential is concave in (a, b) and its least value over that convex set lies
+    at a vertex: the line through two neighbouring vertices of the terrain's upper hull, one edge
+    of the taut string extended (a plank resting on two points). Each edge is tried, weighed with
+    its own segment lengths; an edge whose line leaves the masses' bounds (lo, hi) or runs behind
+    the eye is no rest state. The beam is stiff where this is its start: from the taut string, a
+    stiff beam has to straighten its kinks first, and its tilt onto the supports (a rigid motion
+    that only its weight drives) is what Gauss-Newton passes find last. floor (K,): the offsets
+    the terrain holds each mass at (default 0, where the lines start)."""
+    depth, rate, key, x = _image_and_depth(beam, image_u, eye, view)
+    if floor is not None:  # the terrain's points at the floor offsets
+        key = _image_and_depth(Beam.__new__(Beam), image_u, eye, view, beam.points(floor), beam.V)[2]
+    vertices = _hull_vertices(x, key)
+    if len(vertices) < 2:
+        return None
+    i, j = vertices[:-1], vertices[1:]
+    slope = (key[j] - key[i]) / (x[j] - x[i])
+    lines = key[i][:, None] + slope[:, None] * (x[None, :] - x[i][:, None])  # (edges, K)
+    ok = (lines > 0).all(axis=1) if eye is not None else np.ones(len(i), dtype=bool)
+    best, lowest = None, np.inf
+    tol = 1e-6 * beam.height
+    for e in np.flatnonzero(ok):  # the hull's edges: a few
+        s = _offsets(lines[e], depth, rate, eye)
+        if not (np.all(s >= lo - tol) and np.all(s <= hi + tol)):
+            continue
+        p = beam.points(s)
+        length = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        potential = 0.5 * float(length @ (p[:-1, 1] + p[1:, 1]))
+        if potential < lowest:
+            best, lowest = np.clip(s, lo, hi), potential
+    return best
 
 
 def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, steps: int,
            height: float, start: np.ndarray | None = None,
-           tick: Callable[[int], None] | None = None) -> tuple[np.ndarray, int, int, bool]:
+           tick: Callable[[int], None] | None = None,
+           stiffen: bool = True) -> tuple[np.ndarray, int, int, bool]:
     """(s, iterations, rounds, converged): the beam's offsets at rest with lo <= s <= hi (K,)
     (-inf / inf: open) and the masses outside `free` (K,) bool held at 0, from the offsets
-    start (K,) (default 0), in at most `steps` solver iterations over all passes."""
+    start (K,) (default 0), in at most `steps` solver iterations over all passes.
+
+    With `stiffen` a stiff beam is brought to rest by continuation: first as one whose stiffness k h is its own
+    length (it tilts onto its supports in a few passes), then four times stiffer from there each
+    time (k twice) up to its own. Its tilt onto the supports is a rigid motion that only the weight
+    drives, whose Gauss-Newton model is flat while its bending modes are up to D / (w l^4) steeper:
+    started at k = 1000 the passes crawled (a tube over a stair's top balanced there in the air)."""
     K = len(lo)
     cap = max(float(beam.longest.sum()), 1e-9)
     low = np.where(free, np.clip(lo, -cap, cap), 0.0)
     high = np.where(free, np.clip(hi, -cap, cap), 0.0)
     s = np.clip(np.zeros(K) if start is None else start, low, high)
     beam.settle(s)
+    D, soft = beam.D, float(beam.drape.sum()) ** 4 / (8.0 * height)  # k h = the length
+    stages = [D]
+    while stiffen and stages[-1] > 16.0 * soft:
+        stages.append(stages[-1] / 16.0)
+    iterations = rounds = 0
+    for beam.D in reversed(stages):
+        s, used, passes, solved = _passes(beam, low, high, free, steps - iterations, height, s, tick)
+        iterations, rounds = iterations + used, rounds + passes
+    return s, iterations, rounds, solved
+
+
+def _passes(beam: Beam, low: np.ndarray, high: np.ndarray, free: np.ndarray, steps: int,
+            height: float, s: np.ndarray,
+            tick: Callable[[int], None] | None) -> tuple[np.ndarray, int, int, bool]:
+    """settle()'s Gauss-Newton passes at the beam's present stiffness, from s."""
+    K = len(s)
     iterations = rounds = 0
     solved = not free.any()
     before = beam.value(s)
@@ -245,22 +338,25 @@ def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, steps: 
         rounds += 1
         H, g = beam.model(s)
         # the ridge resists moving a mass by h with 1e-4 of its share of the weight; where the
-        # factor still fails (a nearly singular model), a thousand times more, twice at most
+        # factor fails (a nearly singular model), or its step would raise the model's energy (it
+        # lost the soft modes to rounding), a thousand times more, twice at most
         ridge = 1e-4 * beam.weight / (K * height**2)
         for _ in range(3):
-            moved, used, ok = box_minimum(H + ridge * sp.identity(K, format="csr"),
-                                          g - H @ s - ridge * s, low, high, s,
-                                          min(_PER_SOLVE, steps - iterations), 1e-7 * height)
+            # in the step itself, from 0: the model's values are then of the size of the gain,
+            # not of the beam's whole bending energy, whose rounding hid the gain of a stiff one
+            step, used, ok = box_minimum(H + ridge * sp.identity(K, format="csr"), g, low - s,
+                                         high - s, np.zeros(K),
+                                         min(_PER_SOLVE, steps - iterations), 1e-7 * height)
             iterations += used
             if tick:
                 tick(used)
+            predicted = -float(step @ (H @ (0.5 * step)) + g @ step)
+            ok = ok and predicted >= -1e-9 * abs(before)
             if ok or iterations >= steps:
                 break
             ridge *= 1e3
         if not ok:
             break
-        step = moved - s
-        predicted = -float(step @ (H @ (0.5 * step)) + g @ step)
         # nothing left to gain: less than lifting the whole weight by 1e-6 h would give
         if predicted <= 1e-6 * height * beam.weight or float(np.abs(step).max()) <= 1e-6 * height:
             solved = True

@@ -229,6 +229,7 @@ class _Surface:
     outward: np.ndarray  # (nu, nv, 3) terrain normals at the control points
     figures: dict  # report.json's contact figures of this stage
     springs: dict | None
+    bridged: np.ndarray  # (k, 2) u-intervals where springs lifted the strip off the terrain
 
 
 def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sketch,
@@ -243,7 +244,7 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
     pu, pv = min(s.degree, nu - 1), min(s.degree, nv - 1)
     ctrl, knots_u, knots_v, _ = fit_contact_surface(grid.points, nu, nv, pu, pv)
     run.lap("surface")
-    springs_report = None
+    springs_report, bridged = None, np.zeros((0, 2))
     if s.springs is not None:
         relaxed = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height,
                            warm)
@@ -251,7 +252,7 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
         # u is the relaxed strip's arc length now: the grid's rows keep their place on it
         moved_u = relaxed.remap(grid.u)
         grid = replace(grid, u=moved_u, normals=relaxed.outward(moved_u, grid.normals))
-        springs_report = relaxed.report
+        springs_report, bridged = relaxed.report, relaxed.bridged()
         run.lap("springs")
     outward = outward_at_control_points(grid.u, grid.normals, knots_u, pu, nv)
     rounded = 0
@@ -266,7 +267,7 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
     run.lap("clearance")
     figures = {"surface_penetration": penetration, "control_points_lifted": lifted,
                "control_points_rounded": rounded}
-    return _Surface(grid, ctrl, knots_u, knots_v, pu, pv, outward, figures, springs_report)
+    return _Surface(grid, ctrl, knots_u, knots_v, pu, pv, outward, figures, springs_report, bridged)
 
 
 @dataclass
@@ -323,7 +324,8 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
     run.lap("folds")
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
     skin, findings = skin_contact(result.mesh, uvw, grid.u, grid.normals, raycaster, camera, height,
-                                  near_crease=crease_intervals(grid.points, grid.u, height))
+                                  near_crease=np.concatenate([crease_intervals(grid.points, grid.u, height),
+                                                              surface.bridged]))
     section, distorted = cross_section(volume, uvw, result.model_from_uvw,
                                        height / max(extent[1], 1e-12),
                                        2.0 * grid.half_width / max(extent[2], 1e-12), camera,

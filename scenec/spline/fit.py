@@ -86,7 +86,12 @@ def _fit_axis(data: np.ndarray, params: np.ndarray, n_ctrl: int, degree: int):
     ctrl[0], ctrl[-1] = data[0], data[-1]
     if n_ctrl > 2:
         rhs = data[1:-1] - np.outer(A[1:-1, 0], data[0]) - np.outer(A[1:-1, -1], data[-1])
-        ctrl[1:-1] = np.linalg.lstsq(A[1:-1, 1:-1], rhs, rcond=None)[0]
+        from ..threads import one_blas_thread
+
+        # one BLAS thread: woken for this small solve on a busy two-core machine, OpenBLAS's pool
+        # made a 128 x 16 springs refit 0.3 s instead of a few ms (the same bytes)
+        with one_blas_thread():
+            ctrl[1:-1] = np.linalg.lstsq(A[1:-1, 1:-1], rhs, rcond=None)[0]
     return ctrl, knots
 
 

@@ -13,7 +13,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
-from scenec.place.springs_beam import Beam, coefficients, settle, upper_hull
+from scenec.place.springs_beam import Beam, coefficients, rigid, settle, taut, upper_hull
 from scenec.place.springs_check import _row_violation
 from scenec.place.springs_solve import box_minimum, interior_minimum
 from tests.place.test_placement import _compile
@@ -264,6 +264,131 @@ def test_an_end_past_a_table_edge_sticks_out_when_stiff_and_goes_down_when_soft(
         tips[k] = float(v[past, 1].mean())
         assert v[past, 1].max() <= 1.0 + 0.02 * placed.report["height"]
     assert tips[20] >= 1.0 - 0.05 and tips[8] < tips[20] - 0.02, tips
+
+
+def _ray_plane_terrain(K: int = 121, box: tuple[float, float] = (-0.15, 0.15)):
+    """A floor 2 below an eye at the origin, looking along +z, and a box 0.5 high in front of it
+    (seen over `box` of the image line y = -0.5): the masses start where the rays through that
+    image line meet the terrain and move along them toward the eye (one plane of rays)."""
+    x = np.linspace(-1.0, 1.0, K)
+    d = np.stack([x, np.full(K, -0.5), np.ones(K)], axis=1)
+    depth = np.where((x > box[0]) & (x < box[1]), 3.0, 4.0)  # the box's top at y = -1.5, floor -2
+    c = d * depth[:, None]
+    V = -d / np.linalg.norm(d, axis=1, keepdims=True)
+    return x, c, V
+
+
+def _potential(beam: Beam, s: np.ndarray) -> float:
+    """The weight's potential of the beam at s with its own segment lengths as loads."""
+    p = beam.points(s)
+    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    return 0.5 * float(length @ (p[:-1, 1] + p[1:, 1]))
+
+
+def test_a_rigid_beam_rests_as_the_lowest_of_all_straight_lines_over_the_terrain():
+    """rigid() takes the hull's edges only (the potential is concave in the line): against every
+    line through two terrain points that stays out of the terrain (brute force over all pairs,
+    straight in 3D: 1 / depth affine in the image), its potential is the least, and its masses
+    lie on one straight line."""
+    x, c, V = _ray_plane_terrain()
+    h = 0.1
+    beam = Beam(c, V, *coefficients(1000, 0, h), h)
+    eye, view = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    lo, hi = np.zeros(len(x)), np.full(len(x), np.inf)
+    plank = rigid(beam, x, eye, view, lo, hi)
+    assert plank is not None and (plank >= -1e-9).all()
+    key = 1.0 / c[:, 2]
+    best = np.inf
+    for i in range(len(x)):
+        for j in range(i + 1, len(x)):
+            line = key[i] + (key[j] - key[i]) / (x[j] - x[i]) * (x - x[i])
+            if (line >= key - 1e-12).all() and (line > 0).all():
+                s = (1.0 / line - c[:, 2]) / V[:, 2]
+                best = min(best, _potential(beam, s))
+    assert _potential(beam, plank) <= best + 1e-9 * abs(best)
+    p = beam.points(plank)
+    chord = (p[-1] - p[0]) / np.linalg.norm(p[-1] - p[0])
+    off = (p - p[0]) - np.outer((p - p[0]) @ chord, chord)
+    assert np.abs(off).max() < 1e-9  # straight
+    # it rests on the box's edge and the floor at one end: a plank, not balanced in the air
+    assert np.isclose(plank, 0.0, atol=1e-9).sum() >= 2
+
+
+def test_a_stiff_beam_started_from_the_taut_string_comes_to_the_plank():
+    """settle()'s continuation (a beam as stiff as its own length first, then stiffer): from the
+    taut string, whose kinks a stiff beam must straighten first, stiffness 1000 comes to rest
+    where the rigid plank lies, within 1e-3 of the potential: tipped off the box (set off the
+    middle: over the middle it would balance, an equilibrium no descent leaves) onto the floor."""
+    x, c, V = _ray_plane_terrain(box=(-0.45, -0.15))
+    h = 0.1
+    eye, view = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    length = float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum())
+    beam = Beam(c, V, *coefficients(1000, 0, h, length), h)
+    lo, hi, free = np.zeros(len(x)), np.full(len(x), np.inf), np.ones(len(x), dtype=bool)
+    start = taut(beam, x, eye, view, free)
+    s, _, _, solved = settle(beam, lo, hi, free, 3000, h, start)
+    plank = rigid(beam, x, eye, view, lo, hi)
+    assert solved
+    assert abs(_potential(beam, s) - _potential(beam, plank)) <= 1e-3 * abs(_potential(beam, plank))
+
+
+def test_a_stiff_tube_across_a_ball_rests_on_it_straight(tmp_path):
+    """A tube across a ball (radius 1.5) seen from 35 degrees, stiffness 1000: it relaxes (it
+    stopped 0.87 above the ball before, its solve lost to rounding, and fell back), its belly line
+    is straight (within 2% of h of its axis), and it rests on the ball (its bottom's least distance
+    to the sphere within 2% of h, never inside)."""
+    result = _compile(_angled("solid ball { sphere { center <0, 0, 0> radius 1.5 } }\n", 35,
+                              "springs { stiffness 1000 }"), tmp_path)
+    placed = result.placed[0]
+    report, h = placed.report, placed.report["height"]
+    assert report["springs"]["converged"], report["springs"]["failed"]
+    assert not any("springs" in w["message"] for w in report["warnings"]), report["warnings"]
+    v, uvw = placed.mesh.vertices, placed.uvw
+    gap = np.linalg.norm(v[uvw[:, 2] < 1e-9], axis=1) - 1.5
+    assert -0.01 * h <= gap.min() <= 0.02 * h
+    line = v[(np.abs(uvw[:, 1] - 0.5) < 0.02) & (uvw[:, 2] < 1e-9)]
+    centred = line - line.mean(axis=0)
+    axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+    assert np.linalg.norm(centred - np.outer(centred @ axis, axis), axis=1).max() < 0.02 * h
+
+
+def test_a_stiff_tube_sketched_past_the_stairs_silhouette_leans_on_them_as_a_plank(tmp_path):
+    """The sweep's stairs seen from 35 degrees: the sketch runs over the lower steps, where the
+    rays land on the floor behind the staircase, and across the top step. Stiff (20 and 1000:
+    the same rest state), the tube is a straight plank from the floor behind up over the top
+    step's nose: its belly line straight to 2% of h, one end on the floor, never inside the
+    stairs and within half a mass spacing (5% of h) of the nose; its parts in the air, lifted by
+    the springs, are no "floats" warning (it hung level in the air over the top step before, with
+    that warning, or fell back)."""
+    stairs = "solid stairs { stairs { steps 4 width 2 depth 0.8 rise 0.3 } translate <-1.6, 0, -1> }\n"
+    ends = []
+    for k in (20, 1000):
+        placed = _compile(_angled(stairs, 35, f"springs {{ stiffness {k} }}"), tmp_path / str(k)).placed[0]
+        report, h = placed.report, placed.report["height"]
+        assert report["springs"]["converged"], report["springs"]["failed"]
+        assert not report["warnings"], report["warnings"]
+        v, uvw = placed.mesh.vertices, placed.uvw
+        line = v[(np.abs(uvw[:, 1] - 0.5) < 0.02) & (uvw[:, 2] < 1e-9)]
+        centred = line - line.mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+        assert np.linalg.norm(centred - np.outer(centred @ axis, axis), axis=1).max() < 0.02 * h
+        x, y, z = line.T
+        on = (x > -1.6) & (x < 1.6) & (z > -1) & (z < 1)  # over the staircase: its treads' height
+        gap = y - np.where(on, 0.3 * np.ceil((x + 1.6) / 0.8 - 1e-9), 0.0)
+        assert gap.min() >= -0.01 * h and abs(y.min()) <= 0.02 * h  # on the floor at one end
+        assert on.any() and gap[on].min() <= 0.05 * h  # and leaning on the top step's nose
+        ends.append(line[np.argmax(x)])
+    np.testing.assert_allclose(ends[0], ends[1], atol=0.02 * h)
+
+
+def test_bridged_names_the_stretches_the_springs_lifted():
+    from scenec.place.springs import Relaxed
+
+    new_u = np.linspace(0.0, 1.0, 11)
+    lifted = np.array([0, 0, 1, 1, 0.4, 0, 0.6, 1, 0, 0, 1], dtype=float)
+    relaxed = Relaxed(np.zeros((2, 2, 3)), None, None, new_u, new_u, {}, [], None, lifted)
+    np.testing.assert_allclose(relaxed.bridged(), [[0.2, 0.3], [0.6, 0.7], [1.0, 1.0]])
+    assert Relaxed(np.zeros((2, 2, 3)), None, None, new_u, new_u, {}, []).bridged().shape == (0, 2)
 
 
 STAIRS_UP = (

@@ -36,9 +36,13 @@ cross-sections move with it.
   no stretch a segment may not grow past 1.5 times its length on the terrain or at the start (the
              masses' lines are fixed, and a beam free to stretch could run off along them).
 
-The start is the taut string over the terrain (taut: the upper convex hull in the image
-coordinate and the inverse depth, in which straight lines are straight), so a stiff beam comes to
-rest from above, as one dropped on the terrain does. Each pass minimises the energy's
+The start is the lower in energy of the taut string over the terrain (taut: the upper convex
+hull in the image coordinate and the inverse depth, in which straight lines are straight) and,
+along a straight sketch, the rigid plank at rest (springs_beam.rigid: the line through two
+neighbouring vertices of that hull with the least potential), so a stiff beam comes to rest from
+above, as one dropped on the terrain does; from the taut string a stiff beam is stiffened by
+continuation (springs_beam.settle). Rows seen within a quarter of the mean spacing along the
+sketch follow their neighbours (_spaced). Each pass minimises the energy's
 Gauss-Newton model under the terrain's bounds lo_k <= s_k <= hi_k (line_bounds) by the projected
 Newton method of springs_solve.box_minimum (one banded Cholesky factor per iteration), then backs
 off along the step until the energy falls.

@@ -14,9 +14,11 @@ Masses p_k = c_k + s_k V_k on fixed unit lines V_k. The energy, per unit weight:
   weight     dead loads along world -y, each mass carrying half of each segment beside it,
              lagged one pass so that at rest they are the beam's own lengths.
 
-settle() minimises it from a start (taut: the taut string over the terrain) by Gauss-Newton
-passes, each a quadratic minimised under box bounds by springs_solve.box_minimum, then a line
-search; coefficients() says what `stiffness` and `bending` mean.
+settle() minimises it from a start (taut: the taut string over the terrain; rigid: the straight
+plank at rest, along a straight sketch) by Gauss-Newton passes, each a quadratic minimised in the
+step under box bounds by springs_solve.box_minimum, then a line search, a stiff beam from the
+taut string by continuation in its stiffness; coefficients() says what `stiffness` and `bending`
+mean.
 """
 
 from __future__ import annotations

@@ -75,7 +75,10 @@ def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray,
     nose the gap reads the tread beyond it, so the drop straight down counts too; a beam laid
     over a nose between two masses touches it there, and the masses beside it stand off by up to
     a spacing times its slope). The strip must rest somewhere; between two resting masses it may
-    not rise more than that above the higher one; past the last one a free end may not rise
+    not rise more than a quarter of h above the higher one (an elastic beam bent over a support
+    does lift off just behind it, as a ruler pressed down past a table's edge does: a tube whose
+    end hangs from a table to the floor rose 10% of h behind the edge; a net flying off rose by
+    many heights); past the last one a free end may not rise
     above its line out of the support; over an unsupported span it may not sag more than its
     stiffness allows."""
     step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
@@ -88,8 +91,7 @@ def check(centre: np.ndarray, gap: np.ndarray, below: np.ndarray, s: np.ndarray,
     # mass may meet the floor far behind a silhouette while the strip hangs in the air)
     tests["rests on a support"] = bool((below <= tolerance).any())
     above, lift, sag = _row_violation(centre, resting, height, stiffness, free, tolerance)
-    # to within what tells a resting mass: a support's own height is known no better
-    tests["hangs between its supports"] = above <= max(2e-2 * height, 0.5 * float(np.median(spacing)))
+    tests["hangs between its supports"] = above <= max(0.25 * height, 0.5 * float(np.median(spacing)))
     tests["free ends do not lift"] = lift <= 2e-2 * height
     tests["sags no more than its stiffness allows"] = sag <= 0.0
     tests["solver converged"] = converged

@@ -456,6 +456,15 @@ def test_row_check_lets_a_bridge_sag_but_not_float():
     hump = np.where(rest, 1.0, 1.0 + 0.05 * (1 - x**2))
     above, _, _ = _row_violation(_profile(x, hump), rest, h)
     assert above == pytest.approx(0.05, rel=1e-9)
+    # the check lets a beam lift a little behind a support it is bent over, not fly off
+    from scenec.place.springs_check import check
+
+    for rise, ok in ((0.1 * h, True), (0.5 * h, False)):
+        centre = _profile(x, np.where(rest, 1.0, 1.0 + rise * (1 - x**2)))
+        gap = np.where(rest, 0.0, np.inf)
+        held, failed, _ = check(centre, gap, np.where(rest, 0.0, 1.0), np.zeros(x.size), 100.0,
+                                True, h, 0.0)
+        assert ("hangs between its supports" in held) is ok, (rise, failed)
 
 
 def test_row_check_holds_a_sag_to_what_the_stiffness_allows():

@@ -96,6 +96,7 @@ class Placement:
     loc: Loc
     setting_locs: dict[str, Loc] = field(default_factory=dict)
     keyed: tuple = ()  # animate.keys.Track per keyed setting (empty: the same in every frame)
+    row: str = ""  # a copy's row (the `place` block's name); its route is on the terrain under the row
 
 
 @dataclass(frozen=True)

@@ -55,7 +55,7 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
     else None; `frames[i][k]` is its Placed at frame k (the same object for equal frame keys).
     warm_start: springs start each frame from the previous frame's rest state (False: from the
     taut string, as a still does; bench/animate.py compares the two)."""
-    from ..place.stage import place_one
+    from ..place.stage import place_one, row_terrain
     from ..raycast import Raycaster
 
     n = scene.animation.frames
@@ -72,10 +72,13 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
     start = time.perf_counter()
     for k in range(n):
         raycaster = base
+        rows: dict = {}
         for i, placement in enumerate(scene.placements):
+            route = row_terrain(placement, raycaster, rows)
             if not moves[i]:
                 if static[i] is None:
-                    static[i] = place_one(scene.sketch_camera(placement.path), raycaster, placement, out)
+                    static[i] = place_one(scene.sketch_camera(placement.path), raycaster, placement, out,
+                                          route_raycaster=route)
                 placed = static[i]
             else:
                 key = frame_key(scene, i, k)
@@ -83,7 +86,7 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
                     here = Collector()
                     done[key] = place_one(scene.sketch_camera(placement.path), raycaster,
                                          at_frame(placement, k), here,
-                                         warm=warm[i] if warm_start else None)
+                                         warm=warm[i] if warm_start else None, route_raycaster=route)
                     framed += [(k, w) for w in here.warnings]
                 placed = done[key]
                 frames[i].append(placed)

@@ -1,7 +1,10 @@
 """`copies N spacing D`: N copies of a placement in a row along its path (the paper's row of
 ants, §4.3), copy i with the span moved D along u from copy i-1's (default D: the span's
 length, end to end). Each copy is a placement of its own, in order, so with `solid yes` a later
-copy rests on the earlier ones; keyed spans move every copy together.
+copy rests on the earlier ones; keyed spans move every copy together. Every copy's route is found
+on the terrain under the row (the earlier copies left out, contact.drape's `route_raycaster`) and
+then lifted onto them: the camera sees an earlier copy's top and near side where the path was
+sketched on the ground, and a route through those hits puts a copy beside the one under it.
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ def expand_copies(placement: ir.Placement, animation: ir.Animation | None,
                       if t.key == "span" else t for t in placement.keyed)
         span = None if s.span is None else (s.span[0] + d, s.span[1] + d)
         copies.append(replace(placement, name=f"{placement.name}_c{i + 1}", keyed=keyed,
-                              settings=replace(s, span=span)))
+                              settings=replace(s, span=span), row=placement.name))
     return copies
 
 

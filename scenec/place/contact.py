@@ -46,6 +46,8 @@ _ROUTE_OVERSAMPLING = 4  # centre rays per u-sample, so hidden stretches are fou
 _SMOOTHING = 4.0  # the route's frame is smoothed over this many half-widths or heights
 _CREASE_DENSITY = 4.0  # extra samples (and so knots) per unit length near a crease
 _JUMP = 6.0  # a route step this many times the pixel step's world length crosses hidden terrain
+_FLUSH = 0.005  # of the strip's column spacing: a sample this near outside a ledge rests on it
+_LEDGE = 10.0  # a ledge rises this many times that distance there (a slope of 84 degrees or more)
 
 
 class MissError(ValueError):
@@ -147,6 +149,34 @@ def _drop(raycaster: Raycaster, points: np.ndarray, up: np.ndarray,
     bound = raycaster.offset_bounds(points, up)
     ok = np.isfinite(bound) & (np.abs(bound) <= reach)
     return points + np.where(ok, bound, 0.0)[:, None] * up, ok
+
+
+def _lift_route(raycaster: Raycaster, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Route points (m, 3) on the terrain under a row moved along their terrain normals (m, 3)
+    up out of whatever they are inside of in `raycaster` (the row's earlier copies): onto the
+    copy under them, or left where they are."""
+    bound = raycaster.offset_bounds(points, normals)
+    inside = np.isfinite(bound) & (bound > 0)
+    return points + np.where(inside, bound, 0.0)[:, None] * normals
+
+
+def _drop_supported(raycaster: Raycaster, points: np.ndarray, up: np.ndarray, reach: float,
+                    outward: np.ndarray, flush: float) -> tuple[np.ndarray, np.ndarray]:
+    """_drop, where a sample within `flush` outside a ledge's edge rests on the ledge, `flush`
+    inside its edge: the drop of the point `flush` back toward the strip's centre where that
+    is higher by over _LEDGE * flush (outward (n, 3): unit, away from the centre; zero on the
+    centre line). A strip as wide as the copy under it has its edge samples exactly in that
+    copy's side planes, where the drop falls either way by rounding and every later probe
+    (the clearance's) runs along the side: the surface dived down the side, or was lifted by
+    the length of the copy, there."""
+    dropped, ok = _drop(raycaster, points, up, reach)
+    edge = np.flatnonzero(np.abs(outward).sum(axis=1) > 0)
+    inner, inner_ok = _drop(raycaster, points[edge] - flush * outward[edge], up[edge], reach)
+    rise = np.einsum("ij,ij->i", inner - dropped[edge], up[edge])
+    better = inner_ok & (~ok[edge] | (rise > _LEDGE * flush))  # a ledge, not a slope's rise
+    dropped[edge[better]] = inner[better]
+    ok[edge[better]] = True
+    return dropped, ok
 
 
 def _bridge_hidden(raycaster: Raycaster, camera: Camera, points: np.ndarray, values: np.ndarray,
@@ -287,14 +317,20 @@ def _across(camera: Camera, points: np.ndarray, tangent: np.ndarray,
 
 
 def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tuple[str, float],
-          height: float, samples: tuple[int, int], on_miss: str) -> ContactGrid:
+          height: float, samples: tuple[int, int], on_miss: str,
+          route_raycaster: Raycaster | None = None) -> ContactGrid:
     """The terrain under the sketched strip (module docstring). half_width: ("world", d) or
-    ("px", d); samples: (nu, nv). Raises MissError, and OffsetError (sketch.py) where the
-    strip's offsets would fold over in the image."""
+    ("px", d); samples: (nu, nv). route_raycaster: the terrain the path was sketched on, when
+    it is not all of `raycaster` (a row's copies: the terrain under the row); the centre rays
+    meet it and the route is then lifted out of what `raycaster` adds (_lift_route). Raises
+    MissError, and OffsetError (sketch.py) where the strip's offsets would fold over in the
+    image."""
     nu, nv = samples
     dense = max(_ROUTE_OVERSAMPLING * nu, 256)
     u_img = np.linspace(0.0, 1.0, dense)
-    route, normals, missed = _centre_hits(camera, raycaster, sketch, u_img, on_miss)
+    route, normals, missed = _centre_hits(camera, route_raycaster or raycaster, sketch, u_img, on_miss)
+    if route_raycaster is not None and route_raycaster is not raycaster:
+        route = _lift_route(raycaster, route, np.where(missed[:, None], UP, normals))
     normals[missed] = np.nan
     carried = np.column_stack([normals, u_img, missed])
     route, carried, inserted = _bridge_hidden(raycaster, camera, route, carried,
@@ -342,7 +378,10 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     offsets = (2.0 * v - 1.0) * d
     strip = points[:, None, :] + offsets[None, :, None] * across[:, None, :]
     lift = np.broadcast_to(normal[:, None, :], strip.shape).reshape(-1, 3)
-    dropped, ok = _drop(raycaster, strip.reshape(-1, 3), lift, reach=2.0 * d)
+    dropped, ok = _drop_supported(raycaster, strip.reshape(-1, 3), lift, 2.0 * d,
+                                  np.broadcast_to(across[:, None, :] * np.sign(offsets)[None, :, None],
+                                                  strip.shape).reshape(-1, 3),
+                                  _FLUSH * 2.0 * d / max(nv - 1, 1))
     grid = np.where(ok[:, None], dropped, strip.reshape(-1, 3)).reshape(nu, nv, 3)
     pixels, _ = camera.project(grid.reshape(-1, 3))
     hidden = ~_seen(camera, raycaster, grid.reshape(-1, 3), d)

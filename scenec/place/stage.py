@@ -140,10 +140,12 @@ class _Run:
 
 
 def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sketch: Sketch,
-             half_width: tuple[str, float], height: float) -> ContactGrid:
+             half_width: tuple[str, float], height: float,
+             route_raycaster: Raycaster | None = None) -> ContactGrid:
     s = placement.settings
     try:
-        return drape(camera, raycaster, sketch, half_width, height, s.samples, s.on_miss)
+        return drape(camera, raycaster, sketch, half_width, height, s.samples, s.on_miss,
+                     route_raycaster)
     except OffsetError as exc:
         loc = placement.setting_locs.get("width", placement.loc)
         raise SceneError([Diagnostic(loc, str(exc), "use a smaller `width`, or sketch a gentler "
@@ -234,11 +236,11 @@ class _Surface:
 
 def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sketch,
                      half_width: tuple[str, float], height: float,
-                     warm: dict | None = None) -> _Surface:
+                     warm: dict | None = None, route_raycaster: Raycaster | None = None) -> _Surface:
     """Route and strip on the terrain (contact.py), S fitted through them (surface.py), relaxed
     (springs), filled where an offset volume would fold, and lifted out of the terrain."""
     s = run.placement.settings
-    grid = _contact(camera, raycaster, run.placement, sketch, half_width, height)
+    grid = _contact(camera, raycaster, run.placement, sketch, half_width, height, route_raycaster)
     run.lap("contact")
     nu, nv, _ = _lattice_shape(s)
     pu, pv = min(s.degree, nu - 1), min(s.degree, nv - 1)
@@ -353,9 +355,12 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
 
 
 def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
-              out: Collector, progress: Progress = NULL, warm: dict | None = None) -> Placed:
+              out: Collector, progress: Progress = NULL, warm: dict | None = None,
+              route_raycaster: Raycaster | None = None) -> Placed:
     """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2).
-    warm: state carried from one frame of an animation to the next (the springs' rest state)."""
+    warm: state carried from one frame of an animation to the next (the springs' rest state);
+    route_raycaster: the terrain the path's route is found on when it is not `raycaster` (a
+    copy of a row: row_terrain)."""
     s = placement.settings
     run = _Run(placement, out, progress)
     model = placement.model.mesh
@@ -365,7 +370,8 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     height = s.height or float(max(extent[1], 1e-6))
     sketch = Sketch.through(placement.path.pixels)
     run.lap("sketch")
-    surface = _contact_surface(run, camera, raycaster, sketch, half_width, height, warm)
+    surface = _contact_surface(run, camera, raycaster, sketch, half_width, height, warm,
+                               route_raycaster)
     result = _deform_model(run, camera, surface, height, float(extent[0]))
     checked = _check_result(run, camera, raycaster, surface, result, height, extent)
     grid, volume, span = surface.grid, result.volume, result.span
@@ -390,6 +396,16 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     return Placed(placement, result.mesh, volume, result.uvw, sketch, grid, span, report)
 
 
+def row_terrain(placement: ir.Placement, raycaster: Raycaster,
+                rows: dict[str, Raycaster]) -> Raycaster | None:
+    """The terrain a copy's route is found on: what lay under its row before the first copy
+    (`rows` remembers it per row, filled as the copies are placed in order). The path was
+    sketched on that terrain; through the earlier copies' top and near side, as the camera sees
+    them, a later copy's route runs beside the copy it should rest on (copies.py). None for a
+    placement that is no copy."""
+    return rows.setdefault(placement.row, raycaster) if placement.row else None
+
+
 def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[list[Placed], list]:
     """Every placement in file order; returns the results and the warnings they raised.
     progress: a Progress (scenec/progress.py), a callable taking a message, or None."""
@@ -399,9 +415,11 @@ def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[l
     progress.timing("ray-cast scene (Embree)", round(time.perf_counter() - clock, 4))
     out = Collector()
     results: list[Placed] = []
+    rows: dict[str, Raycaster] = {}
     for i, placement in enumerate(scene.placements):
         progress.message(f"scenec: placing {placement.name} ({i + 1}/{len(scene.placements)})")
-        placed = place_one(scene.sketch_camera(placement.path), raycaster, placement, out, progress)
+        placed = place_one(scene.sketch_camera(placement.path), raycaster, placement, out, progress,
+                           route_raycaster=row_terrain(placement, raycaster, rows))
         results.append(placed)
         if placement.settings.solid:
             raycaster = raycaster.with_mesh(placed.mesh)

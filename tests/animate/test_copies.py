@@ -59,13 +59,35 @@ def test_copies_slide_together_when_the_span_is_keyed(tmp_path):
 
 STACK = """\
 image  { width 320 height 240 }
-camera { location <0, 8, 0>  look_at <0, 0, 0>  sky <0, 0, 1>  angle 50  orthographic }
+camera { %s }
 light  { location <-10, 14, -8> }
 solid floor { plane { size 40 } }
 model slab  { rug { length 1.2  width 0.6  thickness 0.12  divisions 48 } }
-path line { fractions <0.15, 0.6> <0.85, 0.6> }
+path line { fractions %s }
 place slab along line { samples 96 13  lattice 48 8 2  copies 2  spacing 0.16  span 0.1 0.4 %s }
 """
+
+
+def _looking_at_origin(elevation: float, azimuth: float, distance: float = 6.0) -> str:
+    """A perspective camera `distance` from the origin, `elevation` degrees above the floor,
+    turned `azimuth` degrees about y from looking along +z."""
+    e, a = np.radians(elevation), np.radians(azimuth)
+    x, y, z = distance * np.cos(e) * np.sin(a), distance * np.sin(e), -distance * np.cos(e) * np.cos(a)
+    return f"location <{x:.6f}, {y:.6f}, {z:.6f}>  look_at <0, 0, 0>  angle 50"
+
+
+# (camera, the path's two ends as image fractions): straight above (both copies' routes are
+# the same line whatever the terrain), and perspective cameras at 35 and 60 degrees, which see
+# the lower copy's top and near side where the path was sketched on the floor; the path across
+# the view, and turned 30 degrees with a slanted sketch so it runs neither across nor along it
+CAMERAS = {
+    "above": ("location <0, 8, 0>  look_at <0, 0, 0>  sky <0, 0, 1>  angle 50  orthographic",
+              "<0.15, 0.6> <0.85, 0.6>"),
+    "35deg": (_looking_at_origin(35, 0), "<0.15, 0.6> <0.85, 0.6>"),
+    "35deg_turned": (_looking_at_origin(35, 30), "<0.15, 0.7> <0.85, 0.45>"),
+    "60deg": (_looking_at_origin(60, 0), "<0.15, 0.6> <0.85, 0.6>"),
+    "60deg_turned": (_looking_at_origin(60, 30), "<0.15, 0.7> <0.85, 0.45>"),
+}
 
 
 def _bottom_and_top(placed):
@@ -75,30 +97,39 @@ def _bottom_and_top(placed):
     return placed.mesh.vertices[w < 1e-9], placed.mesh.vertices[w > 1 - 1e-9]
 
 
+@pytest.mark.parametrize("camera", list(CAMERAS))
 @pytest.mark.parametrize("solid", ["yes", "no"])
-def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid):
+def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid, camera):
     """Copy 2 starts halfway along copy 1 (spacing 0.16 < span 0.3). With `solid yes` its
     bottom lies on copy 1's top where they overlap and on the floor past copy 1's end,
     measured on the meshes: the distance of copy 2's bottom vertices to copy 1's surface
     (trimesh's closest points) and their height. Without it copy 2 lies through copy 1.
 
-    Seen from straight above (orthographic), so both copies' routes are the same line; the
-    middle half of the strip is measured (its edges lie on copy 1's edges and hang off)."""
+    Positions along the row are measured along copy 1's axis on the floor (its bottom's
+    principal direction), so a path turned against the view reads the same; the middle half of
+    the strip is measured for the gap, all of it for the height (no edge hangs off or spikes)."""
     import trimesh
 
+    view, ends = CAMERAS[camera]
     path = tmp_path / "stack.place"
-    path.write_text(STACK % f"solid {solid}")
+    path.write_text(STACK % (view, ends, f"solid {solid}"))
     result = compile_scene(load_scene(path), tmp_path / "out", path.name)
     first, second = result.placed
     thick = 0.12
-    top1 = _bottom_and_top(first)[1]
-    bottom2 = _bottom_and_top(second)[0][np.abs(second.uvw[second.uvw[:, 2] < 1e-9, 1] - 0.5) < 0.25]
-    lo, hi = np.sort([top1[:, 0].min(), top1[:, 0].max()])
-    over = (bottom2[:, 0] > lo + 2 * thick) & (bottom2[:, 0] < hi - 2 * thick)
-    if np.median(second.mesh.vertices[:, 0]) < np.median(first.mesh.vertices[:, 0]):
-        past = bottom2[:, 0] < lo - 3 * thick  # the path runs toward -x
+    bottom1, top1 = _bottom_and_top(first)
+    centre = bottom1.mean(axis=0)
+    axis = np.linalg.svd(bottom1 - centre)[2][0] * np.array([1.0, 0.0, 1.0])
+    axis /= np.linalg.norm(axis)
+    bottom2_all = _bottom_and_top(second)[0]
+    middle = np.abs(second.uvw[second.uvw[:, 2] < 1e-9, 1] - 0.5) < 0.25
+    bottom2 = bottom2_all[middle]
+    along1, along2 = (top1 - centre) @ axis, (bottom2 - centre) @ axis
+    lo, hi = along1.min(), along1.max()
+    over = (along2 > lo + 2 * thick) & (along2 < hi - 2 * thick)
+    if np.median((second.mesh.vertices - centre) @ axis) < 0:
+        past = along2 < lo - 3 * thick  # copy 2 runs on toward -axis
     else:
-        past = bottom2[:, 0] > hi + 3 * thick
+        past = along2 > hi + 3 * thick
     assert over.sum() > 20 and past.sum() > 20
     one = trimesh.Trimesh(first.mesh.vertices, first.mesh.faces, process=False)
     _, gap, _ = trimesh.proximity.closest_point(one, bottom2[over])
@@ -107,7 +138,12 @@ def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid):
         assert np.median(gap) < 0.02 * thick and gap.max() < 0.1 * thick
         assert np.all(bottom2[over, 1] > thick - 0.01 * thick)  # on top, not into copy 1
         np.testing.assert_allclose(bottom2[past, 1], 0.0, atol=0.02 * thick)  # and on the floor
-        assert second.mesh.vertices[:, 1].max() > 1.9 * thick  # two slabs high
+        # two slabs high, and no higher anywhere (the flush edges once spiked 160 heights up)
+        assert 1.9 * thick < second.mesh.vertices[:, 1].max() < 2.1 * thick
+        # copy 2 lies over copy 1, not beside it: across the row their bottoms' centres agree
+        across = np.cross(axis, [0.0, 1.0, 0.0])
+        shift = np.median((bottom2_all[(bottom2_all - centre) @ axis < hi - 2 * thick] - centre) @ across)
+        assert abs(shift - np.median((bottom1 - centre) @ across)) < 0.02 * thick
     else:
         np.testing.assert_allclose(bottom2[over, 1], 0.0, atol=0.02 * thick)  # on the floor,
         assert second.mesh.vertices[:, 1].max() < 1.1 * thick  # through copy 1

@@ -43,10 +43,35 @@ def frame_inputs(outdir: Path, report: dict, frames: int) -> tuple[dict[str, byt
     return still, per_frame
 
 
+def frame_picks(report: dict) -> dict[str, str]:
+    """{frame file: the dispatcher `.inc` that includes it}, from the compile report."""
+    changing = report["animation"]["changing"]
+    return {name: f"{placement}.inc" for placement, files in changing.items() for name in files}
+
+
+def _without_header(data: bytes) -> bytes:
+    """A generated file's bytes less its leading `//` lines (POV-Ray skips comments; the header
+    names the frames a file is for, which a regrouping changes)."""
+    lines = data.split(b"\n")
+    first = next((i for i, line in enumerate(lines) if not line.startswith(b"//")), len(lines))
+    return b"\n".join(lines[first:])
+
+
 def frame_digest(still: dict[str, bytes], own: dict[str, bytes], pov: str, frame: int,
-                 frames: int, width: int, height: int, antialias: bool) -> str:
-    """SHA-256 over a frame's input files (names and bytes, sorted) and its render settings."""
+                 frames: int, width: int, height: int, antialias: bool,
+                 picks: dict[str, str] | None = None) -> str:
+    """SHA-256 over a frame's input files (names and bytes, sorted) and its render settings.
+
+    picks (frame_picks): the digest of what POV-Ray renders for this frame rather than of the
+    files' bytes: the dispatchers are left out, and each of the frame's own files counts by its
+    dispatcher's name and its bytes less the header. Which frames share a file, and so the
+    dispatchers and the files' names and headers, changes with an edit to any frame; a frame
+    whose meshes did not change keeps its digest (frame number, clock and .pov are in it)."""
     h = hashlib.sha256()
+    if picks is not None:
+        dispatchers = set(picks.values())
+        still = {name: data for name, data in still.items() if name not in dispatchers}
+        own = {picks[name]: _without_header(data) for name, data in own.items()}
     for name, data in sorted({**still, **own}.items()):
         h.update(name.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
     h.update(repr((pov, frame, frames, width, height, antialias)).encode())
@@ -98,6 +123,7 @@ def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: in
             raise ClusterError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
         still, per_frame = frame_inputs(outdir, report, frames)
+        picks = frame_picks(report)
         # one task holds the still files for every frame's task: unlike scattered data, a task's
         # result lost with its worker is recomputed (the bytes travel in the task, once)
         still_key = "scenec-still-" + frame_digest(still, {}, pov.name, -1, frames, 0, 0, False)
@@ -108,7 +134,7 @@ def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: in
             return
         for k in todo:
             key = "scenec-frame-" + frame_digest(still, per_frame[k], pov.name, k, frames, width,
-                                                 height, antialias)
+                                                 height, antialias, picks)
             future = client.submit(render_task, still_future, per_frame[k], pov.name, k, frames,
                                    width, height, antialias, key=key, retries=retries, pure=True)
             futures[future] = k

@@ -51,10 +51,11 @@ class FrameCache:
         self.folder = real.parent / f".{real.name}.frames"  # beside .NAME.sets (emit/files.py)
         self.digests: list[str] | None = None
         if report is not None and "animation" in report:
-            from .cluster import frame_digest, frame_inputs
+            from .cluster import frame_digest, frame_inputs, frame_picks
 
             still, own = frame_inputs(outdir, report, frames)
-            self.digests = [frame_digest(still, own[k], pov, k, frames, width, height, antialias)
+            picks = frame_picks(report)
+            self.digests = [frame_digest(still, own[k], pov, k, frames, width, height, antialias, picks)
                             for k in range(frames)]
 
     def restore(self, pngs: list[Path]) -> list[int]:

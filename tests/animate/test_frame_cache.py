@@ -3,6 +3,8 @@ renders nothing, and after an edit only the frames whose inputs changed are rend
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -38,5 +40,14 @@ def test_unchanged_frames_are_not_rendered_again(tmp_path, capsys, monkeypatch):
     # a new second key changes frames 1-3 (they hold it); frame 0 is as before
     edited, out, _ = render("span 0.02 0.5 at 0, 0.4 0.9 at 1")
     assert edited == [1, 2, 3] and "1 unchanged" in out
+    # a third key regroups the frames: frame 1 no longer shares its file with 2 and 3, so the
+    # dispatcher and that file's header change, but not frame 1's mesh: only 2 and 3 render
+    regrouped, out, pixels = render("span 0.02 0.5 at 0, 0.4 0.9 at 1, 0.5 0.95 at 3")
+    assert regrouped == [2, 3] and "2 unchanged" in out
+    # and the frames kept are the ones a run without the cache renders
+    shutil.rmtree(tmp_path / ".b.frames")
+    fresh, _, from_scratch = render("span 0.02 0.5 at 0, 0.4 0.9 at 1, 0.5 0.95 at 3")
+    assert fresh == [0, 1, 2, 3]
+    assert all(np.array_equal(a, b) for a, b in zip(pixels, from_scratch, strict=True))
     cache = tmp_path / ".b.frames"
     assert len(list(cache.glob("*.png"))) == 4  # only the current run's frames are kept

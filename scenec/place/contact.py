@@ -151,13 +151,18 @@ def _drop(raycaster: Raycaster, points: np.ndarray, up: np.ndarray,
     return points + np.where(ok, bound, 0.0)[:, None] * up, ok
 
 
-def _lift_route(raycaster: Raycaster, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """Route points (m, 3) on the terrain under a row moved along their terrain normals (m, 3)
-    up out of whatever they are inside of in `raycaster` (the row's earlier copies): onto the
-    copy under them, or left where they are."""
-    bound = raycaster.offset_bounds(points, normals)
-    inside = np.isfinite(bound) & (bound > 0)
-    return points + np.where(inside, bound, 0.0)[:, None] * normals
+def _lift_route(raycaster: Raycaster, base: Raycaster, points: np.ndarray,
+                normals: np.ndarray) -> np.ndarray:
+    """Route points (m, 3) on the `base` terrain (under a row) moved onto what `raycaster` adds
+    above them (the row's earlier copies), along their terrain normals (m, 3): each is dropped
+    from above (from under the base terrain's overhang there, if any) onto the first surface,
+    and moves where that is an added mesh. Dropping, rather than an inside test, also finds a
+    copy that is no closed solid (an ant's legs and body)."""
+    above = base.first_hits(points, normals, t_min=1e-5 * max(base.size, 1.0))  # past its own face
+    rise = np.minimum(np.where(above.hit, 0.999 * above.t, np.inf), 2.0 * raycaster.size)
+    hits = raycaster.first_hits(points + rise[:, None] * normals, -normals)
+    added = hits.hit & (hits.mesh >= len(base.meshes)) & (hits.t < rise)
+    return np.where(added[:, None], hits.points, points)
 
 
 def _drop_supported(raycaster: Raycaster, points: np.ndarray, up: np.ndarray, reach: float,
@@ -322,7 +327,7 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     """The terrain under the sketched strip (module docstring). half_width: ("world", d) or
     ("px", d); samples: (nu, nv). route_raycaster: the terrain the path was sketched on, when
     it is not all of `raycaster` (a row's copies: the terrain under the row); the centre rays
-    meet it and the route is then lifted out of what `raycaster` adds (_lift_route). Raises
+    meet it and the route is then lifted onto what `raycaster` adds (_lift_route). Raises
     MissError, and OffsetError (sketch.py) where the strip's offsets would fold over in the
     image."""
     nu, nv = samples
@@ -330,7 +335,7 @@ def drape(camera: Camera, raycaster: Raycaster, sketch: Sketch, half_width: tupl
     u_img = np.linspace(0.0, 1.0, dense)
     route, normals, missed = _centre_hits(camera, route_raycaster or raycaster, sketch, u_img, on_miss)
     if route_raycaster is not None and route_raycaster is not raycaster:
-        route = _lift_route(raycaster, route, np.where(missed[:, None], UP, normals))
+        route = _lift_route(raycaster, route_raycaster, route, np.where(missed[:, None], UP, normals))
     normals[missed] = np.nan
     carried = np.column_stack([normals, u_img, missed])
     route, carried, inserted = _bridge_hidden(raycaster, camera, route, carried,

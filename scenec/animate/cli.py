@@ -7,22 +7,19 @@ from pathlib import Path
 
 
 def render_frames_command(args, scene, result, outdir: Path) -> int:
-    from .frames import render_frames, terminal_progress
+    from .frames import render_frames
 
     n = scene.animation.frames
     if not args.quiet:
         print(f"scenec: rendering {n} frames at {scene.width}x{scene.height} with povray ...",
               file=sys.stderr)
-    show = None if args.quiet else terminal_progress()
     gif = args.output
     if gif is not None and gif.suffix != ".gif":
         gif = gif.with_suffix(".gif")
     frames = render_frames(result.pov, outdir, scene.name, n, scene.animation.fps, scene.width,
                            scene.height, antialias=not args.no_antialias, jobs=args.jobs,
-                           gif=gif, progress=show, scheduler=args.scheduler,
+                           gif=gif, progress=args.console, scheduler=args.scheduler,
                            report=result.report)
-    if show is not None:
-        sys.stderr.write("\n")
     for message in frames.warnings:
         args.console.warning(message)
     made = f"{frames.gif}" + (f" and {frames.mp4}" if frames.mp4 else " (no MP4: imageio-ffmpeg "

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import hashlib
 import tempfile
-from collections.abc import Callable
 from pathlib import Path
 
+from ..progress import Task
 from ..render import PovrayError
 
 CONNECT_TIMEOUT = "20s"  # how long to try reaching a scheduler
@@ -99,12 +99,11 @@ def render_task(still: dict[str, bytes], own: dict[str, bytes], pov: str, frame:
 
 def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: int, width: int,
                       height: int, antialias: bool, pngs: list[Path],
-                      progress: Callable[[str], None] | None = None, retries: int = 2,
+                      progress: Task | None = None, retries: int = 2,
                       warnings: set | None = None, todo: list[int] | None = None) -> None:
     """Render every frame on the cluster at `address` (a scheduler address or a Client) into
     `pngs`, atomically each (only the frames `todo`, when given); POV-Ray's warnings go into
     `warnings`."""
-    import time
 
     try:
         from distributed import Client, as_completed
@@ -138,17 +137,13 @@ def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: in
             future = client.submit(render_task, still_future, per_frame[k], pov.name, k, frames,
                                    width, height, antialias, key=key, retries=retries, pure=True)
             futures[future] = k
-        start, done = time.perf_counter(), 0
         for future in as_completed(list(futures)):
             png, said = future.result()
             write_atomic(pngs[futures[future]], png)
             if warnings is not None:
                 warnings.update(said)
-            done += 1
             if progress:
-                elapsed = time.perf_counter() - start
-                progress(f"scenec: rendered {done}/{len(todo)} frames on the cluster, "
-                         f"ETA {elapsed / done * (len(todo) - done):.0f} s")
+                progress.advance(1)
     finally:
         if client is not address:
             client.close()

@@ -23,6 +23,7 @@ from ..emit.files import write_set
 from ..emit.pov import EmitObject, mesh2_include_bytes, scene_files
 from ..ir import Scene
 from ..lang.errors import Collector
+from ..progress import as_progress
 from .keys import at_frame, settings_at
 
 
@@ -61,6 +62,7 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
     n = scene.animation.frames
     moves = changing(scene)
     out = Collector()
+    bar = as_progress(progress).task("place frames", total=n, unit="frame")
     base = Raycaster([solid.mesh for solid in scene.solids])
     static: list = [None] * len(scene.placements)
     frames: list[list] = [[] for _ in scene.placements]
@@ -92,10 +94,12 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
                 frames[i].append(placed)
             if placement.settings.solid:
                 raycaster = raycaster.with_mesh(placed.mesh)
-        if progress:
+        bar.advance(1, stage=f"{len(done)} distinct")
+        if progress and not isinstance(progress, Progress):  # a plain callable: lines
             elapsed = time.perf_counter() - start
             eta = elapsed / (k + 1) * (n - k - 1)
             progress(f"scenec: placed frame {k + 1}/{n} ({len(done)} distinct), ETA {eta:.0f} s")
+    bar.close()
     return static, frames, out.warnings + per_frame_warnings(framed)
 
 

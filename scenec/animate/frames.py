@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..emit.files import usual_mode, write_atomic
+from ..progress import Progress, Task
 from ..render import PovrayError, _die_with_parent, povray_command, povray_messages
 from .compile import frame_digits
 
@@ -135,13 +135,19 @@ def render_frames(pov: Path, outdir: Path, name: str, frames: int, fps: float, w
     warnings: set[str] = set()
     cache = FrameCache(outdir, name, report, frames, Path(pov).name, width, height, antialias)
     todo = cache.restore(pngs)
-    if scheduler is not None:
-        from .cluster import render_on_cluster
+    progress = frame_progress(progress, len(todo), "on the cluster" if scheduler is not None else "")
+    try:
+        if scheduler is not None:
+            from .cluster import render_on_cluster
 
-        render_on_cluster(scheduler, Path(pov), outdir, report, frames, width, height,
-                          antialias, pngs, progress, warnings=warnings, todo=todo)
-    else:
-        _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress, todo)
+            render_on_cluster(scheduler, Path(pov), outdir, report, frames, width, height,
+                              antialias, pngs, progress, warnings=warnings, todo=todo)
+        else:
+            _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, progress,
+                          todo)
+    finally:
+        if progress is not None:
+            progress.close()
     cache.store(pngs, todo)
     gif = gif or outdir / f"{name}.gif"
     images = [_read_rgb(p) for p in pngs]
@@ -155,23 +161,17 @@ def _render_local(pov, pngs, frames, width, height, antialias, jobs, warnings, p
                   todo: list[int]) -> None:
     """The local pool: `jobs` threads, each waiting on one povray process at a time, render
     the frames `todo`."""
-    start = time.perf_counter()
     if not todo:
         return
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo)))
-    done, frames_left = 0, len(todo)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [pool.submit(render_frame, pov, pngs[k], k, frames, width, height, antialias)
                    for k in todo]
         try:
             for future in as_completed(futures):
                 warnings.update(future.result())
-                done += 1
                 if progress:
-                    elapsed = time.perf_counter() - start
-                    eta = elapsed / done * (frames_left - done)
-                    progress(f"scenec: rendered {done}/{frames_left} frames, {elapsed:.0f} s, "
-                             f"ETA {eta:.0f} s")
+                    progress.advance(1)
         except BaseException:
             for f in futures:
                 f.cancel()
@@ -227,13 +227,27 @@ def write_mp4(path: Path, images: list[np.ndarray], fps: float) -> Path | None:
     return path
 
 
-def terminal_progress(stream=None) -> Callable[[str], None] | None:
-    """A progress line rewritten in place on a terminal (`\\r`); None when not a terminal."""
-    stream = stream or sys.stderr
-    if not stream.isatty():
-        return None
+class _Lines(Task):
+    """Frames done as lines `scenec: rendered k/N frames, T s, ETA E s` to a plain callable."""
 
-    def show(text: str) -> None:
-        stream.write("\r\033[K" + text)
-        stream.flush()
-    return show
+    def __init__(self, say: Callable[[str], None], total: int, where: str):
+        self._say, self._total, self._where = say, total, f" {where}" if where else ""
+        self._done, self._start = 0, time.perf_counter()
+
+    def advance(self, n: int = 1, stage: str | None = None) -> None:
+        self._done += n
+        elapsed = time.perf_counter() - self._start
+        eta = elapsed / self._done * (self._total - self._done)
+        self._say(f"scenec: rendered {self._done}/{self._total} frames{self._where}, "
+                  f"{elapsed:.0f} s, ETA {eta:.0f} s")
+
+
+def frame_progress(progress, total: int, where: str = "") -> Task | None:
+    """What the frames rendered report to: a bar of a Progress (scenec/progress.py: tqdm on a
+    terminal, frames done of `total`, rate and ETA), lines to a plain callable, or None."""
+    if progress is None:
+        return None
+    if isinstance(progress, Progress):
+        return progress.task(f"render frames{' ' + where if where else ''}", total=total,
+                             unit="frame")
+    return _Lines(progress, total, where)

@@ -24,8 +24,11 @@ ANIMATE = {
     "frames": Key("int", REQUIRED, 1, MAX_FRAMES, "number of frames, numbered 0 .. N-1"),
     "fps": Key("float", 12.0, 0.1, 240.0, "frames per second of the GIF and MP4"),
 }
-# The `place` keys that may be keyed: numbers whose change is smooth.
+# The `place` keys that may be keyed: numbers whose change is smooth; and in its blocks.
 KEYABLE = ("width", "height", "span", "clearance")
+NESTED = {"springs": ("stiffness", "bending", "threshold"), "refine": ("tolerance",)}
+_CAN = (", ".join(f"`{k}`" for k in KEYABLE) + "; in `springs { }` "
+        + ", ".join(f"`{k}`" for k in NESTED["springs"]) + "; in `refine { }` `tolerance`")
 
 
 def read_animate(st: Statement, out: Collector) -> ir.Animation | None:
@@ -43,14 +46,15 @@ def reject_keys(items: tuple[Item, ...], what: str, out: Collector) -> None:
         if item.keys:
             out.error(item.keys[0].frame.loc, f"`{item.key}` in {what} cannot take values at "
                       "frames", "keyed values (`... at FRAME, ...`) are for the `place` keys "
-                      + ", ".join(f"`{k}`" for k in KEYABLE))
+                      + _CAN)
         if item.block:
             reject_keys(item.block, f"`{item.key}`", out)
 
 
 @dataclass(frozen=True)
 class Track:
-    """One keyed setting: its numbers at key frames. `unit` is "world" or "px" for `width`."""
+    """One keyed setting: its numbers at key frames. `unit` is "world" or "px" for `width`; a
+    key of a block is named BLOCK.KEY (`springs.stiffness`)."""
 
     key: str
     frames: tuple[int, ...]
@@ -89,9 +93,20 @@ def keyed_placement(st: Statement, placement: ir.Placement | None,
     that cannot be keyed or of mixed units are located errors."""
     from ..place.settings import PLACE
 
+    from ..place.settings import REFINE, SPRINGS
+
+    schemas = {"springs": SPRINGS, "refine": REFINE}
     tracks = []
     for item in st.items:
-        if item.block:
+        if item.block and item.key in NESTED:
+            for sub in item.block:
+                if sub.block:
+                    reject_keys(sub.block, f"`{sub.key}`", out)
+                if sub.keys:
+                    track = _track(sub, schemas[item.key].get(sub.key), animation, out, item.key)
+                    if track is not None:
+                        tracks.append(track)
+        elif item.block:
             reject_keys(item.block, f"`{item.key}`", out)
         if not item.keys:
             continue
@@ -114,12 +129,12 @@ def keyed_placement(st: Statement, placement: ir.Placement | None,
 
 
 def _track(item: Item, key: Key | None, animation: ir.Animation | None,
-           out: Collector) -> Track | None:
+           out: Collector, block: str | None = None) -> Track | None:
     at = item.keys[0].frame.loc
-    if item.key not in KEYABLE:
+    if item.key not in (NESTED[block] if block else KEYABLE):
         if key is not None:  # an unknown key is reported by read_block
-            out.error(at, f"`{item.key}` cannot take values at frames",
-                      "the keys that can: " + ", ".join(f"`{k}`" for k in KEYABLE))
+            where = f" in `{block}`" if block else ""
+            out.error(at, f"`{item.key}`{where} cannot take values at frames", "the keys that can: " + _CAN)
         return None
     if animation is None:
         out.error(at, f"`{item.key}` takes values at frames, but the scene has no `animate` block",
@@ -160,7 +175,22 @@ def _track(item: Item, key: Key | None, animation: ir.Animation | None,
         ok = False
     if not ok:
         return None
-    return Track(item.key, tuple(frames), tuple(values), units.pop() if units else None, item.loc)
+    name = f"{block}.{item.key}" if block else item.key
+    return Track(name, tuple(frames), tuple(values), units.pop() if units else None, item.loc)
+
+
+def _settings_at(settings, tracks: tuple[Track, ...], frame: int):
+    """settings with the keyed values at `frame` (a block's key replaced in the block's dict)."""
+    changes: dict = {}
+    for t in tracks:
+        if "." in t.key:
+            block, key = t.key.split(".")
+            inner = dict(changes.get(block) or getattr(settings, block) or {})
+            inner[key] = t.setting(frame)
+            changes[block] = inner
+        else:
+            changes[t.key] = t.setting(frame)
+    return replace(settings, **changes)
 
 
 def at_frame(placement: ir.Placement, frame: int) -> ir.Placement:
@@ -169,8 +199,8 @@ def at_frame(placement: ir.Placement, frame: int) -> ir.Placement:
 
     if not placement.keyed:
         return placement
-    changes = {t.key: t.setting(frame) for t in placement.keyed}
-    return pose_at(replace(placement, settings=replace(placement.settings, **changes)), frame)
+    return pose_at(replace(placement, settings=_settings_at(placement.settings, placement.keyed, frame)),
+                   frame)
 
 
 def settings_at(placement: ir.Placement, frame: int):
@@ -180,5 +210,5 @@ def settings_at(placement: ir.Placement, frame: int):
 
     settings = placement.settings
     if placement.keyed:
-        settings = replace(settings, **{t.key: t.setting(frame) for t in placement.keyed})
+        settings = _settings_at(settings, placement.keyed, frame)
     return settings, (distance(placement, frame) if placement.model.gait is not None else None)

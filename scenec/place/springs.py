@@ -268,7 +268,8 @@ def relax(rows: np.ndarray, lines: np.ndarray, free: np.ndarray, raycaster: Rayc
     middle = normal[len(normal) // 2] if len(normal) else np.zeros(3)
     planar = bool((np.abs(normal @ middle) > np.cos(np.radians(2.0))).all())
     here = image_u[kept]
-    same = b"".join(np.ascontiguousarray(a).tobytes() for a in (centre, V, lo, hi, free))
+    same = b"".join(np.ascontiguousarray(a).tobytes()
+                    for a in (centre, V, lo, hi, free, np.array([beam.D, beam.B])))
     if warm is not None and warm.get("same") == same:
         # the same beam as the previous frame's (only the span moved): the same rest state,
         # so the model slides along one surface

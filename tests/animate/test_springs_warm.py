@@ -49,3 +49,26 @@ def test_a_warm_start_on_an_unchanged_surface_lands_where_the_cold_one_does(tmp_
         _, placed, _ = place_frames(scene, warm_start=warm)
         meshes[warm] = placed[0][1].mesh.vertices
     assert np.abs(meshes[True] - meshes[False]).max() < 1e-3 * 0.18
+
+
+def test_a_keyed_stiffness_bridges_the_gap_as_it_stiffens(tmp_path):
+    """`springs { stiffness 0.5 at 0, 60 at 3 }` with the span held: every frame is relaxed at
+    its own stiffness (the PCHIP values between the keys), and the snake's belly over the gap
+    between the jar and the dodecahedron rises as it stiffens, from draped into the gap to
+    bridging it (the warm start must not carry frame 0's soft rest state into a stiffer frame)."""
+    text = (ROOT / "scenes" / "snake_bridge.place").read_text()
+    text = text.replace("span 0 0.5 at 0, 0.5 1 at 3", "span 0.2 0.8")
+    text = text.replace("springs { stiffness 60 }", "springs { stiffness 0.5 at 0, 60 at 3 }")
+    path = tmp_path / "stiffen.place"
+    path.write_text(text)
+    _, placed, _ = place_frames(load_scene(path, Overrides(160, 120)))
+    frames = placed[0]
+    stiffness = [p.placement.settings.springs["stiffness"] for p in frames]
+    assert stiffness[0] == 0.5 and stiffness[-1] == 60 and stiffness == sorted(stiffness)
+    bellies = []
+    for p in frames:
+        v = p.mesh.vertices
+        over = (v[:, 0] > -0.35) & (v[:, 0] < 0.35)  # between the jar (x < -0.4) and the dodecahedron
+        bellies.append(float(v[over, 1].min()))
+    assert bellies[0] < 0.5 * bellies[-1], bellies  # soft: down in the gap; stiff: across it
+    assert bellies == sorted(bellies), bellies

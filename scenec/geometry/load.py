@@ -112,14 +112,210 @@ def _face_ints(text, n_lines):
     return out, row == n_lines
 
 
+#: Exact powers of ten: 10^0 .. 10^22 are doubles, so one product or quotient with a mantissa
+#: below 2^53 is the correctly rounded value of the decimal (Clinger's fast path).
+_P10 = np.array([10.0**k for k in range(23)])
+#: read_plain_obj hands the whole file to the numpy reader when more numbers than this share
+#: (or _SLOW_MIN, whichever is more) fall off the fast path (17-digit files).
+_SLOW_SHARE = 0.01
+_SLOW_MIN = 1000
+
+
+@njit(cache=True)
+def _count_lines(text):
+    """(v lines, f lines, ok): ok False when a line is anything but `v ...`, `f ...`, a `#`
+    comment or empty, or the text holds a tab or CR anywhere (as the numpy reader refuses)."""
+    n, i, n_v, n_f = text.size, 0, 0, 0
+    while i < n:
+        c = text[i]
+        if c == 118 or c == 102:  # v, f
+            if i + 1 >= n or text[i + 1] != 32:
+                return n_v, n_f, False
+            if c == 118:
+                n_v += 1
+            else:
+                n_f += 1
+        elif c != 35 and c != 10:  # '#', an empty line
+            return n_v, n_f, False
+        while i < n and text[i] != 10:
+            if text[i] == 9 or text[i] == 13:
+                return n_v, n_f, False
+            i += 1
+        i += 1
+    return n_v, n_f, True
+
+
+@njit(cache=True, inline="always")
+def _number(text, i, p10):
+    """(value, end, state) of the decimal at text[i:], `[+-]digits[.digits][(e|E)[+-]digits]`
+    (digits on one side of the point at least) ending at a space, newline or the text's end.
+    state 0: value is exact (a mantissa below 2^53 and |exponent| <= 22: one IEEE product or
+    quotient, correctly rounded like strtod); 1: a valid number off the fast path (the caller
+    parses it); 2: not of this form."""
+    n = text.size
+    neg = False
+    if i < n and (text[i] == 43 or text[i] == 45):
+        neg = text[i] == 45
+        i += 1
+    mant, digits, exp10, seen, lost = 0, 0, 0, False, False
+    while i < n and 48 <= text[i] <= 57:
+        seen = True
+        d = text[i] - 48
+        if digits < 18:  # mant < 10^18 fits int64
+            if mant or d:
+                mant = mant * 10 + d
+                digits += 1
+        else:
+            exp10 += 1
+            lost = lost or d != 0
+        i += 1
+    if i < n and text[i] == 46:  # '.'
+        i += 1
+        while i < n and 48 <= text[i] <= 57:
+            seen = True
+            d = text[i] - 48
+            if digits < 18:  # mant < 10^18 fits int64
+                if mant or d:
+                    mant = mant * 10 + d
+                    digits += 1
+                exp10 -= 1
+            else:
+                lost = lost or d != 0
+            i += 1
+    if not seen:
+        return 0.0, i, 2
+    if i < n and (text[i] == 101 or text[i] == 69):  # e, E
+        i += 1
+        e_neg = False
+        if i < n and (text[i] == 43 or text[i] == 45):
+            e_neg = text[i] == 45
+            i += 1
+        e, e_seen = 0, False
+        while i < n and 48 <= text[i] <= 57:
+            e_seen = True
+            if e < 100000:
+                e = e * 10 + (text[i] - 48)
+            i += 1
+        if not e_seen:
+            return 0.0, i, 2
+        exp10 += -e if e_neg else e
+    if i < n and text[i] != 32 and text[i] != 10:
+        return 0.0, i, 2
+    if mant == 0 and not lost:
+        return -0.0 if neg else 0.0, i, 0
+    if lost or mant >= 2**53 or exp10 < -22 or exp10 > 22:
+        return 0.0, i, 1
+    value = mant * p10[exp10] if exp10 >= 0 else mant / p10[-exp10]
+    return -value if neg else value, i, 0
+
+
+@njit(cache=True)
+def _plain_obj(text, n_v, n_f, p10):
+    """(vertices (n_v, 3), faces (n_f, 3) 1-based, slow (k, 3): [start, stop, flat index] of
+    the numbers off _number's fast path, ok) of text that _count_lines passed; ok False for a
+    line past the plain form (three numbers after `v`, three positive integers of at most 18
+    digits after `f`, separated by spaces)."""
+    vertices = np.empty((n_v, 3))
+    faces = np.empty((n_f, 3), np.int64)
+    slow = np.empty((16, 3), np.int64)
+    n_slow, n, i, row_v, row_f = 0, text.size, 0, 0, 0
+    while i < n:
+        c = text[i]
+        if c != 118 and c != 102:
+            while i < n and text[i] != 10:
+                i += 1
+            i += 1
+            continue
+        i += 1
+        col = 0
+        while i < n and text[i] != 10:
+            if text[i] == 32:
+                i += 1
+                continue
+            if col >= 3:
+                return vertices, faces, slow[:n_slow], False
+            if c == 118:
+                start = i
+                value, i, state = _number(text, i, p10)
+                if state == 2:
+                    return vertices, faces, slow[:n_slow], False
+                if state == 1:
+                    if n_slow == slow.shape[0]:
+                        slow = np.concatenate((slow, np.empty_like(slow)))
+                    slow[n_slow, 0], slow[n_slow, 1] = start, i
+                    slow[n_slow, 2] = 3 * row_v + col
+                    n_slow += 1
+                vertices[row_v, col] = value
+            else:
+                value, digits = 0, 0
+                while i < n and 48 <= text[i] <= 57:
+                    value = value * 10 + (text[i] - 48)
+                    digits += 1
+                    i += 1
+                if digits == 0 or digits > 18 or (i < n and text[i] != 32 and text[i] != 10):
+                    return vertices, faces, slow[:n_slow], False
+                faces[row_f, col] = value
+            col += 1
+        if col != 3:
+            return vertices, faces, slow[:n_slow], False
+        if c == 118:
+            row_v += 1
+        else:
+            row_f += 1
+        i += 1
+    return vertices, faces, slow[:n_slow], True
+
+
+def _compiled_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices, faces 1-based) of a plain OBJ by two compiled passes over its bytes, or None
+    where the file leaves the strict form the passes read (the numpy reader then decides).
+    Numbers off the exact fast path (over 15-16 significant digits, exponents past 22) are
+    parsed by Python's float, correctly rounded as numpy's parser is, unless there are many."""
+    text = np.frombuffer(data, dtype=np.uint8)
+    n_v, n_f, ok = _count_lines(text)
+    if not ok or not n_v or not n_f:
+        return None
+    vertices, faces, slow, ok = _plain_obj(text, n_v, n_f, _P10)
+    if not ok or len(slow) > max(_SLOW_MIN, _SLOW_SHARE * 3 * n_v):
+        return None
+    flat = vertices.reshape(-1)
+    for start, stop, index in slow.tolist():  # rare: at most 1% of the numbers
+        flat[index] = float(data[start:stop])
+    return vertices, faces
+
+
 def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
     """(vertices (n, 3) float64, faces (m, 3) int64) of an OBJ file whose lines are all `v x y z`,
     `f i j k` (1-based, positive), `#` comments or blank; None for anything else, which the
-    caller hands to trimesh. The result is what trimesh.load_scene(..., process=False) gives: the same
-    number parser (numpy's fromstring, which trimesh uses too), unreferenced vertices dropped
-    and the rest renumbered in file order. Vectorised over lines: the only Python loop runs over
-    runs of consecutive lines of one kind (two in a typical file)."""
-    if not data or b"\r" in data or b"\t" in data:
+    caller hands to trimesh. The result is what trimesh.load_scene(..., process=False) gives:
+    numbers correctly rounded as numpy's fromstring (trimesh's parser) rounds them,
+    unreferenced vertices dropped and the rest renumbered in file order. Two compiled passes
+    over the bytes read the usual files (_compiled_plain_obj); the rest (numbers such as `nan`,
+    `1e400`, many 17-digit ones) go through _numpy_plain_obj, vectorised over lines."""
+    if not data:
+        return None
+    blocks = _compiled_plain_obj(data)
+    if blocks is None:
+        blocks = _numpy_plain_obj(data)
+    if blocks is None:
+        return None
+    vertices, faces = blocks
+    if faces.min() < 1 or faces.max() > len(vertices):
+        return None
+    faces -= 1
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces] = True
+    if not used.all():  # trimesh keeps only referenced vertices, in file order
+        renumber = np.cumsum(used) - 1
+        vertices, faces = vertices[used], renumber[faces]
+    return vertices, faces
+
+
+def _numpy_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices, faces 1-based) of a plain OBJ through numpy's number parser (fromstring),
+    vectorised over lines: the only Python loop runs over runs of consecutive lines of one kind
+    (two in a typical file); None past the plain form."""
+    if b"\r" in data or b"\t" in data:
         return None
     arr = np.frombuffer(data + b"\n\n", dtype=np.uint8)
     ends = np.flatnonzero(arr == 10)
@@ -171,16 +367,7 @@ def read_plain_obj(data: bytes) -> tuple[np.ndarray, np.ndarray] | None:
         if values.size != 3 * lines.size:
             return None
         blocks.append(values.reshape(-1, 3))
-    vertices, faces = blocks
-    if faces.min() < 1 or faces.max() > len(vertices):
-        return None
-    faces -= 1
-    used = np.zeros(len(vertices), dtype=bool)
-    used[faces] = True
-    if not used.all():  # trimesh keeps only referenced vertices, in file order
-        renumber = np.cumsum(used) - 1
-        vertices, faces = vertices[used], renumber[faces]
-    return vertices, faces
+    return blocks[0], blocks[1]
 
 
 def missing_material_files(path: Path) -> list[str]:

@@ -425,9 +425,181 @@ def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
     Positions within weld_tol x the bounding-box diagonal are one vertex first, so a file that
     repeats a corner (for UVs) is still smoothed. Around each welded vertex, the face corners
     joined through smooth edges become one output vertex whose normal is the corner-angle
-    weighted mean of those faces' normals (independent of how a face is triangulated). All
-    numpy and one connected-components pass; vertices come out in order of first use.
+    weighted mean of those faces' normals (independent of how a face is triangulated); vertices
+    come out in order of first use. Compiled passes over the faces (_face_units,
+    _smooth_corners, _corner_sums), the same numbers bit for bit as the numpy formulation
+    _crease_normals_numpy (np.cross, the norm's sum, einsum's order, bincount's), which a test
+    holds them to, with (m,) and (3m,) arrays only: 1M triangles 1.4 -> 0.5 s.
     """
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    m = len(faces)
+    if m == 0:
+        return mesh
+    vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    diagonal = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    welded, _ = weld(vertices, weld_tol * max(diagonal, 1e-300))
+    area2, unit = _face_units(vertices, faces)
+    parent = _smooth_corners(np.ascontiguousarray(welded[faces]), int(welded.max()) + 1, area2,
+                             unit, float(np.cos(np.radians(angle)) - 1e-12))
+    del area2
+    vertex_of_corner, first_corner = _number_groups(parent)
+    del parent
+    summed = _corner_sums(vertex_of_corner, first_corner.size, unit,
+                          _corner_angle_kernel(vertices, faces))
+    source = faces.reshape(-1)[first_corner]  # each output vertex's first corner
+    return mesh.with_geometry(vertices[source], vertex_of_corner.reshape(-1, 3), summed)
+
+
+@njit(cache=True)
+def _face_units(vertices, faces):
+    """(area2 (m,), unit (m, 3)): |(b - a) x (c - a)| and the unit face normal (0 where the
+    length is not above 1e-300), as np.cross, np.linalg.norm's sum in axis order and
+    normalize's division compute them."""
+    m = faces.shape[0]
+    area2 = np.empty(m)
+    unit = np.empty((m, 3))
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        a0 = vertices[b, 0] - vertices[a, 0]
+        a1 = vertices[b, 1] - vertices[a, 1]
+        a2 = vertices[b, 2] - vertices[a, 2]
+        b0 = vertices[c, 0] - vertices[a, 0]
+        b1 = vertices[c, 1] - vertices[a, 1]
+        b2 = vertices[c, 2] - vertices[a, 2]
+        c0 = a1 * b2 - a2 * b1
+        c1 = a2 * b0 - a0 * b2
+        c2 = a0 * b1 - a1 * b0
+        length = np.sqrt((c0 * c0 + c1 * c1) + c2 * c2)
+        area2[f] = length
+        if length > 1e-300:
+            unit[f, 0], unit[f, 1], unit[f, 2] = c0 / length, c1 / length, c2 / length
+        else:
+            unit[f, 0], unit[f, 1], unit[f, 2] = 0.0, 0.0, 0.0
+    return area2, unit
+
+
+@njit(cache=True)
+def _edge_buckets(ends, n):
+    """(start (n + 1,), edges (3m,)): the directed edges 3f + k (corner k -> k + 1 of face f)
+    grouped by their smaller welded end, each group in increasing order (a counting sort)."""
+    m = ends.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for f in range(m):
+        for k in range(3):
+            start[min(ends[f, k], ends[f, (k + 1) % 3]) + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    edges = np.empty(3 * m, np.int64)
+    for e in range(3 * m):
+        f, k = e // 3, e % 3
+        v = min(ends[f, k], ends[f, (k + 1) % 3])
+        edges[fill[v]] = e
+        fill[v] += 1
+    return start, edges
+
+
+@njit(cache=True)
+def _smooth_corners(ends, n, area2, unit, min_cos):
+    """(3m,) the smallest face corner each corner is joined to through smooth edges: an edge
+    of exactly two face sides (manifold), wound oppositely, between faces of nonzero area whose
+    normals' dot product (einsum's order: ((0 + x0 y0) + x2 y2) + x1 y1) is at least min_cos.
+    Across such an edge, corner e1 (its start on one side) meets the next corner of the other
+    side, and vice versa. The groups do not depend on the order in which pairs are joined."""
+    m = ends.shape[0]
+    start, edges = _edge_buckets(ends, n)
+    parent = np.arange(3 * m)
+    other = np.empty(3 * m, np.int64)  # each edge's larger end
+    for v in range(n):
+        lo, hi = start[v], start[v + 1]
+        for a in range(lo, hi):
+            e = edges[a]
+            other[a] = max(ends[e // 3, e % 3], ends[e // 3, (e % 3 + 1) % 3])
+        _sort_by_other(edges, other, lo, hi)
+        a = lo
+        while a < hi:  # runs of one undirected edge; e1 < e2 (the sort is stable)
+            b = a + 1
+            while b < hi and other[b] == other[a]:
+                b += 1
+            if b - a == 2:
+                _join_if_smooth(edges[a], edges[a + 1], ends, area2, unit, min_cos, parent)
+            a = b
+    for i in range(3 * m):
+        root = i
+        while parent[root] != root:
+            root = parent[root]
+        parent[i] = root
+    return parent
+
+
+@njit(cache=True, inline="always")
+def _sort_by_other(edges, other, lo, hi):
+    """Sort edges[lo:hi] and other[lo:hi] by other, stably: insertion for the few edges of
+    an ordinary vertex, a merge sort for a fan's hub."""
+    if hi - lo > 32:
+        order = np.argsort(other[lo:hi], kind="mergesort")
+        edges[lo:hi] = edges[lo:hi][order]
+        other[lo:hi] = other[lo:hi][order]
+        return
+    for a in range(lo + 1, hi):
+        e, o = edges[a], other[a]
+        b = a
+        while b > lo and other[b - 1] > o:
+            edges[b], other[b] = edges[b - 1], other[b - 1]
+            b -= 1
+        edges[b], other[b] = e, o
+
+
+@njit(cache=True, inline="always")
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True, inline="always")
+def _join_if_smooth(e1, e2, ends, area2, unit, min_cos, parent):
+    """Join corners across the edge (e1, e2) (e1 < e2) where it is smooth (_smooth_corners)."""
+    f1, k1, f2, k2 = e1 // 3, e1 % 3, e2 // 3, e2 % 3
+    if ends[f1, k1] != ends[f2, (k2 + 1) % 3] or f1 == f2:  # wound alike, or one face twice
+        return
+    if not (area2[f1] > 0 and area2[f2] > 0):
+        return
+    cos = ((0.0 + unit[f1, 0] * unit[f2, 0]) + unit[f1, 2] * unit[f2, 2]) \
+        + unit[f1, 1] * unit[f2, 1]
+    if not cos >= min_cos:
+        return
+    nxt1, nxt2 = 3 * f1 + (k1 + 1) % 3, 3 * f2 + (k2 + 1) % 3
+    for x, y in ((e1, nxt2), (nxt1, e2)):
+        rx, ry = _find(parent, x), _find(parent, y)
+        if rx != ry:
+            parent[max(rx, ry)] = min(rx, ry)
+
+
+@njit(cache=True)
+def _corner_sums(vertex_of_corner, k, unit, weight):
+    """(k, 3) unit vertex normals: the corner-angle weighted sums of the corners' face normals,
+    added in corner order from 0 (as np.bincount adds), then normalised as normalize does
+    (sum in axis order, division; +y for a zero sum)."""
+    summed = np.zeros((k, 3))
+    for c in range(vertex_of_corner.size):
+        v, f = vertex_of_corner[c], c // 3
+        for d in range(3):
+            summed[v, d] += unit[f, d] * weight[c]
+    for v in range(k):
+        s0, s1, s2 = summed[v, 0], summed[v, 1], summed[v, 2]
+        length = np.sqrt((s0 * s0 + s1 * s1) + s2 * s2)
+        if length > 1e-300:
+            summed[v, 0], summed[v, 1], summed[v, 2] = s0 / length, s1 / length, s2 / length
+        else:
+            summed[v, 0], summed[v, 1], summed[v, 2] = 0.0, 1.0, 0.0
+    return summed
+
+
+def _crease_normals_numpy(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
+    """crease_normals in numpy (argsort of edge keys, bincount): the reference the compiled
+    passes are held to."""
     faces = mesh.faces
     m = len(faces)
     if m == 0:

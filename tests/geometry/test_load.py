@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from scenec.geometry import ops
+from scenec.geometry import load, ops
 from scenec.geometry.load import load_mesh, read_plain_obj
 from scenec.geometry.mesh import Mesh
 
@@ -111,3 +111,44 @@ def test_face_lines_with_any_spacing_and_no_last_newline_match_trimesh(tmp_path,
     vertices, faces, _ = trimesh_reference(path)
     np.testing.assert_array_equal(plain[0], vertices)
     np.testing.assert_array_equal(plain[1], faces)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_reader_rounds_as_numpys_parser_bit_for_bit(seed, monkeypatch):
+    """The compiled OBJ passes against numpy's fromstring path (_numpy_plain_obj) on numbers in
+    every notation a writer uses, exponents from -30 to 30, signed zeros, padding spaces and no
+    last newline: the same bits. Numbers off the exact fast path (17 digits, exponents past 22)
+    are Python's float, so the fast path is checked on its own too."""
+    rng = np.random.default_rng(seed)
+    forms = ["%.17g", "%.3e", "%s", "%.9f", "%+.6g", "%.0f.", "%.9g", "%.15g", "%.16e", "%.1E"]
+    v = rng.normal(size=(3000, 3)) * 10.0 ** rng.integers(-30, 30, size=(3000, 3))
+    v[rng.random(v.shape) < 0.1] = 0.0
+    v[rng.random(v.shape) < 0.05] *= -1.0
+    lines = ["v " + "  ".join(forms[(i * 7 + j) % len(forms)] % x for j, x in enumerate(row))
+             + (" " if i % 5 == 0 else "") for i, row in enumerate(v)]
+    lines += ["# faces", ""] + ["f %d %d %d" % tuple(r)  # noqa: UP031
+                                for r in rng.integers(1, 3001, size=(2000, 3))]
+    data = "\n".join(lines).encode()
+    reference = load._numpy_plain_obj(data)
+    monkeypatch.setattr(load, "_SLOW_MIN", 10**9)  # every slow number by Python, none refused
+    ours = load._compiled_plain_obj(data)
+    assert ours is not None
+    np.testing.assert_array_equal(ours[0].view(np.int64), reference[0].view(np.int64))
+    np.testing.assert_array_equal(ours[1], reference[1])
+    fast = np.array([[1.5, -0.0, 1e-22], [123456789e-30, 0.1, 9007199254740991.0]])
+    text = "v %.9g %.17g %.17g\nv %.9g %.1f %.17g\nf 1 2 1\n" % tuple(fast.ravel())  # noqa: UP031
+    _, _, slow, ok = load._plain_obj(np.frombuffer(text.encode(), np.uint8), 2, 1, load._P10)
+    assert ok and len(slow) == 1  # only 123456789e-30's exponent is past 22
+    monkeypatch.setattr(load, "_SLOW_MIN", 0)
+    monkeypatch.setattr(load, "_SLOW_SHARE", 0.0)
+    assert load._compiled_plain_obj(data) is None  # many slow numbers: numpy's vectorised path
+
+
+@pytest.mark.parametrize("line", ["v 1 2 nan", "v 1 2 1e", "v 1 2 .", "v 1 2 +", "v 1 2 3 4",
+                                  "v 1 2", "v 1 2 3v", "v 1 2 0x10", "v 1 2 1,5", "# tab\there"])
+def test_compiled_reader_leaves_anything_else_to_numpy(line):
+    """Lines past the compiled reader's strict form send the whole file to the numpy path,
+    which decides as before (nan is a number to it; the rest is not plain)."""
+    data = ("v 0 0 0\nv 1 0 0\n" + line + "\nf 1 2 3\n").encode()
+    assert load._compiled_plain_obj(data) is None
+    assert (read_plain_obj(data) is None) == (load._numpy_plain_obj(data) is None)

@@ -10,6 +10,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from scenec.geometry import ops
+from scenec.geometry.mesh import Mesh
 
 
 def reference(vertices, tol):
@@ -59,3 +60,44 @@ def test_compiled_corner_angles_are_numpys_bit_for_bit(seed):
                                   ops.corner_angles(vertices, faces).reshape(-1))
     tri = ops._blocked_corner_angles(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
     np.testing.assert_allclose(tri, [np.pi / 2, np.pi / 4, np.pi / 4], rtol=1e-15)
+
+
+def _soup(rng, t: int) -> Mesh:
+    """A random triangle soup with what crease_normals must get right: shared and repeated
+    positions (rounded coordinates weld), a fan hub of hundreds of faces, repeated indices
+    (zero area), faces listed twice and faces wound against their neighbours."""
+    n = int(rng.integers(4, 300))
+    vertices = rng.normal(size=(n, 3))
+    if t % 3 == 0:
+        vertices = np.round(vertices, 1)
+    faces = rng.integers(0, n, size=(int(rng.integers(1, 900)), 3))
+    if t % 4 == 0:
+        faces[:, 0] = 0  # one hub: its edges take the sorting path of a fan
+    if t % 5 == 0:
+        faces = np.concatenate([faces, faces[:40], faces[:30, ::-1]])
+    return Mesh(vertices, faces, np.zeros_like(vertices))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_crease_normals_are_the_numpy_formulations_bit_for_bit(seed):
+    """ops.crease_normals (compiled passes, edges grouped by a counting sort) against
+    _crease_normals_numpy (argsort of edge keys, np.unique's counts, einsum, bincount): the same
+    vertices, faces and normal bits on random soups at crease angles from 10 to 180 degrees,
+    and on an open grid tube (smooth around, boundary edges at its ends)."""
+    rng = np.random.default_rng(seed)
+    meshes = [_soup(rng, t) for t in range(12)]
+    theta = np.linspace(0.0, 2 * np.pi, 33)[:-1]
+    ring = np.stack([np.cos(theta), np.sin(theta)], -1)
+    x = np.linspace(0.0, 3.0, 20)
+    tube = np.concatenate([np.column_stack([np.full(32, xi), ring]) for xi in x])
+    i, k = np.meshgrid(np.arange(19), np.arange(32), indexing="ij")
+    a, b = i * 32 + k, i * 32 + (k + 1) % 32
+    faces = np.concatenate([np.stack([a, a + 32, b], -1).reshape(-1, 3),
+                            np.stack([b, a + 32, b + 32], -1).reshape(-1, 3)])
+    meshes.append(Mesh(tube, faces, np.zeros_like(tube)))
+    for mesh in meshes:
+        for angle in (10.0, 30.0, 89.0, 180.0):
+            ours, ref = ops.crease_normals(mesh, angle), ops._crease_normals_numpy(mesh, angle)
+            np.testing.assert_array_equal(ours.vertices, ref.vertices)
+            np.testing.assert_array_equal(ours.faces, ref.faces)
+            np.testing.assert_array_equal(ours.normals.view(np.int64), ref.normals.view(np.int64))

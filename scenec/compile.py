@@ -40,7 +40,7 @@ def emit_objects(scene: Scene, scene_file: str, placed: list) -> list[EmitObject
 def check_emittable(scene: Scene, placed: list) -> None:
     """Nothing non-finite or empty is written: every object's vertices and normals are finite
     and it keeps at least one triangle POV-Ray can draw, else a located error naming it."""
-    from .emit.pov import drop_degenerate_faces
+    from .emit.pov import drawable_faces
     from .lang.errors import Collector
 
     out = Collector()
@@ -54,7 +54,7 @@ def check_emittable(scene: Scene, placed: list) -> None:
         elif not (np.linalg.norm(mesh.normals, axis=1) > 0).all():
             out.error(loc, f"{what} has vertex normals of zero length",
                       "the deformation collapses there; check `height` and the path")
-        elif len(drop_degenerate_faces(mesh)) == 0:
+        elif not drawable_faces(mesh).any():
             out.error(loc, f"{what} has no triangle POV-Ray can draw (all are degenerate in "
                       "single precision)", "check its sizes and `scale`")
     out.raise_if_any()
@@ -91,7 +91,7 @@ def compile_scene(scene: Scene, outdir: Path, scene_file: str,
     check_emittable(scene, placed)
     objects = emit_objects(scene, scene_file, placed)
     with progress.task("emit", total=len(objects), unit="file") as task:
-        files: dict[Path, str | bytes] = dict(scene_files(scene, objects, outdir, scene_file,
+        files: dict[Path, str | bytes | tuple] = dict(scene_files(scene, objects, outdir, scene_file,
                                                           tick=task.advance))
     report = {
         "scene": scene_file, "seconds": round(time.perf_counter() - start, 4),

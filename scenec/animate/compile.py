@@ -175,7 +175,7 @@ def compile_animation(scene: Scene, outdir: Path, scene_file: str,
     frame0 = [static[i] if static[i] is not None else frames[i][0]
               for i in range(len(scene.placements))]
     objects = emit_objects(scene, scene_file, frame0)
-    files: dict[Path, str | bytes] = {}
+    files: dict[Path, str | bytes | tuple] = {}
     frame_reports: dict[str, dict] = {}
     for i, placement in enumerate(scene.placements):
         if static[i] is not None:

@@ -167,22 +167,23 @@ def _row_start(buf, pos, row):
     return pos + 3
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _pack(buf, starts, stops):
-    """Move the chunks buf[starts[c]:stops[c]] to the front, in order; returns the length.
-    Chunk c starts at or after where it lands, so a forward copy never overwrites unread bytes."""
-    pos = 0
+    """The chunks buf[starts[c]:stops[c]], in order, in a new array of their total length:
+    copied in parallel, and the layout's oversized buffer is freed as the caller returns."""
+    offsets = np.zeros(starts.size + 1, dtype=np.int64)
     for c in range(starts.size):
-        for k in range(starts[c], stops[c]):
-            buf[pos] = buf[k]
-            pos += 1
-    return pos
+        offsets[c + 1] = offsets[c] + stops[c] - starts[c]
+    out = np.empty(offsets[-1], dtype=np.uint8)
+    for c in prange(starts.size):
+        out[offsets[c] : offsets[c + 1]] = buf[starts[c] : stops[c]]
+    return out
 
 
 @njit(cache=True, parallel=True)
 def _float_rows(neg, D, X, n_cols):
     """`,\\n`-joined `  <a,b,c>` rows of the flattened (n_rows * n_cols,) numbers, as bytes:
-    chunks of _CHUNK_ROWS rows laid out in parallel at fixed offsets, then packed."""
+    chunks of _CHUNK_ROWS rows laid out in parallel at fixed offsets, then packed (_pack)."""
     n_rows = D.size // n_cols
     row_width = n_cols * (_WIDTH + 1) + 5
     n_chunks = (n_rows + _CHUNK_ROWS - 1) // _CHUNK_ROWS
@@ -205,7 +206,7 @@ def _float_rows(neg, D, X, n_cols):
             buf[pos] = 62  # '>'
             pos += 1
         stops[chunk] = pos
-    return buf[: _pack(buf, starts, stops)]
+    return _pack(buf, starts, stops)
 
 
 @njit(cache=True, parallel=True)
@@ -236,7 +237,7 @@ def _int_rows(values, n_cols):
             buf[pos] = 62
             pos += 1
         stops[chunk] = pos
-    return buf[: _pack(buf, starts, stops)]
+    return _pack(buf, starts, stops)
 
 
 def float_rows_bytes(array: np.ndarray) -> memoryview:

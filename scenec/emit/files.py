@@ -27,6 +27,9 @@ OUR_SUFFIXES = (".pov", ".inc", ".json", ".png", ".npz", ".ini", ".obj", ".ply",
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
+#: What a file holds: text (written as UTF-8), bytes, or a tuple of bytes-like pieces.
+FileData = str | bytes | tuple
+
 
 def usual_mode(path: str | Path) -> None:
     """Give a mkstemp file (0600) the mode a plain `open` would have given it."""
@@ -38,7 +41,7 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     write_all({path: data})
 
 
-def write_all(files: Mapping[Path, str | bytes]) -> None:
+def write_all(files: Mapping[Path, FileData]) -> None:
     """Write many files; if any write fails, none of the new files appears."""
     temps: list[tuple[str, Path]] = []
     try:
@@ -49,7 +52,7 @@ def write_all(files: Mapping[Path, str | bytes]) -> None:
             temps.append((tmp, path))
             usual_mode(tmp)
             with os.fdopen(fd, "wb") as f:
-                f.write(data.encode("utf-8") if isinstance(data, str) else data)
+                _write_data(f, data)
         for tmp, path in temps:
             os.replace(tmp, path)
         temps.clear()
@@ -72,7 +75,7 @@ def _ours(folder: Path) -> bool:
                for p in folder.iterdir())
 
 
-def _write_into(folder: Path, files: Mapping[str, str | bytes]) -> None:
+def _write_into(folder: Path, files: Mapping[str, FileData]) -> None:
     for name, data in sorted(files.items()):
         _write_file(folder / name, data)
 
@@ -80,10 +83,20 @@ def _write_into(folder: Path, files: Mapping[str, str | bytes]) -> None:
 def _write_file(path: Path, data: str | bytes) -> None:
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     with os.fdopen(fd, "wb") as f:
+        _write_data(f, data)
+
+
+def _write_data(f, data: FileData) -> None:
+    """A file's data: text (UTF-8), bytes, or a tuple of bytes-like pieces written in order
+    (a large mesh2 include, never joined in memory)."""
+    if isinstance(data, tuple):
+        for piece in data:
+            f.write(piece)
+    else:
         f.write(data.encode("utf-8") if isinstance(data, str) else data)
 
 
-def write_set(outdir: Path, files: Mapping[Path, str | bytes]) -> None:
+def write_set(outdir: Path, files: Mapping[Path, FileData]) -> None:
     """Replace the set of files in `outdir` (all directly inside it) at once: the new set is
     written into a fresh folder and the link `outdir` is switched to it (module docstring).
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .. import __version__
 from ..geometry.mesh import Material, Mesh
@@ -63,26 +63,46 @@ def drawable_faces(mesh: Mesh) -> np.ndarray:
     """(m,) bool: the faces of `mesh` that are not degenerate as POV-Ray will see them.
 
     POV-Ray stores vertices in single precision, so areas are measured on float32-rounded
-    positions; a face with a repeated index or (near) zero area is dropped. One compiled pass
-    (_keep_mask), the same arithmetic as the numpy expression it replaced (np.cross of the
-    float32-rounded edges, the norm's sum in axis order), without its (m, 3) temporaries."""
-    f = mesh.faces
-    v = mesh.vertices.astype(np.float32).astype(np.float64)
-    extent = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
+    positions; a face with a repeated index or (near) zero area is dropped. Compiled passes
+    (_rounded_extent, _keep_mask; faces in parallel), the same arithmetic as the numpy
+    expression they replaced (np.cross of the float32-rounded edges, the norm's sum in axis
+    order), without its (m, 3) temporaries or a rounded copy of the vertices."""
+    f = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    extent = _rounded_extent(v) if len(v) else 0.0
     return _keep_mask(v, f, 1e-12 * extent * extent)
 
 
 @njit(cache=True)
+def _rounded_extent(v):
+    """np.ptp(v.astype(float32).astype(float64), axis=0).max() of (n, 3) v, n > 0."""
+    extent = 0.0
+    for k in range(3):
+        lo = hi = np.float64(np.float32(v[0, k]))
+        for i in range(1, v.shape[0]):
+            x = np.float64(np.float32(v[i, k]))
+            lo, hi = min(lo, x), max(hi, x)
+        extent = max(extent, hi - lo)
+    return extent
+
+
+@njit(cache=True, parallel=True)
 def _keep_mask(v, f, threshold):
-    """keep (m,) bool: distinct indices and |(b - a) x (c - a)| > threshold (v: rounded)."""
+    """keep (m,) bool: distinct indices and |(b - a) x (c - a)| > threshold, the corners
+    rounded to float32 first (as POV-Ray stores them)."""
     keep = np.empty(f.shape[0], dtype=np.bool_)
-    for q in range(f.shape[0]):
+    for q in prange(f.shape[0]):
         i, j, k = f[q, 0], f[q, 1], f[q, 2]
         if i == j or j == k or i == k:
             keep[q] = False
             continue
-        ux, uy, uz = v[j, 0] - v[i, 0], v[j, 1] - v[i, 1], v[j, 2] - v[i, 2]
-        wx, wy, wz = v[k, 0] - v[i, 0], v[k, 1] - v[i, 1], v[k, 2] - v[i, 2]
+        ax, ay, az = np.float32(v[i, 0]), np.float32(v[i, 1]), np.float32(v[i, 2])
+        ux = np.float64(np.float32(v[j, 0])) - np.float64(ax)
+        uy = np.float64(np.float32(v[j, 1])) - np.float64(ay)
+        uz = np.float64(np.float32(v[j, 2])) - np.float64(az)
+        wx = np.float64(np.float32(v[k, 0])) - np.float64(ax)
+        wy = np.float64(np.float32(v[k, 1])) - np.float64(ay)
+        wz = np.float64(np.float32(v[k, 2])) - np.float64(az)
         cx = uy * wz - uz * wy
         cy = uz * wx - ux * wz
         cz = ux * wy - uy * wx
@@ -91,15 +111,22 @@ def _keep_mask(v, f, threshold):
 
 
 def mesh2_include_bytes(obj: EmitObject, scene_file: str) -> bytes:
-    """The bytes of `NAME.inc` (UTF-8): a header, an include guard and one `#declare NAME =
-    mesh2`. The number rows come from the compiled formatter as bytes and are joined once, with
-    no text round trip (1M triangles: ~0.2 s less than building a str and encoding it)."""
+    """The bytes of `NAME.inc` (UTF-8): mesh2_include_parts joined."""
+    return b"".join(mesh2_include_parts(obj, scene_file))
+
+
+def mesh2_include_parts(obj: EmitObject, scene_file: str) -> tuple[bytes | np.ndarray, ...]:
+    """`NAME.inc` (UTF-8) as the pieces that make it, in order: a header, an include guard
+    and one `#declare NAME = mesh2`. The number rows come from the compiled formatter as exact
+    byte arrays; emit/files.py writes the pieces one after another, so the file's bytes are
+    never joined in memory (4M triangles: ~250 MB less at the emit's peak)."""
     mesh = obj.mesh
     if not (np.isfinite(mesh.vertices).all() and np.isfinite(mesh.normals).all()):
         raise ValueError(f"mesh of {obj.name} has non-finite vertices or normals")
     keep = drawable_faces(mesh)
-    faces = mesh.faces[keep]
-    parts = mesh.face_parts()[keep]
+    every = bool(keep.all())  # the usual case: no copy of the faces
+    faces = mesh.faces if every else mesh.faces[keep]
+    parts = mesh.face_parts() if every else mesh.face_parts()[keep]
     textured = bool(mesh.materials) and bool((parts >= 0).any())
     ident = identifier(obj.name)
     guard = f"scenec_inc_{ident[len('scenec_'):]}"
@@ -115,18 +142,23 @@ def mesh2_include_bytes(obj: EmitObject, scene_file: str) -> bytes:
         f"#declare {ident} = mesh2 {{\n"
         f"  vertex_vectors {{\n  {n},\n"
     )
-    textures, face_rows = b"", _rows(faces, "%d")
+    vertex_rows = _rows(mesh.vertices, "%.9g")
+    normal_rows = _rows(normals, "%.9g")
+    del normals
+    textures = b""
     if textured:  # the parts with a material of their own; the rest take the object's texture
         textures = (f"\n  }}\n  texture_list {{\n  {len(mesh.materials)},\n".encode()
                     + "\n".join(f"  {material_texture(mat, obj.appearance)}"
                                  for mat in mesh.materials).encode("utf-8"))
         face_rows = int_rows_tagged_bytes(faces, parts)
-    return b"".join([
-        head.encode("utf-8"), _rows(mesh.vertices, "%.9g"),
-        f"\n  }}\n  normal_vectors {{\n  {n},\n".encode(), _rows(normals, "%.9g"), textures,
+    else:
+        face_rows = _rows(faces, "%d")
+    return (
+        head.encode("utf-8"), vertex_rows,
+        f"\n  }}\n  normal_vectors {{\n  {n},\n".encode(), normal_rows, textures,
         f"\n  }}\n  face_indices {{\n  {m},\n".encode(), face_rows,
         b"\n  }\n}\n#version scenec_saved_version;\n#end\n",
-    ])
+    )
 
 
 def material_texture(material: Material, appearance: Appearance) -> str:
@@ -180,13 +212,14 @@ def scene_pov(scene: Scene, objects: list[EmitObject], scene_file: str) -> str:
 
 
 def scene_files(scene: Scene, objects: list[EmitObject], outdir: Path, scene_file: str,
-                tick: Callable[[int], None] | None = None) -> dict[Path, str | bytes]:
-    """Every file of a compiled scene, by path: the .inc files as bytes, the .pov as text
+                tick: Callable[[int], None] | None = None) -> dict[Path, str | bytes | tuple]:
+    """Every file of a compiled scene, by path: the .inc files as their pieces
+    (mesh2_include_parts: bytes-like, written in order), the .pov as text
     (written by the caller, atomically), and each `pov_include` file's bytes, copied so the
     output folder is complete on its own. tick(1) after each object's file, for progress."""
-    files: dict[Path, str | bytes] = {}
+    files: dict[Path, str | bytes | tuple] = {}
     for o in objects:
-        files[outdir / f"{o.name}.inc"] = mesh2_include_bytes(o, scene_file)
+        files[outdir / f"{o.name}.inc"] = mesh2_include_parts(o, scene_file)
         if tick:
             tick(1)
     files |= {outdir / raw.include: raw.data for raw in scene.raw if raw.include}

@@ -231,6 +231,18 @@ def _number_groups(roots):
     return index, first[:k]
 
 
+def _cell_order(keys: np.ndarray) -> np.ndarray:
+    """np.lexsort of (n, 3) int64 cell keys by (x, y, z), the same permutation: one stable
+    argsort of the keys packed into one int64 when their ranges allow (lexsort took 1-5 s at
+    2M points), lexsort itself otherwise."""
+    low = keys.min(axis=0)
+    span = [int(x) + 1 for x in keys.max(axis=0) - low]
+    if span[0] * span[1] * span[2] >= 2**62:
+        return np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))
+    packed = ((keys[:, 0] - low[0]) * span[1] + (keys[:, 1] - low[1])) * span[2] + (keys[:, 2] - low[2])
+    return np.argsort(packed, kind="stable")
+
+
 def close_groups(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """weld without normals: (index (n,), first (k,)) of the groups of (n, 3) float vertices
     joined (transitively) by pairs at most tol apart. A hash grid and a union-find, compiled:
@@ -242,7 +254,7 @@ def close_groups(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarr
     extent = float(np.ptp(vertices, axis=0).max()) + float(np.abs(vertices).max())
     cell = max(1024.0 * tol, extent * 2.0**-40, 1e-300)
     keys = np.floor(vertices / cell).astype(np.int64)
-    order = np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))
+    order = _cell_order(keys)
     roots = _weld_roots(vertices, order, np.ascontiguousarray(keys[order]), cell, float(tol))
     return _number_groups(roots)
 

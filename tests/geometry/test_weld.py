@@ -101,3 +101,14 @@ def test_compiled_crease_normals_are_the_numpy_formulations_bit_for_bit(seed):
             np.testing.assert_array_equal(ours.vertices, ref.vertices)
             np.testing.assert_array_equal(ours.faces, ref.faces)
             np.testing.assert_array_equal(ours.normals.view(np.int64), ref.normals.view(np.int64))
+
+
+@pytest.mark.parametrize("spread", [10, 10**5, 10**15])
+def test_cell_order_is_lexsorts(spread):
+    """close_groups' packed-key sort against np.lexsort, ties (equal cells) included; keys too
+    wide to pack take lexsort itself."""
+    rng = np.random.default_rng(spread)
+    keys = rng.integers(-spread, spread, size=(20000, 3))
+    keys[1::7] = keys[: len(keys[1::7])]  # repeated cells
+    np.testing.assert_array_equal(ops._cell_order(keys),
+                                  np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0])))

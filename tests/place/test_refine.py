@@ -376,3 +376,21 @@ def test_a_box_car_over_a_half_cylinder_bump_keeps_every_emitted_edge_to_the_tol
     mesh = placed_.mesh
     sampled = sampled_edge_deviation(placed_.volume, placed_.uvw, mesh.faces, 64, mesh.vertices)
     assert sampled.size > 1000 and sampled.max() <= 0.005
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_edge_table_is_np_uniques(seed):
+    """bisect.edge_table (a compiled counting sort) against np.unique of the same edge keys
+    with its inverse, on random faces over welded ids (duplicates map to one canonical id),
+    a fan hub of hundreds of edges and repeated faces."""
+    from scenec.place.refine.bisect import _edge_table_numpy, edge_table
+
+    rng = np.random.default_rng(seed)
+    n = 500
+    canon = rng.integers(0, 300, size=n)
+    faces = rng.integers(0, n, size=(4000, 3))
+    faces[:600, 0] = 7  # a hub
+    faces[600:700] = faces[700:800]
+    for ours, ref in zip(edge_table(faces, canon), _edge_table_numpy(faces, canon), strict=True):
+        np.testing.assert_array_equal(ours, ref)
+        assert ours.dtype == ref.dtype

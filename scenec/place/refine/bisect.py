@@ -17,7 +17,8 @@ segment. Each canonical edge gets one split parameter and one new position; each
 (raw) edge gets its own new vertex there, so creases keep their two normals. New vertices get
 the model position and uvw by linear interpolation of the edge's ends (the model-to-uvw map is
 affine, so this is exact), normals interpolated and normalised; every child face remembers
-its input ancestor (`root`), so it keeps that face's material. All numpy; no per-edge loops.
+its input ancestor (`root`), so it keeps that face's material. numpy, and one compiled pass
+for the edge table; no per-edge Python loops.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ...geometry.mesh import Mesh
 from ...geometry.ops import weld
@@ -72,22 +74,75 @@ class MeshState:
 
 
 def edge_table(faces: np.ndarray, canon: np.ndarray):
-    """(face_edge (m, 3) into the unique canonical edges, lo (E,), hi (E,), key (E,) sorted)."""
+    """(face_edge (m, 3) into the unique canonical edges, lo (E,), hi (E,), key (E,) sorted).
+
+    np.unique of the keys lo * _KEY + hi with its inverse, by one compiled counting sort on
+    lo and a short sort of each lo's few edges by hi (an argsort of 3m keys was a quarter of a
+    1M-triangle refinement); the same arrays (test_bisect holds it to np.unique)."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    canon = np.ascontiguousarray(canon, dtype=np.int64)
+    if not len(faces):
+        empty = np.zeros(0, dtype=np.int64)
+        return np.zeros((0, 3), dtype=np.int64), empty, empty, empty
+    inverse, lo, hi = _edge_table(faces, canon, int(canon.max()) + 1)
+    return inverse, lo, hi, lo * _KEY + hi
+
+
+@njit(cache=True)
+def _edge_table(faces, canon, n):
+    """(inverse (m, 3), lo (E,), hi (E,)) of edge_table: directed edges 3f + k bucketed by
+    their lower canonical end (in order), each bucket sorted by the higher end, runs of one
+    (lo, hi) numbered in that order, which is the keys' ascending order."""
+    m = faces.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = canon[faces[f, k]], canon[faces[f, (k + 1) % 3]]
+            start[min(a, b) + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    edges = np.empty(3 * m, np.int64)
+    high = np.empty(3 * m, np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = canon[faces[f, k]], canon[faces[f, (k + 1) % 3]]
+            v = min(a, b)
+            edges[fill[v]] = 3 * f + k
+            high[fill[v]] = max(a, b)
+            fill[v] += 1
+    inverse = np.empty((m, 3), np.int64)
+    lo = np.empty(3 * m, np.int64)
+    hi = np.empty(3 * m, np.int64)
+    u = -1
+    for v in range(n):
+        s, e = start[v], start[v + 1]
+        if e - s > 32:  # a fan's hub
+            order = np.argsort(high[s:e], kind="mergesort")
+            edges[s:e] = edges[s:e][order]
+            high[s:e] = high[s:e][order]
+        else:
+            for i in range(s + 1, e):
+                x, h = edges[i], high[i]
+                j = i
+                while j > s and high[j - 1] > h:
+                    edges[j], high[j] = edges[j - 1], high[j - 1]
+                    j -= 1
+                edges[j], high[j] = x, h
+        for i in range(s, e):
+            if i == s or high[i] != high[i - 1]:
+                u += 1
+                lo[u], hi[u] = v, high[i]
+            inverse[edges[i] // 3, edges[i] % 3] = u
+    return inverse, lo[: u + 1].copy(), hi[: u + 1].copy()
+
+
+def _edge_table_numpy(faces: np.ndarray, canon: np.ndarray):
+    """edge_table by np.unique: the reference for the compiled one."""
     ends = canon[faces]
     nxt = ends[:, _NEXT]
-    key = np.maximum(ends, nxt).ravel()
-    key += np.minimum(ends, nxt).ravel() * _KEY
-    del ends, nxt
-    # np.unique(key, return_inverse=True) without its copies (a third of the memory at 1M faces)
-    order = np.argsort(key)
-    key = key[order]
-    first = np.empty(key.size, dtype=bool)
-    first[:1] = True
-    np.not_equal(key[1:], key[:-1], out=first[1:])
-    inverse = np.empty(key.size, dtype=np.int64)
-    inverse[order] = np.cumsum(first) - 1
-    del order
-    ukey = key[first]
+    key = (np.minimum(ends, nxt) * _KEY + np.maximum(ends, nxt)).ravel()
+    ukey, inverse = np.unique(key, return_inverse=True)
     return inverse.reshape(faces.shape), ukey // _KEY, ukey % _KEY, ukey
 
 

@@ -100,6 +100,10 @@ class RefineOptions:
                    faces=bool(settings.get("faces", False)))
 
 
+#: Edges per block of _bound_edges (each edge's bound is its own: blocks change no number).
+_EDGE_BLOCK = 1 << 18
+
+
 def _bound_edges(volume: Trivariate, state: MeshState, key: np.ndarray, lo: np.ndarray,
                  hi: np.ndarray, cache: EdgeCache, options: RefineOptions, curvature: np.ndarray):
     """(value (E,), t (E,), exact (E,) bool): bound (or Eq. 2 sample) and split parameter of
@@ -112,18 +116,21 @@ def _bound_edges(volume: Trivariate, state: MeshState, key: np.ndarray, lo: np.n
     todo = np.flatnonzero(~hit)
     value, t = np.where(hit, cached, 0.0), np.full(key.size, 0.5)
     exact = np.where(hit, cached_exact, True)
-    a, b = state.c_uvw[lo[todo]], state.c_uvw[hi[todo]]
     if options.method == "maxerror":
-        upper = edge_screen(volume, a, b, curvature)
-        screened = upper <= options.tolerance
-        value[todo[screened]] = upper[screened]
-        exact[todo[screened]] = False
-        rest = todo[~screened]
-        value[rest], t[rest] = edge_bounds(volume, a[~screened], b[~screened],
-                                           state.c_world[lo[rest]], state.c_world[hi[rest]],
-                                           options.merge_tol)
+        for start in range(0, todo.size, _EDGE_BLOCK):  # blocks: the (k, 3) gathers stay small
+            block = todo[start : start + _EDGE_BLOCK]
+            a, b = state.c_uvw[lo[block]], state.c_uvw[hi[block]]
+            upper = edge_screen(volume, a, b, curvature)
+            screened = upper <= options.tolerance
+            value[block[screened]] = upper[screened]
+            exact[block[screened]] = False
+            rest = block[~screened]
+            value[rest], t[rest] = edge_bounds(volume, a[~screened], b[~screened],
+                                               state.c_world[lo[rest]], state.c_world[hi[rest]],
+                                               options.merge_tol)
         t = np.clip(t, options.split_margin, 1.0 - options.split_margin)
     else:
+        a, b = state.c_uvw[lo[todo]], state.c_uvw[hi[todo]]
         p1, p2 = state.c_world[lo[todo]], state.c_world[hi[todo]]
         value[todo] = midpoint_estimates(volume, a, b, p1, p2)
     ok = todo[value[todo] <= options.tolerance]

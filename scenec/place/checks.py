@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..camera import Camera
 from ..geometry.mesh import Mesh
@@ -96,23 +96,26 @@ def _interp_unit(u, grid_u, grid_normals, out, row):
         out[row, 0], out[row, 1], out[row, 2] = 0.0, 1.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _face_samples(vertices, uvw, faces, start, stop, inner, grid_u, grid_normals):
     """The samples of faces start..stop: for each, its len(inner) points (barycentric rows of
-    inner), their u and w, the unit route normal under them (_outward) and their face's area."""
+    inner), their u and w, the unit route normal under them (_outward) and their face's area.
+    Faces are independent (no sums across them), so they are shared among threads."""
     m, s = stop - start, inner.shape[0]
     points = np.empty((m * s, 3))
     u = np.empty(m * s)
     w = np.empty(m * s)
     out = np.empty((m * s, 3))
     area = np.empty(m)
-    for f in range(m):
+    for f in prange(m):
         a, b, c = faces[start + f, 0], faces[start + f, 1], faces[start + f, 2]
-        e1 = vertices[b] - vertices[a]
-        e2 = vertices[c] - vertices[a]
-        x = e1[1] * e2[2] - e1[2] * e2[1]
-        y = e1[2] * e2[0] - e1[0] * e2[2]
-        z = e1[0] * e2[1] - e1[1] * e2[0]
+        e10, e11, e12 = (vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1],
+                         vertices[b, 2] - vertices[a, 2])
+        e20, e21, e22 = (vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1],
+                         vertices[c, 2] - vertices[a, 2])
+        x = e11 * e22 - e12 * e21
+        y = e12 * e20 - e10 * e22
+        z = e10 * e21 - e11 * e20
         area[f] = 0.5 * np.sqrt(x * x + y * y + z * z)
         for q in range(s):
             row = f * s + q
@@ -125,10 +128,10 @@ def _face_samples(vertices, uvw, faces, start, stop, inner, grid_u, grid_normals
     return points, u, w, out, area
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _vertex_outward(u, grid_u, grid_normals):
     out = np.empty((u.size, 3))
-    for i in range(u.size):
+    for i in prange(u.size):
         _interp_unit(u[i], grid_u, grid_normals, out, i)
     return out
 

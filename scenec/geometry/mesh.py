@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -59,8 +60,17 @@ class Mesh:
 
     @property
     def bounds(self) -> np.ndarray:
-        """(2, 3) float: the axis-aligned bounding box [min, max]."""
-        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+        """(2, 3) float: the axis-aligned bounding box [min, max] (one compiled pass: numpy's
+        reduction down the rows took 70 ms at 500k vertices, and the stages ask several times;
+        min and max are exact, so the same numbers; NaN and zeros, whose sign a tie decides,
+        left to numpy)."""
+        v = self.vertices
+        if v.dtype != np.float64 or not v.flags.c_contiguous or len(v) == 0:
+            return np.stack([v.min(axis=0), v.max(axis=0)])
+        box = _box(v)
+        if np.isfinite(box).all() and box.all():
+            return box
+        return np.stack([v.min(axis=0), v.max(axis=0)])
 
     def face_parts(self) -> np.ndarray:
         """(m,) int64 material per face, -1 for none (all -1 when `parts` is None)."""
@@ -74,3 +84,21 @@ class Mesh:
         if parts is not None and face_source is not None:
             parts = parts[np.asarray(face_source, dtype=np.int64)]
         return Mesh(vertices, faces, normals, parts, self.materials)
+
+
+@njit(cache=True)
+def _box(v):
+    """[min, max] (2, k) of the rows of (n, k) float64 v, n > 0; NaN in a column with a NaN."""
+    box = np.empty((2, v.shape[1]))
+    box[0] = v[0]
+    box[1] = v[0]
+    for i in range(1, v.shape[0]):
+        for k in range(v.shape[1]):
+            x = v[i, k]
+            if x != x:  # NaN stays (comparisons with it are false): the caller asks numpy
+                box[0, k] = box[1, k] = x
+            elif x < box[0, k]:
+                box[0, k] = x
+            if x > box[1, k]:
+                box[1, k] = x
+    return box

@@ -70,3 +70,17 @@ def test_normals_use_inverse_transpose_and_mirror_flips_winding():
         scale_matrix(np.array([2.0, 1.0, 1.0])))
     # a plane x + y = c becomes x/2 + y = c: normal along (1/2, 1, 0)
     assert np.allclose(squashed.normals, np.array([0.5, 1, 0]) / np.linalg.norm([0.5, 1, 0]))
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 100_000])
+def test_mesh_bounds_are_numpys(n):
+    """Mesh.bounds (one compiled pass) against numpy's min and max down the rows, bit for bit;
+    boxes with a zero or NaN take numpy's own answer."""
+    from scenec.geometry.mesh import Mesh
+
+    rng = np.random.default_rng(n)
+    for vertices in (rng.normal(size=(n, 3)) * 1e3, np.abs(rng.normal(size=(n, 3))),
+                     np.concatenate([rng.normal(size=(n, 3)), [[0.0, -0.0, np.nan]]])):
+        mesh = Mesh(vertices, np.zeros((1, 3), dtype=np.int64), vertices)
+        reference = np.stack([vertices.min(axis=0), vertices.max(axis=0)])
+        np.testing.assert_array_equal(mesh.bounds.view(np.int64), reference.view(np.int64))

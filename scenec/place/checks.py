@@ -271,6 +271,80 @@ def extrude_shear(volume, grid_u: np.ndarray, grid_normals: np.ndarray, span: tu
 CROSS_MEAN, CROSS_MAX = 0.03, 0.15  # the model's cross-section: mean and largest distortion
 
 
+@njit(cache=True, inline="always")
+def _unit3(x0, x1, x2):
+    """normalize's unit vector: the norm's sum in axis order, +y below 1e-300."""
+    length = np.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
+    if length > 1e-300:
+        return x0 / length, x1 / length, x2 / length
+    return 0.0, 1.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def _abs_dot(a0, a1, a2, b0, b1, b2):
+    """|einsum('ij,ij->i')| of one row, in einsum's order: ((0 + a0 b0) + a2 b2) + a1 b1."""
+    return abs(((0.0 + a0 * b0) + a2 * b2) + a1 * b1)
+
+
+@njit(cache=True, inline="always")
+def _tilt(c):
+    """1 - sqrt(clip(1 - c^2, 0, 1)), NaN kept as np.clip keeps it."""
+    x = 1.0 - c * c
+    if x < 0.0:
+        x = 0.0
+    elif x > 1.0:
+        x = 1.0
+    return 1.0 - np.sqrt(x)
+
+
+@njit(cache=True, inline="always")
+def _max_nan(a, b):
+    """np.maximum of two numbers (NaN wins)."""
+    if a != a or b != b:
+        return np.nan
+    return a if a >= b else b
+
+
+@njit(cache=True, parallel=True)
+def _distortion(total, scale_y, scale_z):
+    """(n,) cross_section's distortion per vertex from total (n, 3, 3) = J A, the numpy
+    formulation's numbers one vertex at a time (normalize, np.linalg.norm, einsum's order,
+    np.clip, np.maximum.reduce over the five figures in order), without its (n, 3) temporaries."""
+    n = total.shape[0]
+    out = np.empty(n)
+    for i in prange(n):
+        l0, l1, l2 = _unit3(total[i, 0, 0], total[i, 1, 0], total[i, 2, 0])
+        p0, p1, p2 = total[i, 0, 1], total[i, 1, 1], total[i, 2, 1]
+        q0, q1, q2 = total[i, 0, 2], total[i, 1, 2], total[i, 2, 2]
+        length_up = np.sqrt((p0 * p0 + p1 * p1) + p2 * p2)
+        length_across = np.sqrt((q0 * q0 + q1 * q1) + q2 * q2)
+        u0, u1, u2 = _unit3(p0, p1, p2)
+        a0, a1, a2 = _unit3(q0, q1, q2)
+        d = _max_nan(abs(length_up / scale_y - 1.0), abs(length_across / scale_z - 1.0))
+        d = _max_nan(d, _abs_dot(u0, u1, u2, a0, a1, a2))
+        d = _max_nan(d, _tilt(_abs_dot(l0, l1, l2, u0, u1, u2)))
+        out[i] = _max_nan(d, _tilt(_abs_dot(l0, l1, l2, a0, a1, a2)))
+    return out
+
+
+def _distortion_numpy(total: np.ndarray, scale_y: float, scale_z: float) -> np.ndarray:
+    """_distortion in numpy: the reference a test holds the compiled pass to."""
+    along, up, across = normalize(total[:, :, 0]), total[:, :, 1], total[:, :, 2]
+    length_up, length_across = np.linalg.norm(up, axis=1), np.linalg.norm(across, axis=1)
+    up_unit, across_unit = normalize(up), normalize(across)
+
+    def cos(a, b):
+        return np.abs(np.einsum("ij,ij->i", a, b))
+
+    def tilt(c):  # a ring tilted by theta (sin theta = c) against its axis: radius error 1 - cos theta
+        return 1.0 - np.sqrt(np.clip(1.0 - c * c, 0.0, 1.0))
+
+    # lengths against the asked ones, the section's squareness, and its tilt against the length
+    return np.maximum.reduce([np.abs(length_up / scale_y - 1.0), np.abs(length_across / scale_z - 1.0),
+                              cos(up_unit, across_unit), tilt(cos(along, up_unit)),
+                              tilt(cos(along, across_unit))])
+
+
 def cross_section(volume, uvw: np.ndarray, A: np.ndarray, scale_y: float, scale_z: float,
                   camera: Camera, points: np.ndarray | None = None,
                   total: np.ndarray | None = None) -> tuple[dict, Finding | None]:
@@ -284,20 +358,8 @@ def cross_section(volume, uvw: np.ndarray, A: np.ndarray, scale_y: float, scale_
     if points is None or total is None:
         points, jac = volume.evaluate_with_jacobian(uvw)
         total = jac @ A
-    along, up, across = normalize(total[:, :, 0]), total[:, :, 1], total[:, :, 2]
-    length_up, length_across = np.linalg.norm(up, axis=1), np.linalg.norm(across, axis=1)
-    up_unit, across_unit = normalize(up), normalize(across)
-
-    def cos(a, b):
-        return np.abs(np.einsum("ij,ij->i", a, b))
-
-    def tilt(c):  # a ring tilted by theta (sin theta = c) against its axis: radius error 1 - cos theta
-        return 1.0 - np.sqrt(np.clip(1.0 - c * c, 0.0, 1.0))
-
-    # lengths against the asked ones, the section's squareness, and its tilt against the length
-    distortion = np.maximum.reduce([np.abs(length_up / scale_y - 1.0), np.abs(length_across / scale_z - 1.0),
-                                    cos(up_unit, across_unit), tilt(cos(along, up_unit)),
-                                    tilt(cos(along, across_unit))])
+    distortion = _distortion(np.ascontiguousarray(total, dtype=np.float64), float(scale_y),
+                             float(scale_z))
     figures = {"mean": float(distortion.mean()), "max": float(distortion.max())} if len(uvw) else {}
     if not len(uvw) or (figures["mean"] <= CROSS_MEAN and figures["max"] <= CROSS_MAX):
         return figures, None

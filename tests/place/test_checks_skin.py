@@ -83,3 +83,20 @@ def test_blocks_give_the_reference_figures(placed_snake, lift, monkeypatch):
         assert floats and not cuts, figures
     if lift == 0:
         assert not cuts
+
+
+@pytest.mark.parametrize("n", [1, 5, 20_000])
+def test_compiled_cross_section_distortion_is_the_numpy_formulations(n):
+    """checks._distortion (one compiled pass per vertex) against the numpy formulation it
+    replaced, bit for bit: random J A at scales 1e-2..1e1, zero columns (normalize's +y
+    fallback), tiny ones and a NaN row (np.maximum's NaN)."""
+    from scenec.place import checks
+
+    rng = np.random.default_rng(n)
+    total = rng.normal(size=(n, 3, 3)) * 10.0 ** rng.integers(-2, 2, size=(n, 1, 1))
+    total[: n // 7 + 1, :, 1] = 0.0
+    total[n // 7 : n // 5, :, 0] *= 1e-302
+    total[-1, 2, 2] = np.nan
+    ours = checks._distortion(total, 0.7, 1.3)
+    np.testing.assert_array_equal(ours.view(np.int64),
+                                  checks._distortion_numpy(total, 0.7, 1.3).view(np.int64))

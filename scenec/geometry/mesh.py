@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 
 @dataclass(frozen=True)
@@ -65,9 +64,11 @@ class Mesh:
         min and max are exact, so the same numbers; NaN and zeros, whose sign a tie decides,
         left to numpy)."""
         v = self.vertices
-        if v.dtype != np.float64 or not v.flags.c_contiguous or len(v) == 0:
-            return np.stack([v.min(axis=0), v.max(axis=0)])
-        box = _box(v)
+        if v.dtype != np.float64 or not v.flags.c_contiguous or len(v) < 1 << 16:
+            return np.stack([v.min(axis=0), v.max(axis=0)])  # small: no kernel call
+        from .ops import rows_box  # imported here: ops imports this module
+
+        box = rows_box(v)
         if np.isfinite(box).all() and box.all():
             return box
         return np.stack([v.min(axis=0), v.max(axis=0)])
@@ -84,21 +85,3 @@ class Mesh:
         if parts is not None and face_source is not None:
             parts = parts[np.asarray(face_source, dtype=np.int64)]
         return Mesh(vertices, faces, normals, parts, self.materials)
-
-
-@njit(cache=True)
-def _box(v):
-    """[min, max] (2, k) of the rows of (n, k) float64 v, n > 0; NaN in a column with a NaN."""
-    box = np.empty((2, v.shape[1]))
-    box[0] = v[0]
-    box[1] = v[0]
-    for i in range(1, v.shape[0]):
-        for k in range(v.shape[1]):
-            x = v[i, k]
-            if x != x:  # NaN stays (comparisons with it are false): the caller asks numpy
-                box[0, k] = box[1, k] = x
-            elif x < box[0, k]:
-                box[0, k] = x
-            if x > box[1, k]:
-                box[1, k] = x
-    return box

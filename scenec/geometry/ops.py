@@ -659,3 +659,21 @@ def _crease_normals_numpy(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> M
         summed[:, d] = np.bincount(vertex_of_corner, contribution, minlength=k)
     source = faces.reshape(-1)[first_corner]  # each output vertex's first corner
     return mesh.with_geometry(vertices[source], vertex_of_corner.reshape(-1, 3), normalize(summed))
+
+
+@njit(cache=True)
+def rows_box(v):
+    """[min, max] (2, k) of the rows of (n, k) float64 v, n > 0; NaN in a column with a NaN."""
+    box = np.empty((2, v.shape[1]))
+    box[0] = v[0]
+    box[1] = v[0]
+    for i in range(1, v.shape[0]):
+        for k in range(v.shape[1]):
+            x = v[i, k]
+            if x != x:  # NaN stays (comparisons with it are false): the caller asks numpy
+                box[0, k] = box[1, k] = x
+            elif x < box[0, k]:
+                box[0, k] = x
+            if x > box[1, k]:
+                box[1, k] = x
+    return box

@@ -7,7 +7,11 @@ Same-run baselines: the seconds per million triangles against the 100k row (line
 peak memory of a process that only imports the compiler (its fixed cost, subtracted before the
 bytes per triangle).
 
-    .venv/bin/python bench/scale.py [max_triangles]    # default 4000000; OBJ files are cached
+    .venv/bin/python bench/scale.py [max_triangles] [--against CHECKOUT]
+
+max_triangles defaults to 4000000 (OBJ files are cached). --against runs every compile a second
+time, right after, with the scenec of another checkout (say `git worktree add /tmp/main main`),
+and prints its row below: the same-run baseline for a change (the machines are shared).
 
 Goals: linear, 1M <= 4 s, 4M <= 15 s, peak memory <= 250 bytes per triangle.
 """
@@ -80,10 +84,13 @@ def obj_file(triangles: int) -> Path:
     return path
 
 
-def run(argv: list[str]) -> tuple[float, int, int, float]:
-    """(wall seconds, peak RSS bytes, exit status, CPU seconds) of one child process."""
+def run(argv: list[str], root: Path = ROOT) -> tuple[float, int, int, float]:
+    """(wall seconds, peak RSS bytes, exit status, CPU seconds) of one child process that runs
+    the scenec of checkout `root`."""
     start = time.perf_counter()
-    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    env = dict(os.environ, PYTHONPATH=str(root))
+    proc = subprocess.Popen(argv, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env=env)
     err = proc.stderr.read().decode(errors="replace")  # before waiting: a full pipe blocks
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
@@ -93,39 +100,47 @@ def run(argv: list[str]) -> tuple[float, int, int, float]:
     return wall, usage.ru_maxrss * 1024, proc.returncode, usage.ru_utime + usage.ru_stime
 
 
-def main(max_triangles: int = SIZES[-1]) -> None:
+def main(max_triangles: int = SIZES[-1], against: Path | None = None) -> None:
     python = sys.executable
     _, idle_rss, _, _ = run([python, "-c", "import scenec.compile, scenec.lang.resolve, numpy"])
     print(f"fixed cost (a process that imports the compiler): {idle_rss / 2**20:.0f} MB")
     print(f"{'triangles':>10} {'wall s':>7} {'CPU s':>6} {'s/M tri':>8} {'vs 100k':>8} {'peak MB':>8} "
           f"{'B/tri':>6}  {'goal':<24} stages (s)")
-    per_m_100k = None
+    per_m_100k = {}
     with tempfile.TemporaryDirectory() as tmp:
         for size in [s for s in SIZES if s <= max_triangles]:
             obj = obj_file(size)
             scene = Path(tmp) / f"tube_{size}.place"
             scene.write_text(SCENE.format(obj=obj))
-            out = Path(tmp) / f"out_{size}"
-            wall, rss, rc, cpu = run([python, "-m", "scenec", "compile", str(scene), "-o", str(out),
-                                  "--memory", "64G"])
-            if rc:
-                print(f"{size:>10,} compile failed ({rc})")
-                continue
-            report = json.loads((out / "report.json").read_text())
-            entry = next(iter(report["placements"].values()))
-            m = entry.get("triangles_out") or size
-            per_m = wall / (size / 1e6)
-            if size == 100_000:
-                per_m_100k = per_m
-            ratio = f"{per_m / per_m_100k:.2f}" if per_m_100k and size > 100_000 else "-"
-            per_tri = (rss - idle_rss) / size
-            goal = (f"<= {GOALS[size]:g} s, <= 250 B/tri" if size in GOALS else "linear")
-            seconds = entry["seconds"]
-            rest = wall - sum(seconds.values())  # start-up, imports, loading, emit, writing
-            stages = " ".join(f"{k} {v:.2f}" for k, v in seconds.items() if v >= 0.01)
-            stages += f" other {rest:.2f}"
-            print(f"{size:>10,} {wall:>7.2f} {cpu:>6.2f} {per_m:>8.2f} {ratio:>8} {rss / 2**20:>8.0f} "
-                  f"{per_tri:>6.0f}  {goal:<24} {stages} (out {m:,})")
+            for label, root in [("", ROOT)] + ([("  against", against)] if against else []):
+                out = Path(tmp) / f"out_{size}{label.strip()}"
+                row = _row(python, scene, out, size, idle_rss, root, per_m_100k, label)
+                print(row)
+
+
+def _row(python, scene: Path, out: Path, size: int, idle_rss: int, root: Path,
+         per_m_100k: dict, label: str) -> str:
+    """One printed row: a compile of `scene` by the scenec of checkout `root`."""
+    wall, rss, rc, cpu = run([python, "-m", "scenec", "compile", str(scene), "-o", str(out),
+                              "--memory", "64G"], root)
+    if rc:
+        return f"{size:>10,} compile failed ({rc}){label}"
+    report = json.loads((out / "report.json").read_text())
+    entry = next(iter(report["placements"].values()))
+    m = entry.get("triangles_out") or size
+    per_m = wall / (size / 1e6)
+    if size == 100_000:
+        per_m_100k[root] = per_m
+    base = per_m_100k.get(root)
+    ratio = f"{per_m / base:.2f}" if base and size > 100_000 else "-"
+    per_tri = (rss - idle_rss) / size
+    goal = (f"<= {GOALS[size]:g} s, <= 250 B/tri" if size in GOALS else "linear")
+    seconds = entry["seconds"]
+    rest = wall - sum(seconds.values())  # start-up, imports, loading, emit, writing
+    stages = " ".join(f"{k} {v:.2f}" for k, v in seconds.items() if v >= 0.01)
+    stages += f" other {rest:.2f}"
+    return (f"{size:>10,} {wall:>7.2f} {cpu:>6.2f} {per_m:>8.2f} {ratio:>8} {rss / 2**20:>8.0f} "
+            f"{per_tri:>6.0f}  {goal:<24} {stages} (out {m:,}){label}")
 
 
 def load_rows(size: int = 1_000_000, repeats: int = 2) -> None:
@@ -155,5 +170,11 @@ def load_rows(size: int = 1_000_000, repeats: int = 2) -> None:
 
 
 if __name__ == "__main__":
-    main(*(int(x) for x in sys.argv[1:2]))
+    args = sys.argv[1:]
+    base = None
+    if "--against" in args:
+        at = args.index("--against")
+        base = Path(args[at + 1]).resolve()
+        del args[at : at + 2]
+    main(*(int(x) for x in args[:1]), against=base)
     load_rows()

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..geometry.mesh import Mesh
 from ..geometry.ops import normalize
-from ..spline.trivariate import Trivariate
+from ..spline.trivariate import Trivariate, det3
 
 
 def model_to_uvw(mesh: Mesh, span: tuple[float, float], flip_v: bool,
@@ -60,8 +60,19 @@ def deform_with_jacobian(volume: Trivariate, mesh: Mesh, uvw: np.ndarray,
                          A: np.ndarray) -> tuple[Mesh, np.ndarray]:
     """deform's mesh and the whole map's Jacobian J A (n, 3, 3) = d(world)/d(model) at every
     vertex, from the one evaluation (the checks read it again: a second pass at 1M vertices)."""
+    return deform_with_jacobians(volume, mesh, uvw, A)[:2]
+
+
+def deform_with_jacobians(volume: Trivariate, mesh: Mesh, uvw: np.ndarray,
+                          A: np.ndarray) -> tuple[Mesh, np.ndarray, np.ndarray]:
+    """deform_with_jacobian's (mesh, J A) and det J_F (n,) at the vertices, from the same
+    evaluation (the fold check counts the vertices where it has the wrong sign; the numbers
+    Trivariate.det_jacobian gives, without evaluating J again)."""
     points, jac = volume.evaluate_with_jacobian(uvw)
+    det_f = det3(jac)
     total = jac @ A  # J A: d(world)/d(model)
+    del jac
     normals, det = normals_through(total, mesh.normals)
     faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
-    return mesh.with_geometry(points, faces, normals), total  # faces keep their order: parts too
+    # faces keep their order: parts too
+    return mesh.with_geometry(points, faces, normals), total, det_f

@@ -22,7 +22,7 @@ from ..spline.trivariate import Trivariate
 from .checks import Finding, cross_section, extrude_shear, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points
 from .contact import ContactGrid, MissError, drape
-from .deform import deform_with_jacobian, model_to_uvw
+from .deform import deform_with_jacobians, model_to_uvw
 from .folds import check_folds, fold_warnings
 from .settings import PlaceSettings
 from .sketch import OffsetError, Sketch
@@ -284,6 +284,7 @@ class _Deformed:
     volume_record: dict
     refine: dict | None
     jacobian: np.ndarray  # (n, 3, 3) d(world)/d(model) at the emitted vertices
+    det_f: np.ndarray  # (n,) det J_F at the emitted vertices (the fold check's count)
 
 
 def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
@@ -306,12 +307,13 @@ def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
     if (s.refine or {}).get("method") != "off":
         model, uvw, refine_report = _refine(run, volume, model, uvw, height)
         run.lap("refine")
-    mesh, total = deform_with_jacobian(volume, model, uvw, A)
+    mesh, total, det_f = deform_with_jacobians(volume, model, uvw, A)
     if run.placement.appearance.smooth <= 0:  # `smooth flat`: the deformed triangles' own normals
-        uvw, total = uvw[mesh.faces.reshape(-1)], total[mesh.faces.reshape(-1)]
+        corners = mesh.faces.reshape(-1)
+        uvw, total, det_f = uvw[corners], total[corners], det_f[corners]
         mesh = flat_mesh(mesh)
     run.lap("deform")
-    return _Deformed(volume, span, mesh, uvw, A, record, refine_report, total)
+    return _Deformed(volume, span, mesh, uvw, A, record, refine_report, total, det_f)
 
 
 def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Surface,
@@ -320,7 +322,7 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
     figure past its limit becomes a located warning. Returns report.json's figures."""
     s, grid = run.placement.settings, surface.grid
     volume, span, uvw = result.volume, result.span, result.uvw
-    folds = check_folds(volume, span, camera, model_uvw=uvw)
+    folds = check_folds(volume, span, camera, det_at_vertices=result.det_f)
     for message, hint in fold_warnings(folds, s.volume):
         run.warn("height", message, hint)
     run.lap("folds")

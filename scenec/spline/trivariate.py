@@ -247,7 +247,11 @@ class Trivariate:
 
     def det_jacobian(self, uvw) -> np.ndarray:
         """det J per point, (n,) float64: the FFD folds over where it changes sign."""
-        J = self.jacobian(uvw)
-        return (J[:, 0, 0] * (J[:, 1, 1] * J[:, 2, 2] - J[:, 1, 2] * J[:, 2, 1])
-                - J[:, 0, 1] * (J[:, 1, 0] * J[:, 2, 2] - J[:, 1, 2] * J[:, 2, 0])
-                + J[:, 0, 2] * (J[:, 1, 0] * J[:, 2, 1] - J[:, 1, 1] * J[:, 2, 0]))
+        return det3(self.jacobian(uvw))
+
+
+def det3(J: np.ndarray) -> np.ndarray:
+    """(n,) determinants of J (n, 3, 3) by cofactors along the first row (det_jacobian's)."""
+    return (J[:, 0, 0] * (J[:, 1, 1] * J[:, 2, 2] - J[:, 1, 2] * J[:, 2, 1])
+            - J[:, 0, 1] * (J[:, 1, 0] * J[:, 2, 2] - J[:, 1, 2] * J[:, 2, 0])
+            + J[:, 0, 2] * (J[:, 1, 0] * J[:, 2, 1] - J[:, 1, 1] * J[:, 2, 0]))

@@ -48,10 +48,15 @@ def main(max_triangles: int = 1_000_000) -> None:
         print(f"{m:>10,} {m / best[0] / 1e6:>13.2f} {m / best[1] / 1e6:>9.2f} {best[1] / best[0]:>6.1f}")
 
 
-def include_rows(sizes=(1_000_000, 4_000_000), repeats: int = 2) -> None:
-    """The whole NAME.inc as written (mesh2_include_bytes: checks, degenerate faces, normals,
-    rows, one join) against the str path it replaced (text rows in one f-string, then encoded)."""
+def include_rows(sizes=(1_000_000, 4_000_000), repeats: int = 3) -> None:
+    """The whole NAME.inc as a compile makes it (mesh2_include_parts: checks, degenerate faces,
+    normals, rows; the pieces are written one after another, never joined) against the str path
+    it replaced (text rows in one f-string, then encoded). On a checkout without the pieces
+    (--against in scale.py's sense: run this file from another checkout) mesh2_include_bytes."""
+    from scenec.emit import pov
     from scenec.emit.pov import drop_degenerate_faces
+
+    ours = getattr(pov, "mesh2_include_parts", mesh2_include_bytes)
 
     def text_path(obj: EmitObject) -> bytes:
         mesh = obj.mesh
@@ -69,7 +74,7 @@ def include_rows(sizes=(1_000_000, 4_000_000), repeats: int = 2) -> None:
         mesh = Mesh(vertices, rng.integers(0, n, size=(m, 3)), vertices)
         obj = EmitObject("tube", mesh, Appearance(), "bench")
         best = []
-        for fn in (mesh2_include_bytes, lambda o, _: text_path(o)):
+        for fn in (ours, lambda o, _: text_path(o)):
             times = []
             for _ in range(repeats):
                 start = time.perf_counter()

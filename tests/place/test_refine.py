@@ -394,3 +394,19 @@ def test_compiled_edge_table_is_np_uniques(seed):
     for ours, ref in zip(edge_table(faces, canon), _edge_table_numpy(faces, canon), strict=True):
         np.testing.assert_array_equal(ours, ref)
         assert ours.dtype == ref.dtype
+
+
+def test_compiled_longest_sides_are_numpys():
+    """bisect.longest_sides against np.argmax of the gathered np.linalg.norm lengths, ties
+    (equal sides: the first) included."""
+    from scenec.place.refine.bisect import longest_sides
+
+    rng = np.random.default_rng(3)
+    world = rng.normal(size=(300, 3))
+    world[150:] = np.round(world[150:], 1)
+    lo, hi = rng.integers(0, 300, size=(2, 2000))
+    face_edge = rng.integers(0, 2000, size=(5000, 3))
+    face_edge[:100, 2] = face_edge[:100, 0]  # equal sides
+    length = np.linalg.norm(world[hi] - world[lo], axis=1)
+    np.testing.assert_array_equal(longest_sides(world, lo, hi, face_edge),
+                                  np.argmax(length[face_edge], axis=1))

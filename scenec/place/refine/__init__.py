@@ -45,6 +45,7 @@ from .bisect import (
     edge_table,
     face_corners,
     guard_splits,
+    longest_sides,
     quality,
     split_marked,
     start_state,
@@ -180,8 +181,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         face_edge, lo, hi, key = edge_table(state.faces, state.canon)
         value, t, exact = _bound_edges(volume, state, key, lo, hi, cache, options, curvature)
         mark = value > tol
-        length = np.linalg.norm(state.c_world[hi] - state.c_world[lo], axis=1)
-        longest = np.argmax(length[face_edge], axis=1)
+        longest = longest_sides(state.c_world, lo, hi, face_edge)
         if options.faces:
             bulge = _bulging_faces(volume, state, face_edge, mark, options)
             faces_split += bulge.size
@@ -201,12 +201,14 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         edges_split += int(mark.sum())
         if tick:
             tick(1)
-    mesh, out_uvw = state.mesh()
     known = None
     if options.method == "maxerror":  # the last round bounded every edge of the result
         known = (lo, hi, value, exact)
+    del face_edge, key, t, mark, cache  # the report and the mesh do not need them
     report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged,
                      known)
+    del known, lo, hi, value, exact  # before the result's arrays are made (4M: ~300 MB)
+    mesh, out_uvw = state.mesh()
     report["edges_split_by_closure"] = by_closure  # within tolerance, split to keep shape
     report["seconds"] = round(time.perf_counter() - clock, 4)
     return mesh, out_uvw, report

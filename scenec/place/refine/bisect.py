@@ -33,7 +33,7 @@ from ...geometry.ops import weld
 from ...spline.trivariate import Trivariate
 
 __all__ = ["EdgeCache", "MeshState", "close_marks", "cut_faces", "edge_table", "face_corners",
-           "guard_splits", "quality", "split_marked", "start_state"]
+           "guard_splits", "longest_sides", "quality", "split_marked", "start_state"]
 
 #: Edge key = low id * _KEY + high id (ids stay below 2**31).
 _KEY = np.int64(1) << 32
@@ -144,6 +144,36 @@ def _edge_table_numpy(faces: np.ndarray, canon: np.ndarray):
     key = (np.minimum(ends, nxt) * _KEY + np.maximum(ends, nxt)).ravel()
     ukey, inverse = np.unique(key, return_inverse=True)
     return inverse.reshape(faces.shape), ukey // _KEY, ukey % _KEY, ukey
+
+
+def longest_sides(c_world: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  face_edge: np.ndarray) -> np.ndarray:
+    """(m,) the side (0, 1, 2) of each face whose edge is longest in the world, the first of
+    equals: np.argmax(np.linalg.norm(c_world[hi] - c_world[lo], axis=1)[face_edge], axis=1),
+    the same numbers, in one compiled pass without its (E, 3) temporaries (~430 MB at 4M)."""
+    return _longest_sides(np.ascontiguousarray(c_world, dtype=np.float64),
+                          np.ascontiguousarray(lo, dtype=np.int64),
+                          np.ascontiguousarray(hi, dtype=np.int64),
+                          np.ascontiguousarray(face_edge, dtype=np.int64))
+
+
+@njit(cache=True)
+def _longest_sides(c_world, lo, hi, face_edge):
+    length = np.empty(lo.size)
+    for e in range(lo.size):
+        a, b = lo[e], hi[e]
+        d0 = c_world[b, 0] - c_world[a, 0]
+        d1 = c_world[b, 1] - c_world[a, 1]
+        d2 = c_world[b, 2] - c_world[a, 2]
+        length[e] = np.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+    longest = np.empty(face_edge.shape[0], np.int64)
+    for f in range(face_edge.shape[0]):
+        best = 0
+        for k in range(1, 3):
+            if length[face_edge[f, k]] > length[face_edge[f, best]]:
+                best = k
+        longest[f] = best
+    return longest
 
 
 def close_marks(face_edge: np.ndarray, longest: np.ndarray, mark: np.ndarray) -> np.ndarray:

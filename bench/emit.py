@@ -71,7 +71,10 @@ def include_rows(sizes=(1_000_000, 4_000_000), repeats: int = 3) -> None:
     for m in sizes:
         n = m // 2
         vertices = rng.normal(size=(n, 3))
-        mesh = Mesh(vertices, rng.integers(0, n, size=(m, 3)), vertices)
+        # faces over neighbouring vertices, as a real mesh's (random ones would measure cache
+        # misses of the degenerate-face test that no model makes)
+        faces = (np.arange(m)[:, None] // 2 + np.array([[0, 1, 2]])) % n
+        mesh = Mesh(vertices, faces, vertices)
         obj = EmitObject("tube", mesh, Appearance(), "bench")
         best = []
         for fn in (ours, lambda o, _: text_path(o)):

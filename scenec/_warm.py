@@ -46,6 +46,11 @@ def main() -> None:
         path.write_text(SCENE)
         (Path(tmp) / "cube.obj").write_text(CUBE)
         compile_scene(load_scene(path), Path(tmp) / "out", str(path))
+    import numpy as np
+
+    from .geometry.ops import rows_box  # Mesh.bounds' pass, called from 65k vertices only
+
+    rows_box(np.zeros((2, 3)))
     print(f"scenec: numba kernels compiled and cached in {time.perf_counter() - start:.1f} s")
 
 

@@ -126,8 +126,10 @@ def mesh2_include_parts(obj: EmitObject, scene_file: str) -> tuple[bytes | np.nd
     keep = drawable_faces(mesh)
     every = bool(keep.all())  # the usual case: no copy of the faces
     faces = mesh.faces if every else mesh.faces[keep]
-    parts = mesh.face_parts() if every else mesh.face_parts()[keep]
-    textured = bool(mesh.materials) and bool((parts >= 0).any())
+    parts = None
+    if mesh.materials:  # parts only where there are materials (no (m,) array of -1 otherwise)
+        parts = mesh.face_parts() if every else mesh.face_parts()[keep]
+    textured = parts is not None and bool((parts >= 0).any())
     ident = identifier(obj.name)
     guard = f"scenec_inc_{ident[len('scenec_'):]}"
     normals = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)

@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import ir
 from ..lang.errors import Collector
+from .keys import Track
 
 
 def expand_copies(placement: ir.Placement, animation: ir.Animation | None,
@@ -29,27 +30,43 @@ def expand_copies(placement: ir.Placement, animation: ir.Animation | None,
                      "does nothing", "add `copies N`")
         return [placement]
     track = next((t for t in placement.keyed if t.key == "span"), None)
+    keyed_spacing = next((t for t in placement.keyed if t.key == "spacing"), None)
     if s.span is None and track is None:
         out.error(at, f"`copies {n}` needs the first copy's `span`",
                   "write e.g. `span 0 0.2` (the copies follow it along the path)")
         return []
-    frames = np.arange(animation.frames) if animation is not None and track else np.array([0])
-    spans = track.numbers(frames) if track else np.array([s.span], dtype=np.float64)
-    spacing = s.spacing if s.spacing is not None else float(np.min(spans[:, 1] - spans[:, 0]))
-    last = spans + (n - 1) * spacing
+    moving = animation is not None and (track is not None or keyed_spacing is not None)
+    frames = np.arange(animation.frames) if moving else np.array([0])
+    spans = track.numbers(frames) if track else np.tile(np.array(s.span, dtype=np.float64), (len(frames), 1))
+    if keyed_spacing is not None:
+        spacing = keyed_spacing.numbers(frames)[:, 0]
+    else:
+        spacing = np.full(len(frames), s.spacing if s.spacing is not None
+                          else float(np.min(spans[:, 1] - spans[:, 0])))
+    last = spans + (n - 1) * spacing[:, None]
     if last[:, 1].max() > 1.0 + 1e-12:
         k = int(np.argmax(last[:, 1]))
-        when = f" at frame {int(frames[k])}" if track else ""
+        when = f" at frame {int(frames[k])}" if moving else ""
         out.error(at, f"the last of {n} copies would end at u = {last[k, 1]:.4g}{when}, past the "
                   "path's end (1)", "use fewer `copies`, a smaller `spacing` or `span`, or "
                   "sketch a longer path")
         return []
+    others = tuple(t for t in placement.keyed if t.key not in ("span", "spacing"))
     copies = []
     for i in range(n):
-        d = i * spacing
-        keyed = tuple(replace(t, values=tuple((a + d, b + d) for a, b in t.values))
-                      if t.key == "span" else t for t in placement.keyed)
-        span = None if s.span is None else (s.span[0] + d, s.span[1] + d)
+        if keyed_spacing is not None:
+            # copy i's span at every frame (a key per frame: PCHIP passes through them, so each
+            # frame's span is exactly the first copy's plus i spacings then)
+            here = spans + i * spacing[:, None]
+            keyed = others + (Track("span", tuple(int(f) for f in frames),
+                                    tuple((float(a), float(b)) for a, b in here), None,
+                                    keyed_spacing.loc),)
+            span = (float(here[0, 0]), float(here[0, 1]))
+        else:
+            d = float(i * spacing[0])
+            keyed = tuple(replace(t, values=tuple((a + d, b + d) for a, b in t.values))
+                          if t.key == "span" else t for t in placement.keyed)
+            span = None if s.span is None else (s.span[0] + d, s.span[1] + d)
         copies.append(replace(placement, name=f"{placement.name}_c{i + 1}", keyed=keyed,
                               settings=replace(s, span=span), row=placement.name))
     return copies

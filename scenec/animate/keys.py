@@ -25,7 +25,7 @@ ANIMATE = {
     "fps": Key("float", 12.0, 0.1, 240.0, "frames per second of the GIF and MP4"),
 }
 # The `place` keys that may be keyed: numbers whose change is smooth; and in its blocks.
-KEYABLE = ("width", "height", "span", "clearance")
+KEYABLE = ("width", "height", "span", "clearance", "spacing")
 NESTED = {"springs": ("stiffness", "bending", "threshold"), "refine": ("tolerance",)}
 _CAN = (", ".join(f"`{k}`" for k in KEYABLE) + "; in `springs { }` "
         + ", ".join(f"`{k}`" for k in NESTED["springs"]) + "; in `refine { }` `tolerance`")

@@ -57,6 +57,19 @@ def test_copies_slide_together_when_the_span_is_keyed(tmp_path):
                                        [(0.3, 0.5), (0.4, 0.6), (0.5, 0.7)]], atol=1e-12)
 
 
+
+def test_a_keyed_spacing_spreads_the_row(tmp_path):
+    """`spacing 0.2 at 0, 0.4 at 2`: copy 2's span is the first copy's plus the spacing of that
+    frame (halfway at frame 1), and copy 1 keeps its own span."""
+    from scenec.animate.compile import place_frames
+
+    path = tmp_path / "spread.place"
+    path.write_text(SCENE % ("animate { frames 3 }", (f"place worm along climb {{ {SETTINGS}  copies 2  "
+                             "span 0.1 0.3  spacing 0.2 at 0, 0.4 at 2 }")))
+    _, frames, _ = place_frames(load_scene(path))
+    spans = [[f.span for f in copy] for copy in frames]
+    np.testing.assert_allclose(spans, [[(0.1, 0.3)] * 3, [(0.3, 0.5), (0.4, 0.6), (0.5, 0.7)]], atol=1e-12)
+
 STACK = """\
 image  { width 320 height 240 }
 camera { %s }

@@ -296,6 +296,10 @@ def run(args) -> int:
         print(f"scenec: error: {args.scene} has no `animate {{ frames N }}` block: --frames renders "
               "animations", file=sys.stderr)
         return EXIT_USAGE
+    if getattr(args, "scheduler", None):
+        from .animate.cluster import check_reachable
+
+        check_reachable(args.scheduler)  # before placing every frame, not after
     result = _compile(args, scene, outdir)
     if args.command == "compile":
         return EXIT_OK

@@ -97,6 +97,30 @@ def render_task(still: dict[str, bytes], own: dict[str, bytes], pov: str, frame:
         return (tmp / "out.png").read_bytes(), warnings
 
 
+def check_reachable(address: str, seconds: float = 5.0) -> None:
+    """Raise ClusterError unless a TCP connection to the scheduler at `address` (tcp://HOST:PORT
+    or HOST:PORT) opens within `seconds`: checked before a compile, so an unreachable cluster is
+    said at once, not after every frame is placed. Other schemes (inproc://, tls://) are left to
+    Dask's own connect."""
+    import socket
+    from urllib.parse import urlsplit
+
+    text = address if "://" in address else f"tcp://{address}"
+    parts = urlsplit(text)
+    if parts.scheme != "tcp":
+        return
+    try:
+        host, port = parts.hostname, parts.port or 8786
+    except ValueError as exc:
+        raise ClusterError(f"cannot read the Dask scheduler address {address!r}: {exc}") from None
+    if not host:
+        raise ClusterError(f"cannot read the Dask scheduler address {address!r}: no host")
+    try:
+        socket.create_connection((host, port), timeout=seconds).close()
+    except OSError as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+
+
 def render_on_cluster(address, pov: Path, outdir: Path, report: dict, frames: int, width: int,
                       height: int, antialias: bool, pngs: list[Path],
                       progress: Task | None = None, retries: int = 2,

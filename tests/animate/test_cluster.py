@@ -121,5 +121,6 @@ def test_an_unreachable_scheduler_is_an_error_line(local, tmp_path, capsys, monk
                            "--scheduler", "tcp://127.0.0.1:9", "-q")
     assert code == 3 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err
     assert "Traceback" not in err
+    assert not (tmp_path / "b").exists()  # said before any frame was placed or written
     code, _, err = run_cli(capsys, "render", SCENE, "--scheduler", "tcp://127.0.0.1:9", "-q")
     assert code == 2 and "use it with --frames" in err

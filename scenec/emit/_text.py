@@ -14,7 +14,7 @@ floats). Here the nine significant digits are found in numpy, and numba lays the
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from ..jit import njit, prange
 
 #: Bytes per formatted number at most: sign, 9 digits, point, `0.000` prefix or `e-308`.
 _WIDTH = 24
@@ -24,6 +24,10 @@ _UNSURE = -32768
 #: Rows per chunk of the parallel layout (each chunk is laid out at its rows' widest, then
 #: packed).
 _CHUNK_ROWS = 8192
+#: Arrays of at most this many numbers are laid out by Python's own `%`: it writes the same
+#: bytes, ~0.5 M numbers/s, so 64k numbers take ~0.1 s, less than starting numba's CPU target in
+#: a process that has run no kernel yet (~0.5 s; a rigid scene's compile needs no other kernel).
+SMALL = 1 << 16
 
 
 #: Exact powers of ten (10^0 .. 10^22 are exactly representable in float64).
@@ -250,6 +254,8 @@ def float_rows_bytes(array: np.ndarray) -> memoryview:
     flat = np.ascontiguousarray(array).ravel()
     if not np.isfinite(flat).all():
         raise ValueError("float_rows needs finite values")
+    if flat.size <= SMALL:
+        return memoryview(_python_rows(flat, array.shape[1], "%.9g"))
     D, X = _digits(flat)
     return memoryview(_float_rows(np.signbit(flat), D, X, array.shape[1]))
 
@@ -260,7 +266,19 @@ def int_rows_bytes(array: np.ndarray) -> memoryview:
     if array.size == 0:
         return memoryview(b"")
     flat = np.ascontiguousarray(array, dtype=np.int64).ravel()
+    if flat.size <= SMALL:
+        return memoryview(_python_rows(flat, array.shape[1], "%d"))
     return memoryview(_int_rows(flat, array.shape[1]))
+
+
+def _python_rows(flat: np.ndarray, n_cols: int, fmt: str, tags: np.ndarray | None = None) -> bytes:
+    """The rows by Python's `%` over the flattened (n_rows * n_cols,) numbers; `,TAG` after each
+    row whose tag is >= 0 (as _int_rows_tagged)."""
+    row = "  <" + ",".join([fmt] * n_cols) + ">"
+    rows = [row] * (flat.size // n_cols)
+    if tags is not None:
+        rows = [row + f",{tag}" if tag >= 0 else row for tag in tags.tolist()]
+    return (",\n".join(rows) % tuple(flat.tolist())).encode("ascii")
 
 
 def float_rows(array: np.ndarray) -> str:
@@ -320,4 +338,6 @@ def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray) -> memoryview:
     tags = np.ascontiguousarray(tags, dtype=np.int64).ravel()
     if tags.shape != (len(array),):
         raise ValueError(f"tags {tags.shape} must be one per row ({len(array)},)")
+    if flat.size <= SMALL:
+        return memoryview(_python_rows(flat, array.shape[1], "%d", tags))
     return memoryview(_int_rows_tagged(flat, array.shape[1], tags))

@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
 
 from .. import __version__
 from ..geometry.mesh import Material, Mesh
 from ..ir import Appearance, Light, Scene
-from ._text import float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
+from ..jit import njit, prange
+from ._text import SMALL, float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
 from .pov_scene import scene_pov_text
 
 
@@ -69,8 +69,24 @@ def drawable_faces(mesh: Mesh) -> np.ndarray:
     order), without its (m, 3) temporaries or a rounded copy of the vertices."""
     f = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    if f.size <= SMALL:  # as the writer's rows: numpy for a small mesh, not a first kernel call
+        return _keep_mask_numpy(v, f)
     extent = _rounded_extent(v) if len(v) else 0.0
     return _keep_mask(v, f, 1e-12 * extent * extent)
+
+
+def _keep_mask_numpy(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """_rounded_extent and _keep_mask in numpy: the same operations in the same order on the
+    float32-rounded corners, so the same (m,) bool."""
+    r = v.astype(np.float32).astype(np.float64)
+    extent = float(np.ptp(r, axis=0).max()) if len(r) else 0.0
+    i, j, k = f[:, 0], f[:, 1], f[:, 2]
+    u, w = r[j] - r[i], r[k] - r[i]
+    cx = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
+    cy = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
+    cz = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    distinct = (i != j) & (j != k) & (i != k)
+    return distinct & (np.sqrt(cx * cx + cy * cy + cz * cz) > 1e-12 * extent * extent)
 
 
 @njit(cache=True)

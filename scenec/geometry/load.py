@@ -7,7 +7,7 @@ from pathlib import Path
 from struct import error as struct_error
 
 import numpy as np
-from numba import njit
+from ..jit import njit
 
 from . import ops
 from .mesh import Material, Mesh

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
+from scenec.jit import njit
 
 from scenec.geometry.mesh import Mesh
 

@@ -12,6 +12,7 @@ import pytest
 import trimesh
 from trimesh.visual.material import PBRMaterial
 
+from scenec.emit import _text
 from scenec.emit._text import int_rows_tagged_bytes
 from scenec.emit.pov import EmitObject, mesh2_include, mesh2_include_bytes
 from scenec.geometry import ops
@@ -33,7 +34,9 @@ def _defaults(name: str, **params) -> dict:
     return values
 
 
-def test_tagged_rows_match_python_formatting():
+@pytest.mark.parametrize("small", [0, 1 << 62])  # compiled layout / Python's `%`
+def test_tagged_rows_match_python_formatting(monkeypatch, small):
+    monkeypatch.setattr(_text, "SMALL", small)
     faces = np.array([[0, 1, 2], [3, 40, 5], [60, 7, 8]])
     tags = np.array([-1, 0, 12])
     text = bytes(int_rows_tagged_bytes(faces, tags)).decode()

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import scenec
+from scenec.emit import pov
 from scenec.emit.pov import (
     EmitObject,
     drop_degenerate_faces,
@@ -39,9 +40,12 @@ def test_degenerate_in_single_precision_is_dropped():
     assert drop_degenerate_faces(mesh).tolist() == [[0, 1, 3]]
 
 
-def test_degenerate_mask_matches_the_numpy_expression():
-    """The compiled pass keeps exactly the faces the numpy expression keeps (np.cross and
-    np.linalg.norm on float32-rounded positions), near the threshold included."""
+@pytest.mark.parametrize("small", [0, 1 << 62])  # the compiled pass / its numpy twin
+def test_degenerate_mask_matches_the_numpy_expression(monkeypatch, small):
+    """The compiled pass and the small-mesh numpy path keep exactly the faces the numpy
+    expression keeps (np.cross and np.linalg.norm on float32-rounded positions), near the
+    threshold included."""
+    monkeypatch.setattr(pov, "SMALL", small)
     rng = np.random.default_rng(5)
     v = rng.normal(size=(2000, 3)) * 10.0 ** rng.integers(-3, 4, size=(2000, 1))
     f = rng.integers(0, 2000, size=(20000, 3))

@@ -1,11 +1,20 @@
-"""scenec.emit._text: compiled `%.9g` / `%d` rows against Python's own formatting."""
+"""scenec.emit._text: compiled `%.9g` / `%d` rows against Python's own formatting (every test
+runs twice: the compiled layout, and the small-array path that lets Python's `%` lay it out)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from scenec.emit import _text
 from scenec.emit._text import float_rows, int_rows
+
+
+@pytest.fixture(autouse=True, params=["compiled", "small"])
+def path(request, monkeypatch):
+    """SMALL 0: every array goes to the compiled layout; huge: every array to Python's `%`."""
+    monkeypatch.setattr(_text, "SMALL", 0 if request.param == "compiled" else 1 << 62)
+    return request.param
 
 
 @pytest.fixture

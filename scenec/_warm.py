@@ -36,6 +36,27 @@ f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\
 """
 
 
+def _warm_writer(scene) -> None:
+    """The writer's kernels: the warm-up scene's meshes are small, and small meshes are written
+    by Python's `%` (emit._text.SMALL), so compile the kernels here on a textured mesh."""
+    import numpy as np
+
+    from .emit import _text, pov
+    from .geometry.mesh import Material
+
+    solid = scene.solids[0]
+    mesh = solid.mesh
+    parts = np.arange(len(mesh.faces)) % 2 - 1
+    mesh = type(mesh)(mesh.vertices, mesh.faces, mesh.normals, parts=parts,
+                      materials=(Material("warm", (1.0, 0.5, 0.25)),))
+    saved = _text.SMALL, pov.SMALL
+    _text.SMALL = pov.SMALL = -1
+    try:
+        pov.mesh2_include_bytes(pov.EmitObject("warm", mesh, solid.appearance, "warm-up"), "warm")
+    finally:
+        _text.SMALL, pov.SMALL = saved
+
+
 def main() -> None:
     from .compile import compile_scene
     from .lang.resolve import load_scene
@@ -45,7 +66,9 @@ def main() -> None:
         path = Path(tmp) / "warm.place"
         path.write_text(SCENE)
         (Path(tmp) / "cube.obj").write_text(CUBE)
-        compile_scene(load_scene(path), Path(tmp) / "out", str(path))
+        scene = load_scene(path)
+        compile_scene(scene, Path(tmp) / "out", str(path))
+        _warm_writer(scene)
     import numpy as np
 
     from .geometry.ops import rows_box  # Mesh.bounds' pass, called from 65k vertices only

@@ -14,6 +14,7 @@ floats). Here the nine significant digits are found in numpy, and numba lays the
 from __future__ import annotations
 
 import numpy as np
+
 from ..jit import njit, prange
 
 #: Bytes per formatted number at most: sign, 9 digits, point, `0.000` prefix or `e-308`.

@@ -7,8 +7,8 @@ from pathlib import Path
 from struct import error as struct_error
 
 import numpy as np
-from ..jit import njit
 
+from ..jit import njit
 from . import ops
 from .mesh import Material, Mesh
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scenec.jit import njit
 
 from scenec.geometry.mesh import Mesh
+from scenec.jit import njit
 
 __all__ = [
     "compact",

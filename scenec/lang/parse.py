@@ -88,7 +88,31 @@ class SceneFile:
 @cache
 def _parser() -> Lark:
     grammar = resources.files("scenec.lang").joinpath("place.lark").read_text()
-    return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False)
+    return Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False,
+                cache=_parser_cache(), cache_grammar=True)  # the grammar too: tests/fuzz reads it
+
+
+def _parser_cache() -> str | bool:
+    """Where lark keeps the analysed LALR tables (building them costs ~0.06 s a process, loading
+    them ~6 ms): beside the grammar in __pycache__, as numba keeps its kernels, else in the
+    user's cache folder, else nowhere. The file starts with a hash of the grammar, the options
+    and lark's version; lark rebuilds (and rewrites) it when that does not match, and rebuilds
+    when it cannot read it."""
+    import os
+
+    folders = [Path(__file__).with_name("__pycache__")]
+    try:
+        folders.append(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "scenec")
+    except RuntimeError:  # no home folder
+        pass
+    for folder in folders:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(folder, os.W_OK):
+            return str(folder / "place.lark.cache")
+    return False
 
 
 def grammar_text() -> str:

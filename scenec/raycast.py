@@ -9,12 +9,13 @@ Geometry is shifted to its bounding-box centre before it goes to Embree, for the
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .geometry.mesh import Mesh
+from .jit import njit
 
 #: Points per block of offset_bounds' probes (bounded memory; the rays are independent).
 _PROBE_BLOCK = 1 << 18
@@ -97,6 +98,40 @@ def _finish(origins, unit, face_id, corner, normal, owner, face_start):
         m = owner[f]
         mesh[i] = m
         face[i] = f - face_start[m]
+    return t, points, normals, front, mesh, face
+
+
+def _prepare_numpy(origins, directions, t_min, centre):
+    """_prepare in numpy: the same operations in the same order, so the same arrays."""
+    length = np.sqrt(directions[:, 0] ** 2 + directions[:, 1] ** 2 + directions[:, 2] ** 2)
+    unit = directions / length[:, None]
+    start = (origins + t_min[:, None] * unit - centre).astype(np.float32)
+    return start, unit.astype(np.float32), unit
+
+
+def _finish_numpy(origins, unit, face_id, corner, normal, owner, face_start):
+    """_finish in numpy: the same operations in the same order, so the same arrays."""
+    n = len(origins)
+    hit = face_id >= 0
+    f = face_id[hit]
+    o, d, nf = origins[hit], unit[hit], normal[f]
+    denom = nf[:, 0] * d[:, 0] + nf[:, 1] * d[:, 1] + nf[:, 2] * d[:, 2]
+    to = corner[f] - o
+    num = nf[:, 0] * to[:, 0] + nf[:, 1] * to[:, 1] + nf[:, 2] * to[:, 2]
+    safe = np.where(denom != 0.0, denom, 1.0)
+    ti = np.where(denom != 0.0, num / safe, 0.0)
+    t = np.full(n, np.inf)
+    t[hit] = ti
+    points = np.full((n, 3), np.nan)
+    points[hit] = o + ti[:, None] * d
+    normals = np.zeros((n, 3))
+    normals[hit] = np.where(denom > 0.0, -1.0, 1.0)[:, None] * nf
+    front = np.zeros(n, dtype=np.bool_)
+    front[hit] = denom < 0.0
+    mesh = np.full(n, -1, dtype=np.int64)
+    face = np.full(n, -1, dtype=np.int64)
+    mesh[hit] = owner[f]
+    face[hit] = f - face_start[owner[f]]
     return t, points, normals, front, mesh, face
 
 
@@ -203,10 +238,14 @@ class Raycaster:
         if not len(self._corner) or n == 0:
             return self._misses(n)
         t_min = np.ascontiguousarray(np.broadcast_to(np.asarray(t_min, dtype=np.float64), (n,)))
-        start32, dir32, unit = _prepare(origins, directions, t_min, self.centre)
+        # numpy's twins (the same arithmetic) where no kernel has started numba yet: a rigid
+        # scene's preview then never pays numba's ~0.8 s start for two one-pass loops
+        compiled = "numba" in sys.modules
+        prepare, finish = (_prepare, _finish) if compiled else (_prepare_numpy, _finish_numpy)
+        start32, dir32, unit = prepare(origins, directions, t_min, self.centre)
         face_id = self._scene.run(start32, dir32)
-        t, points, normals, front, mesh, face = _finish(origins, unit, face_id, self._corner,
-                                                        self._normal, self._owner, self._face_start)
+        t, points, normals, front, mesh, face = finish(origins, unit, face_id, self._corner,
+                                                       self._normal, self._owner, self._face_start)
         return Hits(t, points, normals, mesh, face, front)
 
     def _misses(self, n: int) -> Hits:

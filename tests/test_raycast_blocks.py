@@ -64,3 +64,31 @@ def test_a_reach_keeps_every_bound_above_it_and_nothing_else(ball):
     np.testing.assert_array_equal(short[keep], full[keep])  # inside ones and gaps within reach
     assert np.all((short[~keep] == full[~keep]) | (short[~keep] == -np.inf))
     assert np.any(short[~keep] == -np.inf) and np.any(full > 0)
+
+
+def test_first_hits_numpy_twins_match_the_kernels_bit_for_bit(ball):
+    """Before numba has started, first_hits runs numpy twins of _prepare and _finish: the same
+    arrays as the kernels', on rays that hit the sphere from outside and inside and that miss,
+    with a t_min per ray; and the hits lie on the sphere (its facets within 2e-3)."""
+    rng = np.random.default_rng(7)
+    n = 20000
+    origins = np.concatenate([rng.normal(size=(n // 2, 3)) * 3.0,  # outside and some inside
+                              rng.uniform(-0.3, 0.3, size=(n // 2, 3))])
+    directions = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 3, size=(n, 1))
+    t_min = rng.uniform(0.0, 0.2, size=n)
+    centre = np.array([0.1, -0.2, 0.3])
+    ours = raycast._prepare_numpy(origins, directions, t_min, centre)
+    theirs = raycast._prepare(origins, directions, t_min, centre)
+    for a, b in zip(ours, theirs, strict=True):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    start32, dir32, unit = theirs
+    face_id = ball._scene.run((origins + t_min[:, None] * unit - ball.centre).astype(np.float32),
+                              dir32)
+    assert 0 < (face_id < 0).sum() < n  # some miss
+    args = (origins, unit, face_id, ball._corner, ball._normal, ball._owner, ball._face_start)
+    for a, b in zip(raycast._finish_numpy(*args), raycast._finish(*args), strict=True):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    hits = ball.first_hits(origins, directions, t_min)
+    np.testing.assert_allclose(np.linalg.norm(hits.points[hits.hit], axis=1), 1.0, atol=2e-3)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -153,6 +154,32 @@ def _frustum(base, cap, base_radius: float, cap_radius: float, segments: int, ca
     if capped and cap_radius > 0:
         parts.append(_disc(cap_radius, length, segments, up=True))
     return _transform(ops.concat(parts), _world_from_axis(axis), base)
+
+
+@lru_cache(maxsize=16)
+def _unit_cylinder(radius: float, segments: int) -> tuple[Mesh, np.ndarray]:
+    """_frustum's local mesh of a capped cylinder of `radius` and length 1 (axis +y), and the
+    (n,) bool vertices at y = 1: for length L those sit at y = L and nothing else changes (the
+    slant normal is (1, 0) exactly for any L)."""
+    local = ops.concat([_revolve([radius, radius], [0.0, 1.0], [[1.0, 0.0], [1.0, 0.0]], segments),
+                        _disc(radius, 0.0, segments, up=False), _disc(radius, 1.0, segments, up=True)])
+    for array in (local.vertices, local.faces, local.normals):
+        array.flags.writeable = False
+    return local, local.vertices[:, 1] == 1.0
+
+
+def _cylinder(base, cap, radius: float, segments: int) -> Mesh:
+    """_frustum(base, cap, radius, radius, segments, True), the same arrays bit for bit, from
+    a cached unit cylinder: an ant's twelve leg segments are rebuilt for every pose."""
+    base = np.asarray(base, dtype=np.float64)
+    axis = np.asarray(cap, dtype=np.float64) - base
+    length = float(np.linalg.norm(axis))
+    if length <= 0:
+        raise ValueError("`base` and `cap` are the same point")
+    local, top = _unit_cylinder(float(radius), int(segments))
+    vertices = local.vertices.copy()
+    vertices[top, 1] = length
+    return _transform(Mesh(vertices, local.faces, local.normals), _world_from_axis(axis), base)
 
 
 def _ellipsoid(centre, semi_axes, rings: int, segments: int) -> Mesh:
@@ -498,11 +525,10 @@ def ant_mesh(p: dict, feet: np.ndarray | None = None) -> Mesh:
             # The thigh runs one radius past the knee: the joint closes, and no two parts'
             # vertices coincide (a shared cap centre would make the union non-manifold).
             thigh_end = knees[i] + leg * ops.normalize(knees[i] - hips[i])
-            parts += [_frustum(hips[i], thigh_end, leg, leg, 8, True),
-                      _frustum(knees[i], feet[i], leg, leg, 8, True)]
+            parts += [_cylinder(hips[i], thigh_end, leg, 8), _cylinder(knees[i], feet[i], leg, 8)]
         root = (0.86 * s, y + 0.07 * s, side * 0.03 * s)
         tip = (s, y + 0.2 * s, side * 0.14 * s)
-        parts.append(_frustum(root, tip, 0.6 * leg, 0.6 * leg, 6, True))
+        parts.append(_cylinder(root, tip, 0.6 * leg, 6))
     parts[3:] = [ops.with_material(part, ANT_LEGS_MATERIAL) for part in parts[3:]]
     return ops.drop_degenerate(ops.concat(parts))
 

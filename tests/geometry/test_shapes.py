@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from scenec.geometry import ops
+from scenec.geometry import ops, shapes
 from scenec.geometry.shapes import REQUIRED, SHAPES
 
 # Values for the parameters a shape requires, so that every shape builds in the tests.
@@ -276,3 +276,23 @@ def test_ant_legs_reach_the_ground():
     low = mesh.vertices[mesh.vertices[:, 1] < 0.02]
     # Feet on both sides, well away from the body axis.
     assert (low[:, 2] > 0.3).any() and (low[:, 2] < -0.3).any()
+
+
+def test_cached_cylinder_is_the_frustum_bit_for_bit():
+    """An ant's legs come from a cached unit cylinder (shapes._cylinder): the same vertices,
+    faces and normals as building the frustum, for axes near every direction (both of
+    _world_from_axis's helper vectors), lengths and radii over decades."""
+    rng = np.random.default_rng(11)
+    axes = np.concatenate([rng.normal(size=(40, 3)), np.eye(3), -np.eye(3),
+                           [[0.95, 0.1, 0.0], [0.85, 0.5, 0.1]]])
+    for k, axis in enumerate(axes):
+        base = rng.normal(size=3)
+        cap = base + axis * 10.0 ** rng.uniform(-3, 2)
+        radius, segments = 10.0 ** rng.uniform(-4, 1), (6, 8, 12)[k % 3]
+        ours = shapes._cylinder(base, cap, radius, segments)
+        theirs = shapes._frustum(base, cap, radius, radius, segments, True)
+        for a, b in ((ours.vertices, theirs.vertices), (ours.faces, theirs.faces),
+                     (ours.normals, theirs.normals)):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="same point"):
+        shapes._cylinder((1.0, 2.0, 3.0), (1.0, 2.0, 3.0), 0.1, 8)

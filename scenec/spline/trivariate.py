@@ -25,6 +25,7 @@ from the caller's arithmetic) are clamped onto it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from math import comb
 
 import numpy as np
@@ -133,6 +134,21 @@ def trivariate_eval(lattice, knots, degrees, uvw, der=(0, 0, 0)) -> np.ndarray:
     return out
 
 
+def _extraction(knots: np.ndarray, degree: int) -> tuple:
+    """insert.extraction_operators(knots, degree), read-only, cached by the knots' values: a
+    placement builds many Trivariates on the same knots (each round of the offset's fold limit
+    builds one; snake_slide's 52 cost 0.3 s in their extraction alone)."""
+    return _extraction_of(np.ascontiguousarray(knots, dtype=np.float64).tobytes(), int(degree))
+
+
+@lru_cache(maxsize=64)
+def _extraction_of(knots: bytes, degree: int) -> tuple:
+    operators = extraction_operators(np.frombuffer(knots, dtype=np.float64), degree)
+    for array in operators:
+        array.flags.writeable = False
+    return operators
+
+
 @dataclass(frozen=True, eq=False)
 class Trivariate:
     """A clamped trivariate B-spline F: [0,1]^3 -> R^3 (paper Eq. (3)); layout in the module doc.
@@ -167,7 +183,7 @@ class Trivariate:
         object.__setattr__(self, "lattice", lattice)
         object.__setattr__(self, "knots", tuple(knots))
         object.__setattr__(self, "degrees", degrees)
-        extraction = tuple(extraction_operators(t, p) for t, p in zip(knots, degrees, strict=True))
+        extraction = tuple(_extraction(t, p) for t, p in zip(knots, degrees, strict=True))
         object.__setattr__(self, "_extraction", extraction)
         compiled = _kernels.supports(degrees)
         object.__setattr__(self, "_compiled", compiled)

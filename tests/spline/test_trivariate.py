@@ -218,3 +218,22 @@ def test_kernel_blocks_do_not_change_the_numbers(rng, degrees):
     assert np.array_equal(J, np.concatenate([p[1] for p in parts]))
     # F alone comes from a kernel of its own: the same sums, which LLVM may associate otherwise
     assert_close(tri.evaluate(uvw), F, rel=1e-14)
+
+
+def test_extraction_operators_are_shared_by_knot_values():
+    """Trivariates on equal knots (a copy, not the same array) share one read-only set of
+    extraction operators, equal to insert.extraction_operators'; other knots get their own."""
+    from scenec.spline.insert import extraction_operators
+
+    rng = np.random.default_rng(4)
+    knots = (random_knots(rng, 7, 3), random_knots(rng, 5, 2), clamped_uniform_knots(2, 1))
+    a = Trivariate(rng.normal(size=(7, 5, 2, 3)), knots, (3, 2, 1))
+    b = Trivariate(rng.normal(size=(7, 5, 2, 3)), tuple(k.copy() for k in knots), (3, 2, 1))
+    for axis, (t, p) in enumerate(zip(knots, (3, 2, 1), strict=True)):
+        assert a.extraction(axis) is b.extraction(axis)
+        for ours, theirs in zip(a.extraction(axis), extraction_operators(t, p), strict=True):
+            np.testing.assert_array_equal(ours, theirs)
+            assert not ours.flags.writeable
+    other = Trivariate(rng.normal(size=(7, 5, 2, 3)), (random_knots(rng, 7, 3),) + knots[1:],
+                       (3, 2, 1))
+    assert other.extraction(0) is not a.extraction(0)

@@ -26,6 +26,7 @@ is not linear) while samples still dip, keeping the best net if a round makes th
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 from scipy.sparse import csr_matrix, identity, kron, vstack
@@ -47,6 +48,18 @@ def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[in
     count_u = int(np.clip(np.ceil(length_u / (4.0 * tolerance + 1e-300)), density * nu, 16 * nu))
     count_v = int(np.clip(np.ceil(length_v / (4.0 * tolerance + 1e-300)), density * nv, 16 * nv))
     return count_u, count_v
+
+
+@lru_cache(maxsize=8)
+def _sampling(knots_u: bytes, knots_v: bytes, pu: int, pv: int, count_u: int, count_v: int):
+    """(B, B^T B), CSR: S's samples on the count_u x count_v grid from its net, row
+    a * count_v + b, column i * nv + j. Cached by value: an animation's frames and copies place
+    on the same knots (ant_row: the gram product was a third of the clearance stage). kron's
+    CSR has sorted indices, so no later use rewrites the shared matrices in place."""
+    Bu = basis_matrix(np.frombuffer(knots_u), pu, np.linspace(0.0, 1.0, count_u))
+    Bv = basis_matrix(np.frombuffer(knots_v), pv, np.linspace(0.0, 1.0, count_v))
+    B = kron(csr_matrix(Bu), csr_matrix(Bv), format="csr")
+    return B, (B.T @ B).tocsr()
 
 
 def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float,
@@ -94,11 +107,8 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     penetration (world units). tick(1) after each round, for progress."""
     nu, nv, _ = ctrl.shape
     count_u, count_v = _sample_counts(ctrl, tolerance, density)
-    u = np.linspace(0.0, 1.0, count_u)
-    v = np.linspace(0.0, 1.0, count_v)
-    Bu, Bv = basis_matrix(knots_u, pu, u), basis_matrix(knots_v, pv, v)
-    B = kron(csr_matrix(Bu), csr_matrix(Bv), format="csr")  # row a * len(v) + b, column i * nv + j
-    gram = (B.T @ B).tocsr()
+    B, gram = _sampling(np.asarray(knots_u, dtype=np.float64).tobytes(),
+                        np.asarray(knots_v, dtype=np.float64).tobytes(), pu, pv, count_u, count_v)
     directions = normalize(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
     flat_out = outward.reshape(-1, 3)
     raised = np.zeros(nu * nv, dtype=bool)

@@ -91,7 +91,8 @@ def _later(clone: Path, env: dict, name: str, out: Path, repeats: int) -> dict:
     compile_ = [python, "-m", "scenec", "compile", f"scenes/{name}.place", "-o", str(out)]
     timed(compile_, env, clone)  # the kernels it needs, loaded once
     wall, cpu = best(compile_, env, clone, repeats)
-    stages = _stage_seconds(json.loads((out / "report.json").read_text()))
+    report = json.loads((out / "report.json").read_text())
+    stages = None if "animation" in report else _stage_seconds(report)
     shot, shot_cpu = best([python, "-m", "scenec", "preview", f"scenes/{name}.place", "-o",
                            str(out.with_suffix(".png"))], env, clone, repeats)
     return {"compile": wall, "compile_cpu": cpu, "preview": shot, "preview_cpu": shot_cpu,
@@ -145,19 +146,22 @@ def main() -> None:
         met = 0
         for name in names:
             row = _later(clone, env, name, Path(tmp) / f"o_{name}", args.repeats)
-            clearance = row["stages"].get("clearance", 0.0)
-            ok = [row["compile"] <= 1.0, row["preview"] <= 1.0, clearance <= 0.2]
+            # an animation's report.json has no stage seconds: its clearance is not read here
+            clearance = None if row["stages"] is None else row["stages"].get("clearance", 0.0)
+            ok = [row["compile"] <= 1.0, row["preview"] <= 1.0,
+                  None if clearance is None else clearance <= 0.2]
             met += all(ok)
-            marks = "".join("y" if o else "n" for o in ok)
+            marks = "".join("-" if o is None else "y" if o else "n" for o in ok)
             theirs = ""
             if base_env is not None:
                 b = _later(base, base_env, name, Path(tmp) / f"b_{name}", args.repeats)
                 theirs = (f" {b['compile']:>6.2f} /{b['compile_cpu']:>5.2f} {b['preview']:>6.2f}"
                           f" /{b['preview_cpu']:>5.2f}")
             top = ", ".join(f"{k} {v:.2f}" for k, v in
-                            sorted(row["stages"].items(), key=lambda kv: -kv[1])[:3])
+                            sorted((row["stages"] or {}).items(), key=lambda kv: -kv[1])[:3])
             print(f"{name:<15} {row['compile']:>6.2f} /{row['compile_cpu']:>5.2f} "
-                  f"{row['preview']:>6.2f} /{row['preview_cpu']:>5.2f} {clearance:>6.3f}  "
+                  f"{row['preview']:>6.2f} /{row['preview_cpu']:>5.2f} "
+                  f"{'-' if clearance is None else f'{clearance:.3f}':>6}  "
                   f"{marks:<5}{theirs}  {top}", flush=True)
         print(f"{met} of {len(names)} scenes meet all three goals")
 

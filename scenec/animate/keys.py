@@ -91,9 +91,7 @@ def keyed_placement(st: Statement, placement: ir.Placement | None,
     """The placement with a Track per keyed setting of `st` (its static settings are frame 0's,
     as the first key's values hold before it). Keys outside 0 .. N-1, not increasing, of a key
     that cannot be keyed or of mixed units are located errors."""
-    from ..place.settings import PLACE
-
-    from ..place.settings import REFINE, SPRINGS
+    from ..place.settings import PLACE, REFINE, SPRINGS
 
     schemas = {"springs": SPRINGS, "refine": REFINE}
     tracks = []

@@ -301,11 +301,12 @@ def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, steps: 
     (-inf / inf: open) and the masses outside `free` (K,) bool held at 0, from the offsets
     start (K,) (default 0), in at most `steps` solver iterations over all passes.
 
-    With `stiffen` a stiff beam is brought to rest by continuation: first as one whose stiffness k h is its own
-    length (it tilts onto its supports in a few passes), then four times stiffer from there each
-    time (k twice) up to its own. Its tilt onto the supports is a rigid motion that only the weight
-    drives, whose Gauss-Newton model is flat while its bending modes are up to D / (w l^4) steeper:
-    started at k = 1000 the passes crawled (a tube over a stair's top balanced there in the air)."""
+    With `stiffen` a stiff beam is brought to rest by continuation: first as one whose stiffness
+    k h is its own length (it tilts onto its supports in a few passes), then four times stiffer
+    from there each time (k twice) up to its own. Its tilt onto the supports is a rigid motion
+    that only the weight drives, whose Gauss-Newton model is flat while its bending modes are up
+    to D / (w l^4) steeper: started at k = 1000 the passes crawled (a tube over a stair's top
+    balanced there in the air)."""
     K = len(lo)
     cap = max(float(beam.longest.sum()), 1e-9)
     low = np.where(free, np.clip(lo, -cap, cap), 0.0)

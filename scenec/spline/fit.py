@@ -22,20 +22,6 @@ from .knots import averaged_knots
 
 __all__ = ["chord_length_params", "fit_curve", "fit_surface_grid", "surface_grid_params"]
 
-_CONTROLLER = []  # threadpoolctl's controller over numpy's BLAS, built on first use (~2 ms)
-
-
-def _blas_controller():
-    """threadpoolctl's ThreadpoolController, once: numpy's BLAS (the one np.linalg uses) is
-    loaded with numpy, so one built after that covers it. scenec.threads does the same for the
-    rest of scenec; spline/ imports nothing of scenec (tests/test_imports.py)."""
-    if not _CONTROLLER:
-        from threadpoolctl import ThreadpoolController
-
-        _CONTROLLER.append(ThreadpoolController())
-    return _CONTROLLER[0]
-
-
 def chord_length_params(points) -> np.ndarray:
     """Normalised cumulative chord length of polylines (P&T Eq. 9.5).
 
@@ -99,10 +85,9 @@ def _fit_axis(data: np.ndarray, params: np.ndarray, n_ctrl: int, degree: int):
     ctrl[0], ctrl[-1] = data[0], data[-1]
     if n_ctrl > 2:
         rhs = data[1:-1] - np.outer(A[1:-1, 0], data[0]) - np.outer(A[1:-1, -1], data[-1])
-        # one BLAS thread: woken for this small solve on a busy two-core machine, OpenBLAS's pool
-        # made a 128 x 16 springs refit 0.3 s instead of a few ms (the same bytes)
-        with _blas_controller().limit(limits=1, user_api="blas"):
-            ctrl[1:-1] = np.linalg.lstsq(A[1:-1, 1:-1], rhs, rcond=None)[0]
+        # (placements run it with one BLAS thread: stage.place_one; woken for this small solve
+        # on a busy two-core machine, OpenBLAS's pool made a 128 x 16 springs refit 0.3 s)
+        ctrl[1:-1] = np.linalg.lstsq(A[1:-1, 1:-1], rhs, rcond=None)[0]
     return ctrl, knots
 
 

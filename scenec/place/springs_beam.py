@@ -235,15 +235,13 @@ def taut(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarr
     return _offsets(hull, depth, rate, eye)
 
 
-def _image_and_depth(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray,
-                     points: np.ndarray | None = None, lines: np.ndarray | None = None):
-    """(depth, rate, key, x) (K,): each mass's depth (of `points` (K, 3), default the beam's
-    starts), its depth per unit offset along its line (< 0: the lines run toward the eye), the key
-    in which straight lines are straight over x, the image coordinate along the sketch (the
-    inverse depth for rays from the eye, else -depth)."""
-    points = beam.c if points is None else points
-    depth = (points - (eye if eye is not None else 0.0)) @ view
-    rate = (beam.V if lines is None else lines) @ view
+def _image_and_depth(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray):
+    """(depth, rate, key, x) (K,): each mass's depth where its line starts, its depth per unit
+    offset along its line (< 0: the lines run toward the eye), the key in which straight lines
+    are straight over x, the image coordinate along the sketch (the inverse depth for rays from
+    the eye, else -depth)."""
+    depth = (beam.c - (eye if eye is not None else 0.0)) @ view
+    rate = beam.V @ view
     key = 1.0 / np.maximum(depth, 1e-12) if eye is not None else -depth
     x = np.maximum.accumulate(image_u) + 1e-12 * np.arange(len(image_u))
     return depth, rate, key, x
@@ -256,7 +254,7 @@ def _offsets(key: np.ndarray, depth: np.ndarray, rate: np.ndarray, eye: np.ndarr
 
 
 def rigid(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndarray,
-          lo: np.ndarray, hi: np.ndarray, floor: np.ndarray | None = None) -> np.ndarray | None:
+          lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
     """(K,) the offsets of a rigid straight beam at rest on the terrain, or None.
 
     For lines in one plane (a straight sketch), a straight beam is key = a + b x, and it may not
@@ -267,11 +265,8 @@ def rigid(beam: Beam, image_u: np.ndarray, eye: np.ndarray | None, view: np.ndar
     its own segment lengths; an edge whose line leaves the masses' bounds (lo, hi) or runs behind
     the eye is no rest state. The beam is stiff where this is its start: from the taut string, a
     stiff beam has to straighten its kinks first, and its tilt onto the supports (a rigid motion
-    that only its weight drives) is what Gauss-Newton passes find last. floor (K,): the offsets
-    the terrain holds each mass at (default 0, where the lines start)."""
+    that only its weight drives) is what Gauss-Newton passes find last."""
     depth, rate, key, x = _image_and_depth(beam, image_u, eye, view)
-    if floor is not None:  # the terrain's points at the floor offsets
-        key = _image_and_depth(Beam.__new__(Beam), image_u, eye, view, beam.points(floor), beam.V)[2]
     vertices = _hull_vertices(x, key)
     if len(vertices) < 2:
         return None
@@ -313,12 +308,13 @@ def settle(beam: Beam, lo: np.ndarray, hi: np.ndarray, free: np.ndarray, steps: 
     high = np.where(free, np.clip(hi, -cap, cap), 0.0)
     s = np.clip(np.zeros(K) if start is None else start, low, high)
     beam.settle(s)
-    D, soft = beam.D, float(beam.drape.sum()) ** 4 / (8.0 * height)  # k h = the length
-    stages = [D]
+    soft = float(beam.drape.sum()) ** 4 / (8.0 * height)  # D / w where k h is the length
+    stages = [beam.D]
     while stiffen and stages[-1] > 16.0 * soft:
         stages.append(stages[-1] / 16.0)
     iterations = rounds = 0
-    for beam.D in reversed(stages):
+    for stiffness in reversed(stages):  # the last is the beam's own
+        beam.D = stiffness
         s, used, passes, solved = _passes(beam, low, high, free, steps - iterations, height, s, tick)
         iterations, rounds = iterations + used, rounds + passes
     return s, iterations, rounds, solved

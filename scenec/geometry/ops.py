@@ -397,6 +397,19 @@ def _union_pairs(n, a, b):
     return parent
 
 
+@njit(cache=True, inline="always")
+def _sides_and_cross(vertices, p, q, r):
+    """(a0, a1, a2, b0, b1, b2, c0, c1, c2): the sides a = q - p, b = r - p of a triangle of
+    vertices (n, 3) and their cross product c = a x b, in np.cross's products."""
+    a0 = vertices[q, 0] - vertices[p, 0]
+    a1 = vertices[q, 1] - vertices[p, 1]
+    a2 = vertices[q, 2] - vertices[p, 2]
+    b0 = vertices[r, 0] - vertices[p, 0]
+    b1 = vertices[r, 1] - vertices[p, 1]
+    b2 = vertices[r, 2] - vertices[p, 2]
+    return a0, a1, a2, b0, b1, b2, a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
 @njit(cache=True)
 def _corner_angle_kernel(vertices, faces):
     """corner_angles(vertices, faces).reshape(-1) in one pass, the same numbers bit for bit:
@@ -407,15 +420,7 @@ def _corner_angle_kernel(vertices, faces):
     for f in range(m):
         for k in range(3):
             p, q, r = faces[f, k], faces[f, (k + 1) % 3], faces[f, (k + 2) % 3]
-            a0 = vertices[q, 0] - vertices[p, 0]
-            a1 = vertices[q, 1] - vertices[p, 1]
-            a2 = vertices[q, 2] - vertices[p, 2]
-            b0 = vertices[r, 0] - vertices[p, 0]
-            b1 = vertices[r, 1] - vertices[p, 1]
-            b2 = vertices[r, 2] - vertices[p, 2]
-            c0 = a1 * b2 - a2 * b1
-            c1 = a2 * b0 - a0 * b2
-            c2 = a0 * b1 - a1 * b0
+            a0, a1, a2, b0, b1, b2, c0, c1, c2 = _sides_and_cross(vertices, p, q, r)
             out[3 * f + k] = np.arctan2(np.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
                                         ((0.0 + a0 * b0) + a2 * b2) + a1 * b1)
     return out
@@ -471,16 +476,7 @@ def _face_units(vertices, faces):
     area2 = np.empty(m)
     unit = np.empty((m, 3))
     for f in range(m):
-        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        a0 = vertices[b, 0] - vertices[a, 0]
-        a1 = vertices[b, 1] - vertices[a, 1]
-        a2 = vertices[b, 2] - vertices[a, 2]
-        b0 = vertices[c, 0] - vertices[a, 0]
-        b1 = vertices[c, 1] - vertices[a, 1]
-        b2 = vertices[c, 2] - vertices[a, 2]
-        c0 = a1 * b2 - a2 * b1
-        c1 = a2 * b0 - a0 * b2
-        c2 = a0 * b1 - a1 * b0
+        c0, c1, c2 = _sides_and_cross(vertices, faces[f, 0], faces[f, 1], faces[f, 2])[6:]
         length = np.sqrt((c0 * c0 + c1 * c1) + c2 * c2)
         area2[f] = length
         if length > 1e-300:

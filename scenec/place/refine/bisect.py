@@ -26,10 +26,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from ...geometry.mesh import Mesh
-from ...geometry.ops import weld
+from ...geometry.ops import _sort_by_other, weld
+from ...jit import njit
 from ...spline.trivariate import Trivariate
 
 __all__ = ["EdgeCache", "MeshState", "close_marks", "cut_faces", "edge_table", "face_corners",
@@ -117,18 +117,7 @@ def _edge_table(faces, canon, n):
     u = -1
     for v in range(n):
         s, e = start[v], start[v + 1]
-        if e - s > 32:  # a fan's hub
-            order = np.argsort(high[s:e], kind="mergesort")
-            edges[s:e] = edges[s:e][order]
-            high[s:e] = high[s:e][order]
-        else:
-            for i in range(s + 1, e):
-                x, h = edges[i], high[i]
-                j = i
-                while j > s and high[j - 1] > h:
-                    edges[j], high[j] = edges[j - 1], high[j - 1]
-                    j -= 1
-                edges[j], high[j] = x, h
+        _sort_by_other(edges, high, s, e)  # stably, by the higher end
         for i in range(s, e):
             if i == s or high[i] != high[i - 1]:
                 u += 1

@@ -83,6 +83,16 @@ def scale(tmp: Path) -> None:
               f"{1e6 * seconds / masses:>8.1f} {spring['iterations']:>6} {spring['failed']}")
 
 
+def _rest(skin: dict) -> float:
+    """The skin's gap to its supports: the median where it lies on terrain, or where it lies
+    nowhere flat (a stiff plank on stair noses, a ball) the least gap of its bottom, which
+    must touch."""
+    for key in ("rest_median", "touch"):
+        if skin.get(key) is not None:
+            return skin[key]
+    return np.nan
+
+
 def measure(result, terrain: str) -> dict:
     """Issue 10's criteria for one compiled cell, from the placed mesh and report.json's figures:
     springs' own checks (converged, failed), the belly's lowest point over the middle (|x| < 0.2)
@@ -107,7 +117,7 @@ def measure(result, terrain: str) -> dict:
     section = report.get("cross_section") or {}
     return {"converged": spring.get("converged"), "failed": spring.get("failed", []),
             "belly": belly, "support": TERRAINS[terrain][1],
-            "rest": 100 * (report["contact"]["skin"]["rest_median"] or np.nan) / report["height"],
+            "rest": 100 * _rest(report["contact"]["skin"]) / report["height"],
             "xsec": 100 * section.get("mean", np.nan), "xsecmax": 100 * section.get("max", np.nan),
             "length": 100 * (length / model_length - 1), "seconds": report["seconds"].get("springs", 0.0)}
 

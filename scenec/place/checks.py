@@ -23,6 +23,7 @@ from ..raycast import Raycaster
 PENETRATION = 0.01  # of the height: deepest skin point inside the terrain
 AREA_INSIDE = 0.001  # of the skin's area inside the terrain
 REST_MEDIAN, REST_P95 = 0.02, 0.10  # of the height: the bottom's gap where the terrain supports it
+TOUCH = 0.05  # of the height: the bottom's least gap, where no part of it lies flat on terrain
 SHEAR_DEGREES = 20.0  # F1's lift direction this far from the terrain normal distorts the model
 _BOTTOM = 0.02  # of the height: the model's bottom skin
 _INSIDE = 1e-3  # of the height: a skin point deeper than this is inside the terrain
@@ -148,6 +149,8 @@ class _SkinTally:
         self.area_inside = 0.0
         self.gaps, self.gap_points, self.gap_u = [], [], []
         self.unsupported = 0
+        self.touch = np.inf  # the bottom's least gap anywhere, creases and bridges included
+        self.touch_point, self.touch_u = None, 0.0
 
     def add(self, points, u, w, depth, area=None):
         h = self.height
@@ -161,6 +164,11 @@ class _SkinTally:
         if area is not None:  # face samples: each stands for area / len(_INNER) of the skin
             self.area_inside += float((np.repeat(area / len(_INNER), len(_INNER)) * inside).sum())
         bottom = (w <= _BOTTOM) & ~inside
+        if (inside & (w <= _BOTTOM)).any():
+            self.touch = 0.0
+        elif bottom.any() and -depth[bottom].max() < self.touch:
+            nearest = int(np.argmax(np.where(bottom, depth, -np.inf)))
+            self.touch, self.touch_point, self.touch_u = float(-depth[nearest]), points[nearest], float(u[nearest])
         for u0, u1 in (self.near_crease if self.near_crease is not None else ()):
             bottom &= ~((u >= u0) & (u <= u1))  # a few creases, not points
         gap = -depth[bottom]
@@ -191,7 +199,9 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
     its area (the centroid and three towards the corners: a long triangle cuts into the terrain
     between its corners); the rest is measured on the bottom skin (w <= 2%) where the terrain
     below is within half the height and flat: not within a height of a crease, where a model
-    cannot lie flat (near_crease: (k, 2) u-intervals to leave out). The faces' samples are made
+    cannot lie flat (near_crease: (k, 2) u-intervals to leave out). `touch` is the bottom's least
+    gap anywhere, creases included: a stiff plank on stair noses touches them along a line and
+    lies nowhere flat, so it has no rest figures, but it must still touch. The faces' samples are made
     and probed _FACE_BLOCK faces at a time (compiled), so memory does not grow with the model."""
     vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     uvw = np.ascontiguousarray(uvw, dtype=np.float64)
@@ -217,6 +227,7 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
         "rest_median": float(np.median(rest)) if rest.size else None,
         "rest_p95": float(np.percentile(rest, 95)) if rest.size else None,
         "bottom_samples": int(rest.size + tally.unsupported), "bottom_unsupported": tally.unsupported,
+        "touch": float(max(tally.touch, 0.0)) if np.isfinite(tally.touch) else None,
     }
     findings = []
     if deepest > PENETRATION * height or area_inside > AREA_INSIDE:
@@ -239,6 +250,14 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
                 "the terrain bends more sharply than the lattice can follow: raise `lattice` or "
                 "`samples` along u", float(bottom_u[bad].min()), float(bottom_u[bad].max()),
                 _pixel(camera, np.concatenate(tally.gap_points)[worst])))
+    elif figures["touch"] is not None and figures["touch"] > TOUCH * height:
+        # no part of the bottom lies on terrain (all of it over creases or where springs lifted
+        # it), and none comes within 5% of h of it: nothing holds the model up
+        findings.append(Finding(
+            f"the model touches the terrain nowhere: its bottom comes no nearer to it than "
+            f"{figures['touch']:.3g} ({100 * figures['touch'] / height:.1f}% of its height)",
+            "lower `stiffness` if springs hold it up, or sketch the path over the terrain",
+            tally.touch_u, tally.touch_u, _pixel(camera, tally.touch_point)))
     return figures, findings
 
 

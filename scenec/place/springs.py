@@ -318,11 +318,12 @@ class Relaxed:
 
     def bridged(self) -> np.ndarray:
         """(k, 2) the intervals of the relaxed surface's u where the strip lifted off the terrain
-        (half of 0.1 h or more): its bottom is meant to be in the air there (a bridge, a plank's
-        free end), so the contact checks do not count it as floating."""
+        (2% of h or more, the skin checks' rest limit): its bottom is meant to be in the air there
+        (a bridge, a plank's free end, a straight tube beside the one line where it touches a
+        ball), so the contact checks do not count it as floating (they ask it to touch)."""
         if self.lifted is None:
             return np.zeros((0, 2))
-        up = np.concatenate([[0], (self.lifted >= 0.5).astype(np.int8), [0]])
+        up = np.concatenate([[0], (self.lifted >= 0.2).astype(np.int8), [0]])
         edges = np.flatnonzero(np.diff(up))
         first, end = edges[::2], edges[1::2] - 1
         return np.stack([self.new_u[first], self.new_u[end]], axis=1)
@@ -379,25 +380,85 @@ def _along(arc: np.ndarray, target: np.ndarray, values: np.ndarray) -> np.ndarra
     return out.reshape((len(target),) + values.shape[1:])
 
 
+def _rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, across: np.ndarray,
+                 toward: np.ndarray, height: float, rigid: bool) -> np.ndarray:
+    """(K, J, 3) the rows moved (K, J, 3) as they rest across the strip: a row that is straight
+    (within 2% of h of a line), or with `rigid` every row, becomes the straight line through its
+    centre (K, 3) along the terrain's slope across there (the central difference), square to the
+    relaxed `tangent` (K, 3) in the plane of its direction `across` (K, 3), each point at its
+    arc length from the centre along the row (so the row keeps its width), and above the row's
+    points (the slope held between the chords from the centre to them). A stiff tube lying
+    across the top of a ball touches it along one line and stays round; one lying at a table's
+    front edge sticks out over it level instead of bending down the front face. `toward` (K, 3):
+    the side the strip's top faces (the eye)."""
+    K, J, _ = moved.shape
+    B = across - np.einsum("ij,ij->i", across, tangent)[:, None] * tangent
+    B /= np.maximum(np.linalg.norm(B, axis=1, keepdims=True), 1e-300)
+    N = np.cross(tangent, B)
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    N *= np.where(np.einsum("ij,ij->i", N, toward) < 0, -1.0, 1.0)[:, None]
+    offset = moved - centre[:, None]
+    a = np.einsum("kjd,kd->kj", offset, B)  # across, up from the strip and along it (K, J)
+    n = np.einsum("kjd,kd->kj", offset, N)
+    side = np.einsum("kjd,kd->kj", offset, tangent)
+    mid = J // 2
+    da = a[:, mid + 1] - a[:, mid - 1]
+    m = np.where(np.abs(da) > 1e-12, (n[:, mid + 1] - n[:, mid - 1]) / np.where(da != 0, da, 1.0), 0.0)
+    straight = np.sqrt((n - m[:, None] * a) ** 2 + side ** 2).max(axis=1) <= 0.02 * height
+    # a rigid row may not cut into the row under it: its slope is held between the steepest
+    # chords from the centre to the row's points on either side (none where the centre lies in a
+    # dip across, which the row then keeps)
+    ratio = n / np.where(np.abs(a) > 1e-12, a, np.inf)
+    low = np.max(np.where(a > 1e-12, ratio, -np.inf), axis=1)
+    high = np.min(np.where(a < -1e-12, ratio, np.inf), axis=1)
+    clear = low <= high + 1e-12
+    m = np.where(clear, np.clip(m, low, high), m)
+    rigid = rigid & clear
+    step = np.linalg.norm(np.diff(moved, axis=1), axis=2)
+    arc = np.concatenate([np.zeros((K, 1)), np.cumsum(step, axis=1)], axis=1)
+    along = (arc - arc[:, mid:mid + 1]) / np.sqrt(1.0 + m * m)[:, None]
+    line = centre[:, None] + along[:, :, None] * (B + m[:, None] * N)[:, None]
+    return np.where((straight | rigid)[:, None, None], line, moved)
+
+
+def _frame(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(tangent, across) (K, 3) unit: the rows' (K, J, 3) centre line's tangent, and the
+    direction from each row's first point to its last, square to it."""
+    J = rows.shape[1]
+    T = np.gradient(rows[:, J // 2], axis=0)
+    T /= np.maximum(np.linalg.norm(T, axis=1, keepdims=True), 1e-300)
+    B = rows[:, -1] - rows[:, 0]
+    B -= np.einsum("ij,ij->i", B, T)[:, None] * T
+    return T, B / np.maximum(np.linalg.norm(B, axis=1, keepdims=True), 1e-300)
+
+
+def _bends_across(rows: np.ndarray, camera: Camera, height: float) -> bool:
+    """Whether a rigid plank across some row (K, J, 3) stands off it by more than 2% of h."""
+    J = rows.shape[1]
+    T, B = _frame(rows)
+    centre = rows[:, J // 2]
+    plank = _rest_across(rows, centre, T, B, camera.toward_eye(centre), height, True)
+    return bool(np.linalg.norm(plank - rows, axis=2).max(initial=0.0) > 0.02 * height)
+
+
 def _cross_sections(rows: np.ndarray, moved: np.ndarray, lifted: np.ndarray, camera: Camera,
-                    sketch, image_u: np.ndarray, u: np.ndarray):
+                    sketch, image_u: np.ndarray, u: np.ndarray, height: float, rigid: bool):
     """(grid (K, J, 3), lifted (K,), u (K,)): the moved rows resampled evenly along the relaxed
     centre line's arc length and turned with it where it lifted off the terrain, each row's
     lifted weight, and the unrelaxed surface's u it came from.
 
-    Where the strip lies on the terrain a row keeps its shape (it follows the terrain across);
-    where it lifted (lifted (K,) = 1: 0.1 h or more) it is a straight segment across, level and
+    Where the strip lies on the terrain a row keeps its shape (it follows the terrain across), but
+    a straight row is turned square to the relaxed centre line (_rest_across): the contact
+    stage's rows are square to the sketch in the image, which on a plane seen in perspective is
+    up to 25 degrees off square in the world, and a tube's rings would lean by as much. A strip
+    stiff across (`rigid`) is straight across everywhere. Where it lifted (lifted (K,) = 1: 0.1 h or more) it is a straight segment across, level and
     normal to the relaxed tangent, turned the way the sketch's normal points in the image. Over a
     gap the unrelaxed route runs down a wall and along the floor and its rows lie across those,
     not across the bridge; and the rows that stood on the walls crowd at the bridge's ends, so
     the rows are laid out again evenly by arc length."""
     K, J, _ = rows.shape
     c0 = rows[:, J // 2]
-    T0 = np.gradient(c0, axis=0)
-    T0 /= np.maximum(np.linalg.norm(T0, axis=1, keepdims=True), 1e-300)
-    B0 = rows[:, -1] - rows[:, 0]
-    B0 -= np.einsum("ij,ij->i", B0, T0)[:, None] * T0
-    B0 /= np.maximum(np.linalg.norm(B0, axis=1, keepdims=True), 1e-300)
+    T0, B0 = _frame(rows)
     across = np.einsum("kjd,kd->kj", rows - c0[:, None], B0)  # each point's offset across
     c1 = moved[:, J // 2]
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c1, axis=0), axis=1))])
@@ -422,6 +483,8 @@ def _cross_sections(rows: np.ndarray, moved: np.ndarray, lifted: np.ndarray, cam
     # corner are narrower across)
     half = float(np.median(0.5 * (across[:, -1] - across[:, 0])))
     straight = c1[:, None] + (np.linspace(-half, half, J)[None, :, None]) * B1[:, None]
+    # resting rows square to the relaxed centre line, as rigid planks across where `rigid`
+    moved = _rest_across(moved, c1, T1, B0, camera.toward_eye(c1), height, rigid)
     # a row also lies across the relaxed line where its centre line turned beside a lifted one (a
     # resting row at the edge of a gap, where the route turned down the wall and the bridge goes
     # on straight)
@@ -475,12 +538,19 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
                           np.asarray(camera.location, dtype=float) if rays else None, view, reach,
                           tick=tick, warm=warm)
     shift = np.linalg.norm(moved[:, J // 2] - rows[:, J // 2], axis=1)
-    if not report["failed"] and report["resting_samples"] == report["masses"]:
-        # the strip still lies on the terrain everywhere (a soft one, or no candidates): S as it was
+    # stiff across: an overhang of the strip's whole width droops by no more than h / 16 (a
+    # cantilever droops h (l / (k h))^4), so each row rests across as a plank
+    width = float(np.median(np.linalg.norm(rows[:, -1] - rows[:, 0], axis=1)))
+    rigid = settings.stiffness * height >= width
+    if (not report["failed"] and report["resting_samples"] == report["masses"]
+            and not (rigid and _bends_across(rows, camera, height))):
+        # the strip still lies on the terrain everywhere (a soft one, or no candidates) and as
+        # stiff across as it is: S as it was
         return Relaxed(ctrl, knots_u, knots_v, u, u, report, [])
     if not report["failed"]:
         lifted = np.clip(shift / (0.1 * height), 0.0, 1.0)
-        moved, lifted, old_u = _cross_sections(rows, moved, lifted, camera, sketch, image_u, u)
+        moved, lifted, old_u = _cross_sections(rows, moved, lifted, camera, sketch, image_u, u,
+                                                height, rigid)
         off = _off_sketch(moved, camera, sketch, np.interp(old_u, u, image_u))
         report["off_sketch_px"] = off
         if off > 0.0:

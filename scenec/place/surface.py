@@ -9,13 +9,20 @@ O(spacing^2). So S uses both along u: the variation-diminishing control points w
 control spacings of a sharp feature, found where the terrain's direction along the route turns
 by more than `SHARP_TURN` between neighbouring samples, and the least-squares ones elsewhere,
 blended linearly between the two. Across the strip (v) it is the least-squares fit.
+
+Across the strip the parameters are the median over the rows of each row's chord-length
+parameters (contact_grid_params), not their mean (P&T Eq. 9.18): the contact stage lays every
+row out evenly in the world, except the few that straddle an edge the camera sees past (a
+table's end, a gap's rim), where one step across jumps from the top to the floor. Their mean
+bent the parameters of every row, so a strip lying flat on a table came out up to 13% wider at
+one edge than the other; the median is the rows' own even spacing.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..spline.fit import fit_curve, fit_surface_grid, surface_grid_params
+from ..spline.fit import chord_length_params, fit_curve, fit_surface_grid, surface_grid_params
 from ..spline.knots import greville
 
 SHARP_TURN = 20.0  # degrees between neighbouring samples of the route: a crease of the terrain
@@ -53,13 +60,21 @@ def _greville_rows(points: np.ndarray, params_u: np.ndarray, g: np.ndarray) -> n
     return out.reshape(len(g), mv, d)
 
 
+def contact_grid_params(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(params_u (mu,), params_v (mv,)) of the (mu, mv, 3) contact grid: chord length along its
+    middle row, and across it the median over the rows of each row's chord-length parameters
+    (non-decreasing, since every row's are)."""
+    params_u, _ = surface_grid_params(points)
+    return params_u, np.median(chord_length_params(points), axis=0)
+
+
 def fit_contact_surface(points: np.ndarray, nu: int, nv: int, pu: int, pv: int):
     """Control net (nu, nv, 3) and knots of S through the (mu, mv, 3) contact grid.
 
     Returns (ctrl, knots_u, knots_v, sharp) with sharp (nu,) the weight (0..1) of the
     variation-diminishing points in each column of control points."""
-    ctrl, knots_u, knots_v = fit_surface_grid(points, nu, nv, pu, pv)
-    params_u, params_v = surface_grid_params(points)
+    params_u, params_v = contact_grid_params(points)
+    ctrl, knots_u, knots_v = fit_surface_grid(points, nu, nv, pu, pv, params_u, params_v)
     crease = params_u[sharp_samples(points)]
     if not crease.size:
         return ctrl, knots_u, knots_v, np.zeros(nu)

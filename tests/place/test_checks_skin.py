@@ -34,6 +34,10 @@ def reference(mesh, uvw, grid_u, grid_normals, raycaster, height, near_crease):
     inside = depth > checks._INSIDE * height
     area_inside = float((np.repeat(area / 4, 4) * inside[len(mesh.vertices):]).sum() / area.sum())
     bottom = (suvw[:, 2] <= checks._BOTTOM) & ~inside
+    # touch: the bottom's least gap anywhere (creases included), 0 where it is inside
+    near = -depth[bottom][-depth[bottom] <= checks._SUPPORT * height]
+    touch = (0.0 if (inside & (suvw[:, 2] <= checks._BOTTOM)).any()
+             else float(max(near.min(), 0.0)) if near.size else None)
     for u0, u1 in near_crease:
         bottom &= ~((u >= u0) & (u <= u1))
     gap = -depth[bottom]
@@ -42,7 +46,7 @@ def reference(mesh, uvw, grid_u, grid_normals, raycaster, height, near_crease):
                "rest_median": float(np.median(rest)) if rest.size else None,
                "rest_p95": float(np.percentile(rest, 95)) if rest.size else None,
                "bottom_samples": int(bottom.sum()),
-               "bottom_unsupported": int((gap > checks._SUPPORT * height).sum())}
+               "bottom_unsupported": int((gap > checks._SUPPORT * height).sum()), "touch": touch}
     deep = depth > checks.PENETRATION * height
     return figures, (u[deep].min(), u[deep].max()) if deep.any() else None
 
@@ -100,3 +104,21 @@ def test_compiled_cross_section_distortion_is_the_numpy_formulations(n):
     ours = checks._distortion(total, 0.7, 1.3)
     np.testing.assert_array_equal(ours.view(np.int64),
                                   checks._distortion_numpy(total, 0.7, 1.3).view(np.int64))
+
+
+def test_a_model_over_creases_only_must_still_touch(placed_snake):
+    """Where no part of the bottom lies flat on terrain (every u near a crease or bridged), the
+    rest figures are empty, and a model lifted off the stairs is caught by `touch` instead."""
+    scene, placed, caster = placed_snake
+    height = placed.report["height"]
+    grid = placed.contact
+    camera = scene.sketch_camera(placed.placement.path)
+    everywhere = np.array([[0.0, 1.0]])
+    for lift, floats in ((0.0, False), (0.2, True)):
+        moved = Mesh(placed.mesh.vertices + [0.0, lift * height, 0.0], placed.mesh.faces,
+                     placed.mesh.normals)
+        figures, findings = checks.skin_contact(moved, placed.uvw, grid.u, grid.normals, caster,
+                                                camera, height, near_crease=everywhere)
+        assert figures["rest_median"] is None
+        assert (figures["touch"] > 0.1 * height) == floats, figures["touch"]
+        assert any("touches the terrain nowhere" in f.message for f in findings) == floats

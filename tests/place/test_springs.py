@@ -385,7 +385,8 @@ def test_bridged_names_the_stretches_the_springs_lifted():
     from scenec.place.springs import Relaxed
 
     new_u = np.linspace(0.0, 1.0, 11)
-    lifted = np.array([0, 0, 1, 1, 0.4, 0, 0.6, 1, 0, 0, 1], dtype=float)
+    # lifted is a fraction of 0.1 h: 0.2 and up is 2% of h, the skin checks' rest limit
+    lifted = np.array([0, 0, 1, 1, 0.1, 0, 0.6, 1, 0, 0.19, 0.2], dtype=float)
     relaxed = Relaxed(np.zeros((2, 2, 3)), None, None, new_u, new_u, {}, [], None, lifted)
     np.testing.assert_allclose(relaxed.bridged(), [[0.2, 0.3], [0.6, 0.7], [1.0, 1.0]])
     assert Relaxed(np.zeros((2, 2, 3)), None, None, new_u, new_u, {}, []).bridged().shape == (0, 2)
@@ -535,3 +536,38 @@ def test_factor_solves_like_numpy_for_narrow_and_wide_bands(band):
     singular[0, :] = 0.0
     with pytest.raises(LinAlgError):
         _banded_solver(singular.tocsr())
+
+
+def _row(profile_a: np.ndarray, profile_n: np.ndarray) -> np.ndarray:
+    """One row (1, J, 3) across z at x = 0: offsets a across (z) and n up (y)."""
+    return np.stack([np.zeros_like(profile_a), profile_n, profile_a], axis=1)[None]
+
+
+def test_a_stiff_row_rests_across_as_a_straight_level_plank_of_its_own_width():
+    from scenec.place.springs import _rest_across
+
+    # a row lying on a table top, its last third bent down over the front edge at 45 degrees
+    a = np.array([-0.2, -0.1333, -0.0667, 0.0, 0.0667, 0.1, 0.1 + 0.0667 / np.sqrt(2)])
+    n = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.0667 / np.sqrt(2)])
+    row = _row(a, n)
+    width = np.linalg.norm(np.diff(row[0], axis=0), axis=1).sum()
+    args = (row[:, 3], np.array([[1.0, 0, 0]]), np.array([[0, 0, 1.0]]), np.array([[0, 1.0, 0]]), 0.4)
+    soft = _rest_across(row, *args, False)
+    np.testing.assert_array_equal(soft, row)  # bent by more than 2% of h: a soft row keeps it
+    plank = _rest_across(row, *args, True)[0]
+    np.testing.assert_allclose(plank[:, 1], 0.0, atol=1e-12)  # level, on the top
+    np.testing.assert_allclose(plank[:, 0], 0.0, atol=1e-12)  # square to the centre line
+    assert np.linalg.norm(plank[-1] - plank[0]) == pytest.approx(width, rel=1e-9)
+
+
+def test_a_stiff_row_over_a_ball_is_its_tangent_and_one_in_a_dip_keeps_its_shape():
+    from scenec.place.springs import _rest_across
+
+    a = np.linspace(-0.2, 0.2, 7)
+    args = (np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([[0, 0, 1.0]]), np.array([[0, 1.0, 0]]), 0.4)
+    ball = _row(a, np.sqrt(1.5**2 - a**2) - 1.5)  # across the top of a ball of radius 1.5
+    plank = _rest_across(ball, *args, True)[0]
+    np.testing.assert_allclose(plank[:, 1], 0.0, atol=1e-12)  # the tangent at the top
+    assert (plank[:, 1] >= ball[0, :, 1]).all()  # above the ball everywhere
+    dip = _row(a, 1.5 - np.sqrt(1.5**2 - a**2))  # across a trough: a plank would float the centre
+    np.testing.assert_array_equal(_rest_across(dip, *args, True), dip)

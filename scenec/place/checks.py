@@ -168,7 +168,8 @@ class _SkinTally:
             self.touch = 0.0
         elif bottom.any() and -depth[bottom].max() < self.touch:
             nearest = int(np.argmax(np.where(bottom, depth, -np.inf)))
-            self.touch, self.touch_point, self.touch_u = float(-depth[nearest]), points[nearest], float(u[nearest])
+            self.touch, self.touch_point = float(-depth[nearest]), points[nearest]
+            self.touch_u = float(u[nearest])
         for u0, u1 in (self.near_crease if self.near_crease is not None else ()):
             bottom &= ~((u >= u0) & (u <= u1))  # a few creases, not points
         gap = -depth[bottom]

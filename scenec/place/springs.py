@@ -451,10 +451,11 @@ def _cross_sections(rows: np.ndarray, moved: np.ndarray, lifted: np.ndarray, cam
     a straight row is turned square to the relaxed centre line (_rest_across): the contact
     stage's rows are square to the sketch in the image, which on a plane seen in perspective is
     up to 25 degrees off square in the world, and a tube's rings would lean by as much. A strip
-    stiff across (`rigid`) is straight across everywhere. Where it lifted (lifted (K,) = 1: 0.1 h or more) it is a straight segment across, level and
-    normal to the relaxed tangent, turned the way the sketch's normal points in the image. Over a
-    gap the unrelaxed route runs down a wall and along the floor and its rows lie across those,
-    not across the bridge; and the rows that stood on the walls crowd at the bridge's ends, so
+    stiff across (`rigid`) is straight across everywhere. Where it lifted (lifted (K,) = 1: 0.1 h
+    or more) it is a straight segment across, level and normal to the relaxed tangent, turned the
+    way the sketch's normal points in the image. Over a gap the unrelaxed route runs down a wall
+    and along the floor and its rows lie across those, not across the bridge; and the rows that
+    stood on the walls crowd at the bridge's ends, so
     the rows are laid out again evenly by arc length."""
     K, J, _ = rows.shape
     c0 = rows[:, J // 2]

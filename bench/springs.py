@@ -10,7 +10,11 @@ this machine is shared and absolute times are noisy.
 
 Each cell's verdict (last column) holds it to issue 10's targets: relaxed (or stiffness and
 bending 0), resting within 2% of h, cross-section within 3% mean / 10% max, length within 5%, and
-on the gap a belly at the blocks' height (>= 95%) at the stiffest setting.
+on the gap a belly at the blocks' height (>= 95%) at the stiffest setting. The path runs across
+the image; over the gap and the table it runs along the top's centre line as the camera sees it
+(TOPS), as a user sketches it (at 15 degrees the middle of the image is on the blocks' front
+faces). `rest` is the skin's median gap where it lies on terrain, or, where it lies nowhere flat
+(a stiff plank on stair noses or across a ball), its least gap (report.json's skin `touch`).
 """
 
 from __future__ import annotations
@@ -41,14 +45,26 @@ TERRAINS = {
 }
 
 
+#: the terrains with a flat top a user sketches along (its centre line, z = 0); the others are
+#: sketched across the middle of the image
+TOPS = {"gap": 1.5, "table": 1.0}
+
+
 def _scene_text(terrain: str, elevation: float, springs_keys: str) -> str:
     e = math.radians(elevation)
     eye = (0.0, 1.0 + 9.0 * math.sin(e), -9.0 * math.cos(e))
-    return (f"image {{ width 160 height 120 }}\n"
-            f"camera {{ location <{eye[0]:.4f}, {eye[1]:.4f}, {eye[2]:.4f}> look_at <0, 0.8, 0> angle 50 }}\n"
-            "light { location <-10, 20, -10> }\nsolid floor { plane { size 40 } }\n"
+    head = (f"image {{ width 160 height 120 }}\n"
+            f"camera {{ location <{eye[0]:.4f}, {eye[1]:.4f}, {eye[2]:.4f}> "
+            "look_at <0, 0.8, 0> angle 50 }\n")
+    y = 0.5
+    if terrain in TOPS:  # along the top's centre line as the camera sees it (at 15 degrees the
+        # middle of the image is on the blocks' front faces, a wall no model rests on)
+        camera = resolve(SceneFile(Path("s.place"), parse_text(head, "s.place"), ())).camera
+        pixel, _ = camera.project(np.array([[0.0, TOPS[terrain], 0.0]]))
+        y = round(float(pixel[0, 1]) / 120.0, 4)
+    return (head + "light { location <-10, 20, -10> }\nsolid floor { plane { size 40 } }\n"
             f"{TERRAINS[terrain][0]}model tube {{ mesh \"{TUBE}\" }}\n"
-            "path across { fractions <0.1, 0.5> <0.9, 0.5> }\n"
+            f"path across {{ fractions <0.1, {y}> <0.9, {y}> }}\n"
             f"place tube along across {{ {springs_keys} }}\n")
 
 

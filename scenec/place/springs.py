@@ -387,7 +387,7 @@ def _rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, acr
     centre (K, 3) along the terrain's slope across there (the central difference), square to the
     relaxed `tangent` (K, 3) in the plane of its direction `across` (K, 3), each point at its
     arc length from the centre along the row (so the row keeps its width), and above the row's
-    points (the slope held between the chords from the centre to them). A stiff tube lying
+    points to 2% of h (the slope held between the chords from the centre to them). A stiff tube lying
     across the top of a ball touches it along one line and stays round; one lying at a table's
     front edge sticks out over it level instead of bending down the front face. `toward` (K, 3):
     the side the strip's top faces (the eye)."""
@@ -405,10 +405,10 @@ def _rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, acr
     da = a[:, mid + 1] - a[:, mid - 1]
     m = np.where(np.abs(da) > 1e-12, (n[:, mid + 1] - n[:, mid - 1]) / np.where(da != 0, da, 1.0), 0.0)
     straight = np.sqrt((n - m[:, None] * a) ** 2 + side ** 2).max(axis=1) <= 0.02 * height
-    # a rigid row may not cut into the row under it: its slope is held between the steepest
-    # chords from the centre to the row's points on either side (none where the centre lies in a
-    # dip across, which the row then keeps)
-    ratio = n / np.where(np.abs(a) > 1e-12, a, np.inf)
+    # a rigid row may not cut into the row under it by more than 2% of h (the contact surface's
+    # own ripples): its slope is held between the steepest chords from the centre to the row's
+    # points on either side (none where the centre lies in a dip across, which the row keeps)
+    ratio = (n - 0.02 * height) / np.where(np.abs(a) > 1e-12, a, np.inf)
     low = np.max(np.where(a > 1e-12, ratio, -np.inf), axis=1)
     high = np.min(np.where(a < -1e-12, ratio, np.inf), axis=1)
     clear = low <= high + 1e-12

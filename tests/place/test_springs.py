@@ -247,6 +247,10 @@ def test_tube_bridges_a_gap_seen_at_an_angle_and_rests_on_the_blocks(tmp_path, e
     assert report["contact"]["skin"]["rest_median"] <= 0.02 * report["height"]
     rings = _ring_errors(placed, (-0.6, 0.6))
     assert rings.size >= 5 and rings.max() <= 0.03, rings
+    # and on the blocks too, the whole length (the strip's width was up to 13% off at one edge
+    # while the contact surface's parameters across were the rows' mean)
+    section = report["cross_section"]
+    assert section["mean"] <= 0.03 and section["max"] <= 0.10, section
     # nothing of it floats above the blocks: its highest point is the tube's diameter over them
     assert v[:, 1].max() <= 1.5 + report["height"] * 1.05
 

@@ -192,7 +192,8 @@ def _block_depth(raycaster: Raycaster, points: np.ndarray, outward: np.ndarray, 
 
 def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: np.ndarray,
                  raycaster: Raycaster, camera: Camera, height: float,
-                 near_crease: np.ndarray | None = None) -> tuple[dict, list[Finding]]:
+                 near_crease: np.ndarray | None = None,
+                 must_touch: bool = True) -> tuple[dict, list[Finding]]:
     """Penetration and rest of the emitted mesh (vertices (n, 3) with their uvw (n, 3), faces
     (m, 3)) against the terrain; returns report.json's figures and the findings past limits.
 
@@ -202,7 +203,10 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
     below is within half the height and flat: not within a height of a crease, where a model
     cannot lie flat (near_crease: (k, 2) u-intervals to leave out). `touch` is the bottom's least
     gap anywhere, creases included: a stiff plank on stair noses touches them along a line and
-    lies nowhere flat, so it has no rest figures, but it must still touch. The faces' samples are made
+    lies nowhere flat, so it has no rest figures, but it must still touch (`must_touch`; the
+    stage lets springs that bridged part of the strip answer for that with their own check that
+    the beam rests on a support: a tapered snake's bottom band lies where its body is thickest,
+    over the gap). The faces' samples are made
     and probed _FACE_BLOCK faces at a time (compiled), so memory does not grow with the model."""
     vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     uvw = np.ascontiguousarray(uvw, dtype=np.float64)
@@ -251,7 +255,7 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
                 "the terrain bends more sharply than the lattice can follow: raise `lattice` or "
                 "`samples` along u", float(bottom_u[bad].min()), float(bottom_u[bad].max()),
                 _pixel(camera, np.concatenate(tally.gap_points)[worst])))
-    elif figures["touch"] is not None and figures["touch"] > TOUCH * height:
+    elif must_touch and figures["touch"] is not None and figures["touch"] > TOUCH * height:
         # no part of the bottom lies on terrain (all of it over creases or where springs lifted
         # it), and none comes within 5% of h of it: nothing holds the model up
         findings.append(Finding(

@@ -330,7 +330,8 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
     gap, probe_penetration, median_gap = probe_contact(volume, raycaster, span)
     skin, findings = skin_contact(result.mesh, uvw, grid.u, grid.normals, raycaster, camera, height,
                                   near_crease=np.concatenate([crease_intervals(grid.points, grid.u, height),
-                                                              surface.bridged]))
+                                                              surface.bridged]),
+                                  must_touch=not len(surface.bridged))
     section, distorted = cross_section(volume, uvw, result.model_from_uvw,
                                        height / max(extent[1], 1e-12),
                                        2.0 * grid.half_width / max(extent[2], 1e-12), camera,

@@ -33,10 +33,14 @@ class Appearance:
 
 @dataclass(frozen=True)
 class Light:
+    """A point light; `location` and `color` are frame 0's when `keyed` (animate.keys.Track
+    per keyed key: animate.keys.light_at gives the light at a frame)."""
+
     location: Vec3
     color: Vec3
     shadowless: bool
     loc: Loc
+    keyed: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -97,6 +101,10 @@ class Placement:
     setting_locs: dict[str, Loc] = field(default_factory=dict)
     keyed: tuple = ()  # animate.keys.Track per keyed setting (empty: the same in every frame)
     row: str = ""  # a copy's row (the `place` block's name); its route is on the terrain under the row
+    present: tuple[bool, ...] = ()  # per frame, is this copy there (a keyed `copies`); () always
+
+    def present_at(self, frame: int) -> bool:
+        return not self.present or self.present[frame]
 
 
 @dataclass(frozen=True)
@@ -111,11 +119,14 @@ class Animation:
 @dataclass(frozen=True)
 class SceneCamera:
     """A `camera` statement: `name` is "default" for an unnamed one; `camera` is built at the
-    scene's `image` size (placement rays are cast in it whatever the render size)."""
+    scene's `image` size (placement rays are cast in it whatever the render size). A keyed
+    camera (`keyed`: animate.keys.Track per key) moves the view only: `camera` is its frame 0,
+    the one the paths were sketched on and placed through."""
 
     name: str
     camera: Camera
     loc: Loc
+    keyed: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -160,8 +171,17 @@ class Scene:
     background_loc: Loc | None = None
     texture_locs: dict[str, Loc] = field(default_factory=dict)  # object name -> its `texture "..."`
 
+    @property
+    def render_camera(self) -> SceneCamera:
+        """The camera statement that renders (its `camera` is `self.camera`, frame 0's)."""
+        for named in self.cameras:
+            if named.name == self.camera_name:
+                return named
+        return SceneCamera(self.camera_name, self.camera, self.camera_loc)
+
     def sketch_camera(self, path: Path2D) -> Camera:
-        """The camera `path` was sketched in (its rays place the models along it)."""
+        """The camera `path` was sketched in (its rays place the models along it), at frame 0:
+        a keyed camera moves the view, not the paths sketched on its first image."""
         for named in self.cameras:
             if named.name == path.camera:
                 return named.camera

@@ -27,10 +27,22 @@ class ClusterError(PovrayError):
     """The cluster cannot be used (not installed, not reachable); exit 3 like povray's failures."""
 
 
+def _per_frame_files(report: dict) -> dict[str, dict[str, dict]]:
+    """{dispatcher .inc: {frame file: its report entry ("frames": [...])}}: each changing
+    placement's and, with a keyed camera or light, the view's (animate/compile.py)."""
+    animation = report["animation"]
+    files = {f"{placement}.inc": entries for placement, entries in animation["changing"].items()}
+    view = animation.get("view")
+    if view:
+        files[view["dispatcher"]] = view["files"]
+    return files
+
+
 def frame_inputs(outdir: Path, report: dict, frames: int) -> tuple[dict[str, bytes], list[dict[str, bytes]]]:
     """(still, per_frame): the bytes of the files every frame reads (the .pov, the solids', the
-    unchanged placements' and the dispatchers' .inc), and per frame its own .fNNN.inc files."""
-    changing = report["animation"]["changing"]
+    unchanged placements' and the dispatchers' .inc), and per frame its own .fNNN.inc files
+    (the meshes of the changing placements, the view's camera and lights)."""
+    changing = _per_frame_files(report)
     frame_files = {name for files in changing.values() for name in files}
     still = {p.name: p.read_bytes() for p in sorted(Path(outdir).iterdir())
              if p.suffix in (".pov", ".inc") and p.name not in frame_files}
@@ -45,8 +57,8 @@ def frame_inputs(outdir: Path, report: dict, frames: int) -> tuple[dict[str, byt
 
 def frame_picks(report: dict) -> dict[str, str]:
     """{frame file: the dispatcher `.inc` that includes it}, from the compile report."""
-    changing = report["animation"]["changing"]
-    return {name: f"{placement}.inc" for placement, files in changing.items() for name in files}
+    return {name: dispatcher for dispatcher, files in _per_frame_files(report).items()
+            for name in files}
 
 
 def _without_header(data: bytes) -> bytes:

@@ -36,10 +36,11 @@ def frame_inc_name(name: str, frame: int, frames: int) -> str:
 
 
 def changing(scene: Scene) -> list[bool]:
-    """Per placement: does it change between frames (keyed, or on a changing `solid yes`)?"""
+    """Per placement: does it change between frames (keyed, a copy that comes and goes, or on
+    a changing `solid yes`)?"""
     out, below = [], False
     for p in scene.placements:
-        moves = bool(p.keyed) or below
+        moves = bool(p.keyed) or bool(p.present) or below
         out.append(moves)
         below = below or (moves and p.settings.solid)
     return out
@@ -53,7 +54,8 @@ def frame_key(scene: Scene, index: int, frame: int) -> str:
 
 def place_frames(scene: Scene, progress: Progress | None = None, warm_start: bool = True):
     """(static, frames, warnings): `static[i]` is placement i's Placed when it does not change,
-    else None; `frames[i][k]` is its Placed at frame k (the same object for equal frame keys).
+    else None; `frames[i][k]` is its Placed at frame k (the same object for equal frame keys),
+    None where it is not there (a copy of a keyed `copies` past that frame's count).
     warm_start: springs start each frame from the previous frame's rest state (False: from the
     taut string, as a still does; bench/animate.py compares the two)."""
     from ..place.stage import place_one, row_terrain
@@ -82,6 +84,9 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
                     static[i] = place_one(scene.sketch_camera(placement.path), raycaster, placement, out,
                                           route_raycaster=route)
                 placed = static[i]
+            elif not placement.present_at(k):
+                frames[i].append(None)
+                continue
             else:
                 key = frame_key(scene, i, k)
                 if key not in done:
@@ -129,10 +134,11 @@ def frame_ranges(frames: list[int]) -> str:
     return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
 
 
-def dispatcher_inc(name: str, ident: str, files: list[str], frames: int, origin: str) -> str:
-    """`OBJECT.inc` of a changing placement: one `#include` per run of frames that share a file."""
+def dispatcher_inc(name: str, ident: str, files: list[str | None], frames: int, origin: str) -> str:
+    """`OBJECT.inc` of a changing placement (or `NAME.view.inc`): one `#include` per run of
+    frames that share a file; frames whose file is None include nothing (a copy not there)."""
     lines = [f"// scenec {__version__}: {origin}, {frames} frames",
-             "// Generated: picks this frame's mesh by POV-Ray's frame_number (0 when not animating).",
+             "// Generated: picks this frame's file by POV-Ray's frame_number (0 when not animating).",
              f"#ifndef (scenec_inc_{ident[len('scenec_'):]}_frames)",
              f"#declare scenec_inc_{ident[len('scenec_'):]}_frames = 1;",
              "#switch (frame_number)"]
@@ -142,7 +148,8 @@ def dispatcher_inc(name: str, ident: str, files: list[str], frames: int, origin:
         while j + 1 < frames and files[j + 1] == files[k]:
             j += 1
         case = f"#case ({k})" if j == k else f"#range ({k}, {j})"
-        lines.append(f'  {case} #include "{files[k]}" #break')
+        lines.append(f'  {case} #include "{files[k]}" #break' if files[k] is not None
+                     else f"  {case} #break  // `{name}` is not there")
         k = j + 1
     lines += [(f'  #else #error concat("scenec: `{name}` has frames 0 to {frames - 1}, not ", '
               'str(frame_number, 0, 0))'), "#end", "#end", ""]
@@ -172,7 +179,8 @@ def compile_animation(scene: Scene, outdir: Path, scene_file: str,
     start = time.perf_counter()
     n = scene.animation.frames
     static, frames, warnings = place_frames(scene, progress)
-    frame0 = [static[i] if static[i] is not None else frames[i][0]
+    # each object's .pov line and texture; a copy not there at frame 0 lends its first frame's
+    frame0 = [static[i] if static[i] is not None else next(p for p in frames[i] if p is not None)
               for i in range(len(scene.placements))]
     objects = emit_objects(scene, scene_file, frame0)
     files: dict[Path, str | bytes | tuple] = {}
@@ -181,10 +189,13 @@ def compile_animation(scene: Scene, outdir: Path, scene_file: str,
         if static[i] is not None:
             continue
         obj = objects[len(scene.solids) + i]
-        names: list[str] = []
+        names: list[str | None] = []
         written: dict[int, str] = {}  # id of a Placed -> its file
         reports: dict[str, dict] = {}
         for k, placed in enumerate(frames[i]):
+            if placed is None:
+                names.append(None)
+                continue
             if id(placed) not in written:
                 check_emittable(scene, [placed])
                 name = frame_inc_name(placement.name, k, n)
@@ -199,18 +210,59 @@ def compile_animation(scene: Scene, outdir: Path, scene_file: str,
         files[outdir / f"{placement.name}.inc"] = dispatcher_inc(
             placement.name, _ident(obj), names, n, obj.origin)
     check_emittable(scene, [p for p in static if p is not None])
-    still = scene_files(scene, objects, outdir, scene_file)
+    view, view_report = _view_files(scene, outdir, scene_file, files)
+    optional = frozenset(p.name for p in scene.placements if p.present)
+    changing_names = frozenset(p.name for i, p in enumerate(scene.placements) if static[i] is None)
+    still = scene_files(scene, objects, outdir, scene_file, skip=changing_names, view=view,
+                        optional=optional)
     for path, data in still.items():
-        files.setdefault(path, data)  # a changing placement's OBJECT.inc is its dispatcher
+        files.setdefault(path, data)
     files[outdir / f"{scene.name}.ini"] = scene_ini(scene, scene_file)
+    animation = {"frames": n, "fps": scene.animation.fps, "changing": frame_reports}
+    if view_report:
+        animation["view"] = view_report
     report = {
         "scene": scene_file, "seconds": round(time.perf_counter() - start, 4),
-        "animation": {"frames": n, "fps": scene.animation.fps, "changing": frame_reports},
+        "animation": animation,
         "placements": {p.placement.name: p.report for p in static if p is not None},
     }
     files[outdir / "report.json"] = json.dumps(report, indent=2, sort_keys=True) + "\n"
     write_set(outdir, files)
     return CompileResult(outdir / f"{scene.name}.pov", sorted(files), report, frame0, warnings)
+
+
+def view_name(scene: Scene) -> str:
+    return f"{scene.name}.view.inc"
+
+
+def _view_files(scene: Scene, outdir: Path, scene_file: str, files: dict) -> tuple[str | None, dict]:
+    """With a keyed rendering camera or light: `NAME.view.fNNN.inc` per distinct view (the
+    camera and every light at that frame; frames that see the same share one, named for the
+    first) and the dispatcher `NAME.view.inc`, into `files`. Returns (the dispatcher's name,
+    report.json's `view`), or (None, {}) when the view holds still. Placement never reads
+    these: the paths were sketched on the camera at frame 0 (keys.py)."""
+    from ..emit.pov_scene import view_include
+    from .keys import view_keyed, views
+
+    if not view_keyed(scene):
+        return None, {}
+    n = scene.animation.frames
+    dispatcher = view_name(scene)
+    origin = f"camera `{scene.camera_name}` and lights of `{scene.name}` from {scene_file}"
+    by_text: dict[str, str] = {}
+    names: list[str] = []
+    entries: dict[str, dict] = {}
+    for k, (camera, lights) in enumerate(views(scene)):
+        body = view_include(scene, camera, lights, scene_file, origin)
+        if body not in by_text:
+            name = frame_inc_name(f"{scene.name}.view", k, n)
+            by_text[body] = name
+            entries[name] = {"frames": []}
+            files[outdir / name] = body.replace(f"{origin}\n", f"{origin}, frame {k}\n", 1)
+        names.append(by_text[body])
+        entries[by_text[body]]["frames"].append(k)
+    files[outdir / dispatcher] = dispatcher_inc(f"{scene.name}.view", "scenec_view", names, n, origin)
+    return dispatcher, {"dispatcher": dispatcher, "files": entries}
 
 
 def _ident(obj: EmitObject) -> str:

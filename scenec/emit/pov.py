@@ -218,28 +218,33 @@ def object_text(obj: EmitObject) -> str:
     return f"object {{ {identifier(obj.name)} {texture_text(obj.appearance)} }}"
 
 
-def scene_pov_and_sources(scene: Scene, objects: list[EmitObject], scene_file: str):
+def scene_pov_and_sources(scene: Scene, objects: list[EmitObject], scene_file: str, **frames):
     """(the text of `NAME.pov`, its pov_scene.SourceMap): camera, lights, background,
-    includes, the scene's `pov` text, objects, each block after a `// FILE.place:LINE` comment."""
-    return scene_pov_text(scene, objects, scene_file)
+    includes, the scene's `pov` text, objects, each block after a `// FILE.place:LINE` comment.
+    frames: an animation's `view` file and `optional` objects (pov_scene.scene_pov_text)."""
+    return scene_pov_text(scene, objects, scene_file, **frames)
 
 
-def scene_pov(scene: Scene, objects: list[EmitObject], scene_file: str) -> str:
+def scene_pov(scene: Scene, objects: list[EmitObject], scene_file: str, **frames) -> str:
     """The text of `NAME.pov` (see scene_pov_and_sources)."""
-    return scene_pov_and_sources(scene, objects, scene_file)[0]
+    return scene_pov_and_sources(scene, objects, scene_file, **frames)[0]
 
 
 def scene_files(scene: Scene, objects: list[EmitObject], outdir: Path, scene_file: str,
-                tick: Callable[[int], None] | None = None) -> dict[Path, str | bytes | tuple]:
+                tick: Callable[[int], None] | None = None, skip: frozenset[str] = frozenset(),
+                **frames) -> dict[Path, str | bytes | tuple]:
     """Every file of a compiled scene, by path: the .inc files as their pieces
     (mesh2_include_parts: bytes-like, written in order), the .pov as text
     (written by the caller, atomically), and each `pov_include` file's bytes, copied so the
-    output folder is complete on its own. tick(1) after each object's file, for progress."""
+    output folder is complete on its own. tick(1) after each object's file, for progress.
+    skip: objects whose `.inc` the caller writes (an animation's changing placements);
+    frames: as scene_pov's."""
     files: dict[Path, str | bytes | tuple] = {}
     for o in objects:
-        files[outdir / f"{o.name}.inc"] = mesh2_include_parts(o, scene_file)
+        if o.name not in skip:
+            files[outdir / f"{o.name}.inc"] = mesh2_include_parts(o, scene_file)
         if tick:
             tick(1)
     files |= {outdir / raw.include: raw.data for raw in scene.raw if raw.include}
-    files[outdir / f"{scene.name}.pov"] = scene_pov(scene, objects, scene_file)
+    files[outdir / f"{scene.name}.pov"] = scene_pov(scene, objects, scene_file, **frames)
     return files

@@ -128,10 +128,13 @@ def assemble(template: str, parts: dict[str, list[_Chunk]], scene: Scene, scene_
     return "".join(out), blocks
 
 
-def scene_pov_text(scene: Scene, objects: list, scene_file: str) -> tuple[str, SourceMap]:
+def scene_pov_text(scene: Scene, objects: list, scene_file: str, view: str | None = None,
+                   optional: frozenset[str] = frozenset()) -> tuple[str, SourceMap]:
     """The .pov's text and its SourceMap. `objects` are emit.pov.EmitObjects; emit.pov owns
-    the formats of a light, a vector and an object line."""
-    from .pov import light_text, object_text, vec  # pov imports this module
+    the formats of a light, a vector and an object line. view: the file that declares the
+    camera and lights instead (an animation's `NAME.view.inc`, when they are keyed);
+    optional: objects that some frames lack (their lines are `#ifdef`'d on the mesh)."""
+    from .pov import identifier, light_text, object_text, vec  # pov imports this module
     from .pov_camera import pov_camera
 
     origin = {s.name: (s.loc, f"solid `{s.name}`") for s in scene.solids}
@@ -143,9 +146,12 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str) -> tuple[str, S
 
     def placed(o) -> _Chunk:
         loc, what = origin.get(o.name, (None, f"object `{o.name}`"))
+        text = object_text(o)
+        if o.name in optional:  # a copy that comes and goes: its frames without it declare nothing
+            text = f"#ifdef ({identifier(o.name)}) {text} #end"
         if o.appearance.texture is None:
-            return _Chunk(object_text(o), loc, what)
-        return _Chunk(object_text(o), loc, f"{what}'s texture", True, _texture_at(scene, o.name))
+            return _Chunk(text, loc, what)
+        return _Chunk(text, loc, f"{what}'s texture", True, _texture_at(scene, o.name))
 
     camera_what = f"camera `{scene.camera_name}`" if len(scene.cameras) > 1 else "camera"
 
@@ -154,8 +160,11 @@ def scene_pov_text(scene: Scene, objects: list, scene_file: str) -> tuple[str, S
               f"camera `{scene.camera_name}`")
     parts = {
         "header": [_Chunk(header, None, "")],
-        "camera": [_Chunk(pov_camera(scene.camera).rstrip("\n"), scene.camera_loc, camera_what)],
-        "lights": [_Chunk(light_text(light), light.loc, "light") for light in scene.lights],
+        "camera": [_Chunk(pov_camera(scene.camera).rstrip("\n"), scene.camera_loc, camera_what)
+                   if view is None else _Chunk(f'#include "{view}"', scene.camera_loc,
+                                               f"{camera_what} and lights", file=view)],
+        "lights": [] if view is not None else [_Chunk(light_text(light), light.loc, "light")
+                                               for light in scene.lights],
         "background": [_Chunk(f"background {{ color rgb {vec(scene.background)} }}",
                               scene.background_loc, "background")],
         "includes": [include(o) for o in objects],
@@ -177,3 +186,19 @@ def _raw_chunk(raw) -> _Chunk:
         return _Chunk(f'#include "{raw.include}"', raw.loc, f"file `{raw.written}`", True,
                       open_braces=raw.open_braces, file=raw.include)
     return _Chunk(raw.text, raw.loc, "`pov` text", True, raw.line_locs, raw.open_braces)
+
+
+def view_include(scene: Scene, camera, lights, scene_file: str, origin: str) -> str:
+    """One frame's `NAME.view.fNNN.inc`: the rendering camera and the lights at that frame,
+    each after the `// FILE.place:LINE` comment of its statement, as the still .pov has them."""
+    from .pov import light_text  # pov imports this module
+    from .pov_camera import pov_camera
+
+    def marked(loc, text: str) -> str:
+        return text if loc is None else f"// {source_name(loc, scene, scene_file)}:{loc.line}\n{text}"
+
+    blocks = [marked(scene.camera_loc, pov_camera(camera).rstrip("\n"))]
+    blocks += [marked(light.loc, light_text(light)) for light in lights]
+    return (f"// scenec {__version__}: {origin}\n"
+            "// Generated: edit the scene file and recompile instead of editing this file.\n"
+            + "\n".join(blocks) + "\n")

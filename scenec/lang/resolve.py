@@ -127,6 +127,7 @@ class _Resolver:
         self.background_loc: Loc | None = None
         self.raw: list[ir.RawPov] = []
         self.lights: list[ir.Light] = []
+        self.light_statements: list[Statement] = []  # each light's (its keys are read at the end)
         self.solids: dict[str, ir.Solid] = {}
         self.models: dict[str, ir.Model] = {}
         self.paths: dict[str, ir.Path2D] = {}
@@ -148,7 +149,7 @@ class _Resolver:
                                f"the first is at {self.first[st.kind].loc}; keep one")
                 return
             self.first[st.kind] = st
-        if st.kind not in ("place", "animate"):  # only place keys take values at frames
+        if st.kind not in ("place", "animate", "camera", "light"):  # their keys may be keyed
             from ..animate.keys import reject_keys
 
             reject_keys(st.items + (st.shape.items if st.shape else ()), f"`{st.kind}`", self.out)
@@ -238,6 +239,7 @@ class _Resolver:
                           f"write {schema.fmt_vector(tuple(c / 255 for c in color))}")
         if v["location"] is not None:
             self.lights.append(ir.Light(v["location"], v["color"], bool(v["shadowless"]), st.loc))
+            self.light_statements.append(st)
 
     def st_background(self, st: Statement) -> None:
         val = st.value
@@ -523,6 +525,7 @@ class _Resolver:
                    if c is not None] if w0 and h0 else []
         paths = self._paths_in_pixels(w0, h0) if w0 and h0 else {}
         placements = self._placements(paths)
+        self._keyed_lights()
         self._check_raw_names(placements)
         self._check_budget()
         self.out.raise_if_any()
@@ -564,7 +567,22 @@ class _Resolver:
         except ValueError as exc:
             self.out.error(st.loc, f"impossible {what.removeprefix('the ')}: {exc}")
             return None
-        return ir.SceneCamera(name, camera, st.loc)
+        from ..animate.keys import check_cameras, keyed_view
+
+        named = ir.SceneCamera(name, camera, st.loc,
+                               keyed_view(st, "camera", schema.CAMERA, self.animation, self.out))
+        if self.animation is not None:
+            check_cameras(named, self.animation.frames, self.out)
+        return named
+
+    def _keyed_lights(self) -> None:
+        """Each light with its keyed `location` and `color` (read once the scene's `animate`
+        block, wherever it stands, is known)."""
+        from ..animate.keys import keyed_view
+
+        self.lights = [replace(light, keyed=keyed_view(st, "light", schema.LIGHT, self.animation,
+                                                       self.out))
+                       for light, st in zip(self.lights, self.light_statements, strict=True)]
 
     def _render_camera(self, cameras: list[ir.SceneCamera], name: str | None) -> ir.SceneCamera:
         """The camera named on the command line (OverrideError if none is), else the first."""

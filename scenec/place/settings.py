@@ -91,7 +91,17 @@ class PlaceSettings:
         return cls(**{f.name: values.get(f.name) for f in fields(cls)})
 
 
-def _check_counts(values: dict, locs: dict, st: Statement, out: Collector) -> None:
+def check_counts(values: dict, locs: dict, st: Statement, out: Collector) -> None:
+    """Samples, lattice and degree against each other and the limits (_check_samples), and a
+    lattice with fewer than degree + 1 control points along u or v."""
+    _check_samples(values, locs, st, out)
+    lattice, degree = values.get("lattice"), values.get("degree")
+    if lattice is not None and degree is not None and min(lattice[:2]) < degree + 1:
+        out.error(locs["lattice"], f"`lattice` needs at least degree + 1 = "
+                  f"{degree + 1} control points along u and v")
+
+
+def _check_samples(values: dict, locs: dict, st: Statement, out: Collector) -> None:
     """Samples, lattice and degree against what the contact fit can do (a least-squares fit
     needs at least as many samples as control points, and degree + 1 of each along u and v),
     and the named limits on rays and control points (scenec/lang/limits.py)."""
@@ -139,12 +149,7 @@ def read_placement(st: Statement, name: str, model: ir.Model | None, path: ir.Pa
                 values[block] = schema.read_block(block, item.block, keys, out, item.loc)
     if values.get("span") is not None and values["span"][0] >= values["span"][1]:
         out.error(locs["span"], "`span` needs U0 < U1", "write `span 0.1 0.9`")
-    _check_counts(values, locs, st, out)
-    if values.get("lattice") is not None and values.get("degree") is not None:
-        low = min(values["lattice"][:2])
-        if low < values["degree"] + 1:
-            out.error(locs["lattice"], f"`lattice` needs at least degree + 1 = "
-                      f"{values['degree'] + 1} control points along u and v")
+    check_counts(values, locs, st, out)
     if len(out.errors) > n_errors or model is None or path is None:
         return None
     appearance = model.appearance

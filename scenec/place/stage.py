@@ -415,7 +415,8 @@ def row_terrain(placement: ir.Placement, raycaster: Raycaster,
 
 
 def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[list[Placed], list]:
-    """Every placement in file order; returns the results and the warnings they raised.
+    """Every placement in file order (an animation's at frame 0: `preview`, `export`); returns
+    the results and the warnings they raised.
     progress: a Progress (scenec/progress.py), a callable taking a message, or None."""
     progress = as_progress(progress)
     clock = time.perf_counter()
@@ -425,6 +426,8 @@ def run_placements(scene: ir.Scene, progress: Progress | None = None) -> tuple[l
     results: list[Placed] = []
     rows: dict[str, Raycaster] = {}
     for i, placement in enumerate(scene.placements):
+        if not placement.present_at(0):  # a copy of a keyed `copies` that frame 0 lacks
+            continue
         progress.message(f"scenec: placing {placement.name} ({i + 1}/{len(scene.placements)})")
         placed = place_one(scene.sketch_camera(placement.path), raycaster, placement, out, progress,
                            route_raycaster=row_terrain(placement, raycaster, rows))

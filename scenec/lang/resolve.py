@@ -600,11 +600,12 @@ class _Resolver:
         """A `pov_include`'s file keeps its name in the output folder: it must not be one that
         scenec writes itself, nor a second file of the same name."""
         ours = {f"{n}.inc" for n in self.solids} | {f"{p.name}.inc" for p in placements}
+        view = re.compile(re.escape(self.sf.path.stem) + r"\.view(\.f\d+)?\.inc")  # keyed views
         seen: dict[str, ir.RawPov] = {}
         for raw in self.raw:
             if not raw.include:
                 continue
-            if raw.include in ours:
+            if raw.include in ours or (self.animation is not None and view.fullmatch(raw.include)):
                 self.out.error(raw.loc, f"`pov_include` of `{raw.include}`: scenec writes a file "
                                "of that name for an object of the scene", "rename the file")
             elif raw.include in seen and seen[raw.include].data != raw.data:

@@ -70,6 +70,48 @@ def test_a_keyed_spacing_spreads_the_row(tmp_path):
     spans = [[f.span for f in copy] for copy in frames]
     np.testing.assert_allclose(spans, [[(0.1, 0.3)] * 3, [(0.3, 0.5), (0.4, 0.6), (0.5, 0.7)]], atol=1e-12)
 
+
+def test_a_keyed_count_brings_copies_in_and_out(tmp_path):
+    """`copies 1 at 0, 3 at 2`: 1, 2, then 3 copies; each copy, where it is
+    there, is the copy of a still row of that many, and nowhere else is anything placed."""
+    from scenec.animate.compile import place_frames
+
+    path = tmp_path / "count.place"
+    path.write_text(SCENE % ("animate { frames 3 }", (f"place worm along climb {{ {SETTINGS}  "
+                             "copies 1 at 0, 3 at 2  spacing 0.3  span 0.02 0.22  solid yes }")))
+    scene = load_scene(path)
+    assert [p.present for p in scene.placements] == [(), (False, True, True), (False, False, True)]
+    static, frames, _ = place_frames(scene)
+    assert static[0] is not None  # the first copy is always there and never changes
+    assert [[f is not None for f in copy] for copy in frames[1:]] == [[False, True, True],
+                                                                      [False, False, True]]
+    row = _compile(tmp_path, "row3", "", f"place worm along climb {{ {SETTINGS}  copies 3 "
+                   "spacing 0.3  span 0.02 0.22  solid yes }")
+    for i, k in ((1, 1), (1, 2), (2, 2)):
+        np.testing.assert_allclose(frames[i][k].mesh.vertices, row.placed[i].mesh.vertices, atol=1e-9)
+
+
+@pytest.mark.povray
+def test_copies_that_are_not_there_render_nothing(tmp_path):
+    """POV-Ray's frames of a keyed count against still rows of 1 and 3 copies: the same pixels."""
+    from scenec.animate.frames import render_frames
+    from scenec.imagecmp import read_pixels
+    from scenec.render import render
+
+    animated = _compile(tmp_path, "count", "animate { frames 3 }", f"place worm along climb {{ "
+                        f"{SETTINGS}  copies 1 at 0, 3 at 2  spacing 0.3  span 0.02 0.22 }}")
+    done = render_frames(animated.pov, tmp_path / "count", "count", 3, 4.0, 160, 120,
+                         report=animated.report)
+    assert not done.warnings  # the #ifdef'd object lines parse without a word from POV-Ray
+    for k, n in ((0, 1), (2, 3)):
+        still = _compile(tmp_path, f"still{n}", "", f"place worm along climb {{ {SETTINGS}  "
+                         f"copies {n}  spacing 0.3  span 0.02 0.22 }}" if n > 1 else
+                         f"place worm along climb {{ {SETTINGS}  span 0.02 0.22 }}")
+        render(still.pov, tmp_path / f"still{n}.png", 160, 120)
+        assert np.array_equal(read_pixels(done.pngs[k]), read_pixels(tmp_path / f"still{n}.png")), k
+    assert not np.array_equal(read_pixels(done.pngs[0]), read_pixels(done.pngs[2]))
+
+
 STACK = """\
 image  { width 320 height 240 }
 camera { %s }

@@ -219,10 +219,14 @@ def list_keys() -> str:
               "gait (in a model: mesh \"walk_%02d.obj\")": gait.SEQUENCE_GAIT}
     blocks.update({f"shape {n}" + (" (model)" if s.model else ""): schema.shape_keys(s)
                    for n, s in shapes.SHAPES.items()})
+    keyable = {"camera": animate_keys.VIEW["camera"], "light": animate_keys.VIEW["light"],
+               "place": animate_keys.KEYABLE, "springs (in place)": animate_keys.NESTED["springs"],
+               "refine (in place)": animate_keys.NESTED["refine"]}
     lines = []
     for block, keys in blocks.items():
         lines.append(f"{block}:")
         for name, key in keys.items():
+            doc = key.doc + (" [keyable]" if name in keyable.get(block, ()) else "")
             if key.default is schema.REQUIRED:
                 default = "required"
             elif key.kind == "bool":
@@ -231,7 +235,9 @@ def list_keys() -> str:
                 default = ""
             else:
                 default = f"default {_fmt(key.default)}"
-            lines.append(f"  {name:<14} {schema.describe(key):<30} {default:<22} {key.doc}".rstrip())
+            lines.append(f"  {name:<14} {schema.describe(key):<30} {default:<22} {doc}".rstrip())
+    lines.append("[keyable]: with `animate { frames N }`, takes values at frames "
+                 "(`height 0.2 at 0, 0.4 at 23`; whole numbers are rounded per frame)")
     return "\n".join(lines)
 
 

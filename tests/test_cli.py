@@ -160,6 +160,10 @@ def test_keys_lists_every_block_with_defaults(capsys):
     assert any(line.split()[:1] == ["look_at"] and "default <0, 0, 0>" in line
                for line in out.splitlines())
     assert any(line.split()[:1] == ["bending"] and "default 0" in line for line in out.splitlines())
+    # the keys that take values at frames say so; choices do not
+    marked = {line.split()[0] for line in out.splitlines() if line.endswith("[keyable]")}
+    assert {"location", "samples", "neighborhood", "tolerance", "color"} <= marked
+    assert not marked & {"volume", "solid", "orthographic", "direction", "pigment"}
 
 
 def test_bytes_do_not_depend_on_how_the_scene_path_is_typed(scene, capsys, tmp_path, monkeypatch):

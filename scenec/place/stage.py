@@ -158,14 +158,60 @@ def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sket
                                      hint)]) from None
 
 
+@dataclass(frozen=True)
+class SeenRoute:
+    """A copy's route as the camera sees it, in the place of the sketch for its springs: the
+    image of the contact surface's centre line S(u, 1/2), with u the surface's own parameter.
+
+    A row's later copy does not lie where the path was sketched: its route was found on the
+    terrain under the row and lifted onto the earlier copies (contact.drape's route_raycaster),
+    so it is seen above the sketch. The springs move each mass along the camera ray through the
+    sketch at its row (§3.2); through the sketch, those rays pass in front of the lifted route
+    (by the stack's height over the tangent of the camera's elevation), and the masses started
+    off their route and relaxed onto the near side of the copy below. Through this curve each
+    ray passes through its row's own centre, as they do for a placement sketched where it lies.
+    Same interface as sketch.Sketch's evaluate (what springs.py reads)."""
+
+    camera: Camera
+    ctrl: np.ndarray  # (nu, nv, 3)
+    knots_u: np.ndarray
+    knots_v: np.ndarray
+    pu: int
+    pv: int
+
+    def _centre(self, u: np.ndarray) -> np.ndarray:
+        from ..spline.basis import basis_matrix
+
+        nu, nv, _ = self.ctrl.shape
+        along = (basis_matrix(self.knots_u, self.pu, u) @ self.ctrl.reshape(nu, -1)).reshape(len(u), nv, 3)
+        return np.einsum("l,kld->kd", basis_matrix(self.knots_v, self.pv, np.array([0.5]))[0], along)
+
+    def evaluate(self, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At (m,) u: pixels (m, 2), unit image normals (m, 2) as Sketch's (the tangent turned
+        +90 degrees), curvature (m,) zeros (springs.py reads none)."""
+        u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+        step = 1e-4
+        pixels = self.camera.project(self._centre(u))[0]
+        ahead = self.camera.project(self._centre(np.minimum(u + step, 1.0)))[0]
+        behind = self.camera.project(self._centre(np.maximum(u - step, 0.0)))[0]
+        tangent = ahead - behind
+        tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-300)
+        return pixels, np.stack([-tangent[:, 1], tangent[:, 0]], axis=1), np.zeros(len(u))
+
+
 def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height,
-             warm: dict | None = None):
+             warm: dict | None = None, lifted_route: bool = False):
     """§3.2's relaxation of the contact surface (springs.py), when the placement asks for it;
-    warm: the relaxation's state from the previous frame of an animation, updated."""
+    warm: the relaxation's state from the previous frame of an animation, updated;
+    lifted_route: the route was lifted onto earlier copies of a row, so the masses' rays go
+    through the route as seen (SeenRoute), not through the sketch."""
     s = run.placement.settings
+    route_u = grid.route_u
+    if lifted_route:
+        sketch, route_u = SeenRoute(camera, ctrl, knots_u, knots_v, pu, pv), grid.u
     with run.task("springs", s.springs["steps"], "it") as task:
         relaxed = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid.u,
-                                  grid.route_u, s.springs, s.volume, height, tick=task.advance,
+                                  route_u, s.springs, s.volume, height, tick=task.advance,
                                   warm=warm)
     for message, hint in relaxed.warnings:
         run.warn("springs", message, hint)
@@ -249,8 +295,9 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
     run.lap("surface")
     springs_report, bridged = None, np.zeros((0, 2))
     if s.springs is not None:
+        lifted_route = route_raycaster is not None and route_raycaster is not raycaster
         relaxed = _springs(run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid, height,
-                           warm)
+                           warm, lifted_route)
         ctrl, knots_u, knots_v = relaxed.ctrl, relaxed.knots_u, relaxed.knots_v
         # u is the relaxed strip's arc length now: the grid's rows keep their place on it
         moved_u = relaxed.remap(grid.u)

@@ -202,3 +202,41 @@ def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid, camera):
     else:
         np.testing.assert_allclose(bottom2[over, 1], 0.0, atol=0.02 * thick)  # on the floor,
         assert second.mesh.vertices[:, 1].max() < 1.1 * thick  # through copy 1
+
+
+@pytest.mark.parametrize("stiffness", [1, 4])
+@pytest.mark.parametrize("camera", ["35deg", "60deg"])
+def test_a_copy_with_springs_relaxes_on_the_copy_under_it(tmp_path, camera, stiffness):
+    """With springs the second copy's masses move along the camera rays through its own route,
+    which lies on the first copy, not through the sketch on the floor in front of it: it stays
+    centred over the first copy and rests on its top (trimesh's closest points, the quality
+    matrix's targets). Through the sketch, the relaxed copy slid 0.9 (35 degrees) and 0.5 (60)
+    thicknesses toward the camera, off the first copy's near edge."""
+    import trimesh
+
+    view, ends = CAMERAS[camera]
+    path = tmp_path / "stack.place"
+    path.write_text(STACK % (view, ends, f"solid yes  springs {{ stiffness {stiffness} }}"))
+    result = compile_scene(load_scene(path), tmp_path / "out", path.name)
+    first, second = result.placed
+    thick = 0.12
+    bottom1, top1 = _bottom_and_top(first)
+    centre = bottom1.mean(axis=0)
+    axis = np.linalg.svd(bottom1 - centre)[2][0] * np.array([1.0, 0.0, 1.0])
+    axis /= np.linalg.norm(axis)
+    across = np.cross(axis, [0.0, 1.0, 0.0])
+    bottom2 = _bottom_and_top(second)[0]
+    along1, along2 = (top1 - centre) @ axis, (bottom2 - centre) @ axis
+    over = (along2 > along1.min() + 2 * thick) & (along2 < along1.max() - 2 * thick)
+    assert over.sum() > 20
+    shift = np.median((bottom2[over] - centre) @ across) - np.median((bottom1 - centre) @ across)
+    assert abs(shift) < 0.02 * thick
+    one = trimesh.Trimesh(first.mesh.vertices, first.mesh.faces, process=False)
+    middle = np.abs(second.uvw[second.uvw[:, 2] < 1e-9, 1] - 0.5) < 0.25
+    _, gap, _ = trimesh.proximity.closest_point(one, bottom2[over & middle])
+    assert np.median(gap) < 0.02 * thick and gap.max() < 0.1 * thick
+    assert np.all(bottom2[over, 1] > thick - 0.01 * thick)
+    springs = second.report["springs"]
+    # relaxed, or kept unrelaxed with a located warning that says which check failed
+    assert springs["converged"] or any("springs kept the unrelaxed surface" in w["message"]
+                                       for w in second.report["warnings"])

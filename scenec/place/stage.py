@@ -158,10 +158,15 @@ def _contact(camera: Camera, raycaster: Raycaster, placement: ir.Placement, sket
                                      hint)]) from None
 
 
+_SEEN_TABLE = 2049  # samples of a SeenRoute's centre line, for its image arc length
+
+
 @dataclass(frozen=True)
 class SeenRoute:
     """A copy's route as the camera sees it, in the place of the sketch for its springs: the
-    image of the contact surface's centre line S(u, 1/2), with u the surface's own parameter.
+    image of the contact surface's centre line S(u, 1/2), by its arc length in the image (as a
+    sketch's parameter is: springs.py lays its taut and rigid starts out over that coordinate,
+    in which a straight line in the world is straight).
 
     A row's later copy does not lie where the path was sketched: its route was found on the
     terrain under the row and lifted onto the earlier copies (contact.drape's route_raycaster),
@@ -178,6 +183,21 @@ class SeenRoute:
     knots_v: np.ndarray
     pu: int
     pv: int
+    u: np.ndarray  # (_SEEN_TABLE,) the surface's u
+    s: np.ndarray  # (_SEEN_TABLE,) the image arc length there, 0 .. 1, increasing
+
+    @classmethod
+    def of(cls, camera: Camera, ctrl, knots_u, knots_v, pu: int, pv: int) -> SeenRoute:
+        route = cls(camera, ctrl, knots_u, knots_v, pu, pv, np.zeros(0), np.zeros(0))
+        u = np.linspace(0.0, 1.0, _SEEN_TABLE)
+        pixels = camera.project(route._centre(u))[0]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pixels, axis=0), axis=1))])
+        arc = arc / max(float(arc[-1]), 1e-300) + 1e-9 * u  # strictly increasing for interp
+        return replace(route, u=u, s=arc / arc[-1])
+
+    def at(self, u: np.ndarray) -> np.ndarray:
+        """(m,) the sketch parameter (image arc length) of the surface's u (m,)."""
+        return np.interp(u, self.u, self.s)
 
     def _centre(self, u: np.ndarray) -> np.ndarray:
         from ..spline.basis import basis_matrix
@@ -186,10 +206,10 @@ class SeenRoute:
         along = (basis_matrix(self.knots_u, self.pu, u) @ self.ctrl.reshape(nu, -1)).reshape(len(u), nv, 3)
         return np.einsum("l,kld->kd", basis_matrix(self.knots_v, self.pv, np.array([0.5]))[0], along)
 
-    def evaluate(self, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """At (m,) u: pixels (m, 2), unit image normals (m, 2) as Sketch's (the tangent turned
-        +90 degrees), curvature (m,) zeros (springs.py reads none)."""
-        u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At (m,) sketch parameters t: pixels (m, 2), unit image normals (m, 2) as Sketch's
+        (the tangent turned +90 degrees), curvature (m,) zeros (springs.py reads none)."""
+        u = np.interp(np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0), self.s, self.u)
         step = 1e-4
         pixels = self.camera.project(self._centre(u))[0]
         ahead = self.camera.project(self._centre(np.minimum(u + step, 1.0)))[0]
@@ -208,7 +228,8 @@ def _springs(run: _Run, ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketc
     s = run.placement.settings
     route_u = grid.route_u
     if lifted_route:
-        sketch, route_u = SeenRoute(camera, ctrl, knots_u, knots_v, pu, pv), grid.u
+        sketch = SeenRoute.of(camera, ctrl, knots_u, knots_v, pu, pv)
+        route_u = sketch.at(grid.u)
     with run.task("springs", s.springs["steps"], "it") as task:
         relaxed = relax_placement(ctrl, knots_u, knots_v, pu, pv, camera, raycaster, sketch, grid.u,
                                   route_u, s.springs, s.volume, height, tick=task.advance,

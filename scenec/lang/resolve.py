@@ -628,6 +628,9 @@ class _Resolver:
     def _estimate_placement(self, placement: ir.Placement) -> None:
         s = placement.settings
         rays = s.samples[0] * s.samples[1]
+        keyed = next((t for t in placement.keyed if t.key == "samples"), None)
+        if keyed is not None:  # the most any frame casts (keys hold between, no overshoot)
+            rays = max(round(a) * round(b) for a, b in keyed.values)
         refined = (s.refine or {}).get("method") != "off"  # every placement is refined by default
         triangles = len(placement.model.mesh.faces) * (REFINE_GROWTH if refined else 1)
         need = rays * limits.BYTES_PER_RAY + triangles * limits.BYTES_PER_MODEL_TRIANGLE

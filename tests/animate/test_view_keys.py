@@ -149,3 +149,23 @@ def test_only_frames_whose_view_changed_render_again(tmp_path, capsys, monkeypat
     assert run(f"{held}, <-2.0, 4.0, -6.0> at 3") == [2, 3]
     # a light keyed from frame 2 on: frames 0 and 1 hold its first key, as before
     assert run(f"{held}, <-2.0, 4.0, -6.0> at 3", "color <1, 1, 1> at 2, <1, 0.5, 0.5> at 3") == [3]
+
+
+def test_each_frame_carries_its_own_view_file_to_the_cluster(animated):
+    """What a Dask task carries (cluster.frame_inputs): the still files once, and per frame its
+    own view file, counted in the frame's digest under the dispatcher's name."""
+    from scenec.animate.cluster import frame_digest, frame_inputs, frame_picks
+
+    tmp, _, result = animated
+    out = tmp / "out"
+    still, own = frame_inputs(out, result.report, FRAMES)
+    picks = frame_picks(result.report)
+    assert "view.view.inc" in still and not [n for n in still if n.startswith("view.view.f")]
+    for k in range(FRAMES):
+        name = f"view.view.f{k:03d}.inc"
+        assert own[k] == {name: (out / name).read_bytes()} and picks[name] == "view.view.inc"
+    # the digest follows the view's bytes: another camera at frame 2 is another frame
+    digest = frame_digest(still, own[2], "view.pov", 2, FRAMES, 160, 120, True, picks)
+    moved = {n: data.replace(b"location <", b"location <1", 1) for n, data in own[2].items()}
+    assert frame_digest(still, moved, "view.pov", 2, FRAMES, 160, 120, True, picks) != digest
+    assert frame_digest(still, dict(own[2]), "view.pov", 2, FRAMES, 160, 120, True, picks) == digest

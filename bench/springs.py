@@ -11,10 +11,11 @@ this machine is shared and absolute times are noisy.
 Each cell's verdict (last column) holds it to issue 10's targets: relaxed (or stiffness and
 bending 0), resting within 2% of h, cross-section within 3% mean / 10% max, length within 5%, and
 on the gap a belly at the blocks' height (>= 95%) at the stiffest setting. The path runs across
-the image; over the gap and the table it runs along the top's centre line as the camera sees it
-(TOPS), as a user sketches it (at 15 degrees the middle of the image is on the blocks' front
-faces). `rest` is the skin's median gap where it lies on terrain, or, where it lies nowhere flat
-(a stiff plank on stair noses or across a ball), its least gap (report.json's skin `touch`).
+the image; over the gap, the table and the bump it runs along the top's centre line or crest as
+the camera sees it (TOPS), as a user sketches it (at 15 degrees the middle of the image is on the
+blocks' front faces; from 35 degrees up it passes above the bump). `rest` is the skin's median
+gap where it lies on terrain, or, where it lies nowhere flat (a stiff plank on stair noses or
+across a ball), its least gap (report.json's skin `touch`).
 """
 
 from __future__ import annotations
@@ -45,9 +46,10 @@ TERRAINS = {
 }
 
 
-#: the terrains with a flat top a user sketches along (its centre line, z = 0); the others are
-#: sketched across the middle of the image
-TOPS = {"gap": 1.5, "table": 1.0}
+#: the terrains a user sketches along the top of (its centre line or crest, z = 0, as the camera
+#: sees it); the others are sketched across the middle of the image (from 35 degrees up that
+#: line passes above the bump and met the floor behind it, the strip straddling the bump's foot)
+TOPS = {"gap": 1.5, "table": 1.0, "bump": 0.4}
 
 
 def _scene_text(terrain: str, elevation: float, springs_keys: str) -> str:

@@ -50,7 +50,7 @@ def test_sweep_cell_meets_issue_10s_targets(tmp_path, terrain, elevation, stiffn
     assert gaps.min() <= 0.02 * h, gaps.min() / h
     mesh = measure.trimesh.Trimesh(placed.mesh.vertices, placed.mesh.faces, process=False)
     rest = measure.rest(placed.mesh.vertices, mesh, terrains, h, index=lowest)
-    if terrain in bench.TOPS:
+    if terrain in ("gap", "table"):
         assert rest["rest_points"] > 10 and rest["rest_median"] <= 2.0, rest
     # its length is the model's (slice centroids along u, as the bench measures it)
     m = bench.measure(type("Result", (), {"placed": [placed]})(), terrain)

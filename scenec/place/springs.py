@@ -336,10 +336,6 @@ class Relaxed:
         if self.normals is None:
             return terrain
         own = np.stack([np.interp(new_u, self.new_u, self.normals[:, c]) for c in range(3)], axis=1)
-        # the strip's own normal faces the eye; where that is plainly into the terrain (a step
-        # down that faces away from the camera) it is turned to the terrain's side, or the
-        # clearance would lift the strip into the step
-        own *= np.where(np.einsum("ij,ij->i", own, terrain) < -0.25, -1.0, 1.0)[:, None]
         w = np.interp(new_u, self.new_u, self.lifted)[:, None]
         blend = (1.0 - w) * terrain + w * own
         return blend / np.maximum(np.linalg.norm(blend, axis=1, keepdims=True), 1e-300)

@@ -575,19 +575,3 @@ def test_a_stiff_row_over_a_ball_is_its_tangent_and_one_in_a_dip_keeps_its_shape
     assert (plank[:, 1] >= ball[0, :, 1]).all()  # above the ball everywhere
     dip = _row(a, 1.5 - np.sqrt(1.5**2 - a**2))  # across a trough: a plank would float the centre
     np.testing.assert_array_equal(_rest_across(dip, *args, True), dip)
-
-
-def test_a_lifted_strips_normal_is_turned_out_of_the_terrain_not_into_it():
-    """Relaxed.outward: where the strip lifted off, its own normal (turned to face the eye) is
-    used; at a step down that faces away from the camera that normal points into the step, and
-    it is turned to the terrain's side (a copy on a copy cut 50% of its height into it)."""
-    from scenec.place.springs import Relaxed
-
-    u = np.linspace(0.0, 1.0, 3)
-    down = np.tile([0.0, -1.0, 0.0], (3, 1))  # facing the eye, which is below this face
-    wall = np.tile([0.0, 0.0, -1.0], (3, 1))
-    up = np.tile([0.0, 1.0, 0.0], (3, 1))
-    relaxed = Relaxed(np.zeros((2, 2, 3)), None, None, u, u, {}, [], down, np.ones(3))
-    np.testing.assert_allclose(relaxed.outward(u, up), up)  # into the terrain: turned
-    relaxed = Relaxed(np.zeros((2, 2, 3)), None, None, u, u, {}, [], wall, np.ones(3))
-    np.testing.assert_allclose(relaxed.outward(u, up), wall)  # across it: kept, facing the eye

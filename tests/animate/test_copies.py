@@ -152,6 +152,20 @@ def _bottom_and_top(placed):
     return placed.mesh.vertices[w < 1e-9], placed.mesh.vertices[w > 1 - 1e-9]
 
 
+def _stack(tmp_path, camera: str, keys: str):
+    """The two-slab row of STACK seen from `camera` with the placement's extra `keys`: (first,
+    second, thickness, copy 1's bottom and top vertices, its bottom's centre, and the row's axis
+    on the floor: its bottom's principal direction)."""
+    view, ends = CAMERAS[camera]
+    path = tmp_path / "stack.place"
+    path.write_text(STACK % (view, ends, keys))
+    first, second = compile_scene(load_scene(path), tmp_path / "out", path.name).placed
+    bottom1, top1 = _bottom_and_top(first)
+    centre = bottom1.mean(axis=0)
+    axis = np.linalg.svd(bottom1 - centre)[2][0] * np.array([1.0, 0.0, 1.0])
+    return first, second, 0.12, bottom1, top1, centre, axis / np.linalg.norm(axis)
+
+
 @pytest.mark.parametrize("camera", list(CAMERAS))
 @pytest.mark.parametrize("solid", ["yes", "no"])
 def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid, camera):
@@ -165,16 +179,7 @@ def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid, camera):
     the strip is measured for the gap, all of it for the height (no edge hangs off or spikes)."""
     import trimesh
 
-    view, ends = CAMERAS[camera]
-    path = tmp_path / "stack.place"
-    path.write_text(STACK % (view, ends, f"solid {solid}"))
-    result = compile_scene(load_scene(path), tmp_path / "out", path.name)
-    first, second = result.placed
-    thick = 0.12
-    bottom1, top1 = _bottom_and_top(first)
-    centre = bottom1.mean(axis=0)
-    axis = np.linalg.svd(bottom1 - centre)[2][0] * np.array([1.0, 0.0, 1.0])
-    axis /= np.linalg.norm(axis)
+    first, second, thick, bottom1, top1, centre, axis = _stack(tmp_path, camera, f"solid {solid}")
     bottom2_all = _bottom_and_top(second)[0]
     middle = np.abs(second.uvw[second.uvw[:, 2] < 1e-9, 1] - 0.5) < 0.25
     bottom2 = bottom2_all[middle]
@@ -214,16 +219,8 @@ def test_a_copy_with_springs_relaxes_on_the_copy_under_it(tmp_path, camera, stif
     thicknesses toward the camera, off the first copy's near edge."""
     import trimesh
 
-    view, ends = CAMERAS[camera]
-    path = tmp_path / "stack.place"
-    path.write_text(STACK % (view, ends, f"solid yes  springs {{ stiffness {stiffness} }}"))
-    result = compile_scene(load_scene(path), tmp_path / "out", path.name)
-    first, second = result.placed
-    thick = 0.12
-    bottom1, top1 = _bottom_and_top(first)
-    centre = bottom1.mean(axis=0)
-    axis = np.linalg.svd(bottom1 - centre)[2][0] * np.array([1.0, 0.0, 1.0])
-    axis /= np.linalg.norm(axis)
+    first, second, thick, bottom1, top1, centre, axis = _stack(
+        tmp_path, camera, f"solid yes  springs {{ stiffness {stiffness} }}")
     across = np.cross(axis, [0.0, 1.0, 0.0])
     bottom2 = _bottom_and_top(second)[0]
     along1, along2 = (top1 - centre) @ axis, (bottom2 - centre) @ axis

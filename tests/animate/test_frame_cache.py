@@ -8,18 +8,13 @@ import shutil
 import numpy as np
 import pytest
 
-from scenec.animate import frames as frames_mod
 from scenec.imagecmp import read_pixels
 from tests.animate.test_animation import _write
 from tests.helpers import run_cli
 
 
 @pytest.mark.povray
-def test_unchanged_frames_are_not_rendered_again(tmp_path, capsys, monkeypatch):
-    rendered = []
-    real = frames_mod.render_frame
-    monkeypatch.setattr(frames_mod, "render_frame",
-                        lambda pov, png, k, *a: rendered.append(k) or real(pov, png, k, *a))
+def test_unchanged_frames_are_not_rendered_again(tmp_path, capsys, rendered):
 
     def render(snake, *quiet):
         path = _write(tmp_path, "cached", "animate { frames 4 }", snake)

@@ -8,7 +8,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenec.animate import frames as frames_mod
 from scenec.animate.frames import render_frames
 from scenec.compile import compile_scene
 from scenec.imagecmp import read_pixels
@@ -127,11 +126,7 @@ def test_povray_renders_each_frame_from_its_own_camera(animated, tmp_path):
 
 
 @pytest.mark.povray
-def test_only_frames_whose_view_changed_render_again(tmp_path, capsys, monkeypatch):
-    rendered = []
-    real = frames_mod.render_frame
-    monkeypatch.setattr(frames_mod, "render_frame",
-                        lambda pov, png, k, *a: rendered.append(k) or real(pov, png, k, *a))
+def test_only_frames_whose_view_changed_render_again(tmp_path, capsys, rendered):
 
     def run(camera: str, color: str = ""):
         path = _write(tmp_path, "cached", cameras=f"camera {{ {camera}  {FIXED} }}", color=color,

@@ -64,12 +64,37 @@ def _power_from_bernstein(p: int) -> np.ndarray:
     return T
 
 
+#: Most look-up bins per axis (the kernel's lut); below it each bin is at most a quarter span.
+_MAX_BINS = 4096
+
+
+def _bins(t: np.ndarray, p: int, n: int) -> int:
+    """Look-up bins for knots t: at least four per shortest span, so that few bins contain a
+    knot (their points are located by a scan); uniform knots get bins aligned with the spans."""
+    widths = np.diff(t)[p:n]
+    widths = widths[widths > 0]
+    per_domain = (t[n] - t[p]) / widths.min()
+    return int(min(_MAX_BINS, max(2 * widths.size, np.ceil(4 * per_domain - 1e-9))))
+
+
+def _lut(t: np.ndarray, p: int, n: int, n_bins: int) -> np.ndarray:
+    """(n_bins,) int64: bin g's span where the bin (to within the kernel's EDGE) lies inside
+    one span, else -1 - the span of its left edge (the kernel then scans from there)."""
+    lo, hi = t[p], t[n]
+    width = (hi - lo) / n_bins
+    edges = lo + width * np.arange(n_bins + 1)
+    span = find_span(t, p, np.minimum(edges[:-1] + 0.5 * width, hi))
+    margin = 0.5 * _kernels.EDGE * width
+    inside = (t[span] <= edges[:-1] + margin) & (t[span + 1] >= edges[1:] - margin)
+    return np.where(inside, span, -1 - find_span(t, p, edges[:-1]))
+
+
 def _axis_tables(knots, degrees, shape, extraction, M: int):
     """Pack the three axes' knots, per-span power-basis polynomials and span look-up for
     _kernels (layout in its docstring); M is the kernel width, basis functions r > p are zero."""
     nmax = max(shape)
     lmax = max(t.size for t in knots)
-    n_bins = [2 * int(np.count_nonzero(np.diff(t))) for t in knots]
+    n_bins = [_bins(t, p, n) for t, p, n in zip(knots, degrees, shape, strict=True)]
     tab = {
         "knots": np.empty((3, lmax)),
         "coef": np.zeros((3, nmax, M, M)),
@@ -85,22 +110,23 @@ def _axis_tables(knots, degrees, shape, extraction, M: int):
         power = C.transpose(0, 2, 1) @ _power_from_bernstein(p)  # [span, r, j]
         tab["knots"][a, : t.size] = t
         tab["knots"][a, t.size :] = t[-1]
-        tab["coef"][a, spans, : p + 1, : p + 1] = power
-        tab["dcoef"][a, spans, : p + 1, :p] = power[:, :, 1:] * np.arange(1, p + 1) / h[:, None, None]
+        tab["coef"][a, spans, : p + 1, : p + 1] = power.transpose(0, 2, 1)  # [span, j, r]
+        deriv = power[:, :, 1:] * np.arange(1, p + 1) / h[:, None, None]
+        tab["dcoef"][a, spans, :p, : p + 1] = deriv.transpose(0, 2, 1)
         tab["inv_h"][a, spans] = 1.0 / h
         lo, hi = t[p], t[n]
-        tab["lut"][a, :nb] = find_span(t, p, lo + (hi - lo) * np.arange(nb) / nb)
+        tab["lut"][a, :nb] = _lut(t, p, n, nb)
         tab["ints"][a] = (p, n, nb)
         tab["reals"][a] = (lo, nb / (hi - lo), hi, DOMAIN_TOL * (hi - lo))
     return tuple(tab.values())
 
 
 def _padded_rows(lattice: np.ndarray, degrees, M: int) -> np.ndarray:
-    """The lattice with M - 1 - p zero control points appended along each axis, viewed as
-    (nu', nv', nw' * 3): the kernels' M-wide windows then never leave it."""
-    pad = [(0, M - 1 - p) for p in degrees] + [(0, 0)]
-    rows = np.pad(lattice, pad)
-    return rows.reshape(rows.shape[0], rows.shape[1], -1)
+    """(nu', nv', nw', M): the lattice with M - 1 - p zero control points appended along each
+    axis (the kernel's M-wide windows then never leave it) and zero coordinates from the fourth
+    on (a control point is one M-lane vector)."""
+    pad = [(0, M - 1 - p) for p in degrees] + [(0, M - lattice.shape[3])]
+    return np.pad(lattice, pad)
 
 
 def trivariate_eval(lattice, knots, degrees, uvw, der=(0, 0, 0)) -> np.ndarray:

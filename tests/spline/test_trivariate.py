@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from scipy.interpolate import NdBSpline
 
 from scenec.spline.knots import clamped_uniform_knots
 from scenec.spline.surface import surface_eval
-from scenec.spline.trivariate import Trivariate, trivariate_eval
+from scenec.spline.trivariate import _MAX_BINS, Trivariate, trivariate_eval
 
 from .conftest import assert_close, random_knots
 
@@ -208,16 +212,66 @@ def test_kernel_end_of_domain_is_the_last_control_layer(rng, degrees):
 @pytest.mark.parametrize("degrees", KERNEL_DEGREES)
 def test_kernel_blocks_do_not_change_the_numbers(rng, degrees):
     """One call over many points (threaded blocks) gives the same bits as small calls (one
-    block on the calling thread): the order of a point's operations does not depend on the
-    batch, so a scene's .inc files cannot depend on how its points were batched."""
+    block on the calling thread) and as the same points in another order (sorted by cell or
+    shuffled): a point's operations do not depend on its batch, block or neighbours, so a
+    scene's .inc files cannot depend on how its points were batched."""
     tri = random_trivariate(rng, degrees)
     uvw = rng.random((9000, 3))
     F, J = tri.evaluate_with_jacobian(uvw)
     parts = [tri.evaluate_with_jacobian(uvw[s : s + 700]) for s in range(0, len(uvw), 700)]
     assert np.array_equal(F, np.concatenate([p[0] for p in parts]))
     assert np.array_equal(J, np.concatenate([p[1] for p in parts]))
-    # F alone comes from a kernel of its own: the same sums, which LLVM may associate otherwise
-    assert_close(tri.evaluate(uvw), F, rel=1e-14)
+    cells = np.stack([np.searchsorted(t, uvw[:, a], side="right") for a, t in
+                      enumerate(tri.knots)])
+    for order in (np.lexsort(cells[::-1]), rng.permutation(len(uvw))):
+        F_o, J_o = tri.evaluate_with_jacobian(uvw[order])
+        assert np.array_equal(F_o, F[order]) and np.array_equal(J_o, J[order])
+        assert np.array_equal(tri.evaluate(uvw[order]), F[order])
+    # F alone runs the same sums as F with J: the same bits
+    assert np.array_equal(tri.evaluate(uvw), F)
+
+
+def _one_ulp_around(values):
+    """values and their neighbours one ulp below and above, within [0, 1]."""
+    values = np.asarray(values, dtype=np.float64)
+    around = np.concatenate([values, np.nextafter(values, -1.0), np.nextafter(values, 2.0)])
+    return np.clip(around, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("degrees", KERNEL_DEGREES)
+@pytest.mark.parametrize("knots", ["uniform", "random", "tiny span"])
+def test_kernel_locates_spans_exactly_at_knots_and_bin_edges(rng, degrees, knots):
+    """Points on every knot, on every look-up bin's edge and one ulp either side: F and each
+    one-sided partial (degree 1 has a kink at every knot, so the wrong span shows in J) equal
+    NdBSpline's, whose span is the exact t[s] <= u < t[s + 1]. 'tiny span' has a span 1e-7
+    wide, so its axis has more bins than the kernel keeps and some bins contain knots."""
+    shape = tuple(p + 4 for p in degrees)
+    if knots == "uniform":
+        tri = random_trivariate(rng, degrees, uniform=True)
+    else:
+        ts = [random_knots(rng, n, p) for n, p in zip(shape, degrees, strict=True)]
+        if knots == "tiny span":
+            p = degrees[0]
+            inner = np.sort(np.r_[0.3, 0.3 + 1e-7, rng.uniform(0.4, 1.0, shape[0] - p - 3)])
+            ts[0] = np.r_[np.zeros(p + 1), inner, np.ones(p + 1)]
+        tri = Trivariate(rng.normal(size=shape + (3,)), tuple(ts), degrees)
+    n_bins = tri._tables[4][:, 2]
+    if knots == "tiny span":
+        assert n_bins[0] == _MAX_BINS and (tri._tables[3][0, : n_bins[0]] < 0).any()
+    columns = []
+    for a, t in enumerate(tri.knots):
+        edges = np.linspace(0.0, 1.0, int(n_bins[a]) + 1)
+        columns.append(_one_ulp_around(np.r_[t, edges]))
+    m = max(c.size for c in columns)
+    uvw = np.stack([np.resize(c, m) for c in columns], axis=1)
+    uvw = np.concatenate([uvw, np.roll(uvw, 7, axis=0)])
+    nd = NdBSpline(tri.knots, tri.lattice, degrees)
+    F, J = tri.evaluate_with_jacobian(uvw)
+    assert_close(F, nd(uvw))
+    for axis in range(3):
+        expected = nd(uvw, nu=tuple(int(a == axis) for a in range(3)))
+        scale = np.max(np.abs(expected))
+        assert_close(J[:, :, axis] / scale, expected / scale, rel=1e-9)
 
 
 def test_extraction_operators_are_shared_by_knot_values():
@@ -237,3 +291,26 @@ def test_extraction_operators_are_shared_by_knot_values():
     other = Trivariate(rng.normal(size=(7, 5, 2, 3)), (random_knots(rng, 7, 3),) + knots[1:],
                        (3, 2, 1))
     assert other.extraction(0) is not a.extraction(0)
+
+
+def test_kernel_bits_do_not_depend_on_numba_compiling_or_loading_it(tmp_path):
+    """A process that compiles the kernel (an empty numba cache) and one that loads it from the
+    cache give the same bits: the kernel has no fast-math flags for LLVM to reassociate with."""
+    script = (
+        "import sys, numpy as np\n"
+        "from scenec.spline.trivariate import Trivariate\n"
+        "from scenec.spline.knots import clamped_uniform_knots\n"
+        "rng = np.random.default_rng(3)\n"
+        "knots = tuple(clamped_uniform_knots(n, p) for n, p in [(9, 3), (6, 2), (3, 1)])\n"
+        "tri = Trivariate(rng.normal(size=(9, 6, 3, 3)), knots, (3, 2, 1))\n"
+        "F, J = tri.evaluate_with_jacobian(rng.random((5000, 3)))\n"
+        "np.save(sys.argv[1], np.concatenate([F.ravel(), J.ravel()]))\n"
+    )
+    runs = {}
+    for name, env in [("compiled", {"NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}),
+                      ("loaded", {})]:
+        out = tmp_path / f"{name}.npy"
+        subprocess.run([sys.executable, "-c", script, str(out)], check=True,
+                       env={**os.environ, **env})
+        runs[name] = np.load(out)
+    assert np.array_equal(runs["compiled"], runs["loaded"])

@@ -1,13 +1,17 @@
 """Throughput of scenec.spline: trivariate evaluation against scipy's NdBSpline, composition.
 
-Run: .venv/bin/python bench/spline.py [n_points]. Prints a table; ratios are against NdBSpline
-measured in the same run (the machine is noisy, so compare ratios, not absolute rates).
+Run: .venv/bin/python bench/spline.py [n_points] [--against CHECKOUT]. Prints a table; ratios are
+against NdBSpline measured in the same run (the machine is noisy, so compare ratios, not absolute
+rates). --against also times CHECKOUT's Trivariate (another worktree, e.g. of main) in the same
+process on the same lattices and points, interleaved with ours, and prints its rows below ours.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import NdBSpline
@@ -30,24 +34,53 @@ def best_rate(fn, count: int, repeats: int = 5) -> float:
     return count / best
 
 
-def main(n_points: int = 1_000_000, n_segments: int = 20_000) -> None:
+def other_trivariate(checkout: Path):
+    """CHECKOUT's scenec.spline.trivariate.Trivariate, imported as package `scenec_against`."""
+    spec = importlib.util.spec_from_file_location(
+        "scenec_against", checkout / "scenec" / "__init__.py",
+        submodule_search_locations=[str(checkout / "scenec")])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules["scenec_against"] = package
+    spec.loader.exec_module(package)
+    return importlib.import_module("scenec_against.spline.trivariate").Trivariate
+
+
+def interleaved_rates(fns, count: int, repeats: int = 5) -> list[float]:
+    """count / best wall time of each fn, the fns called in turn (so each sees the same load)."""
+    best = [np.inf] * len(fns)
+    for _ in range(repeats):
+        for i, fn in enumerate(fns):
+            start = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - start)
+    return [count / b for b in best]
+
+
+def main(n_points: int = 1_000_000, n_segments: int = 20_000, against: Path | None = None) -> None:
     rng = np.random.default_rng(0)
     uvw = rng.random((n_points, 3))
+    Other = other_trivariate(against) if against else None
     rows = []
     for shape in [(32, 8, 4), (128, 16, 4)]:
         knots = tuple(clamped_uniform_knots(n, 3) for n in shape)
         tri = Trivariate(rng.normal(size=shape + (3,)), knots, (3, 3, 3))
         nd = NdBSpline(tri.knots, tri.lattice, 3)
+        tris = [tri] + ([Other(tri.lattice, tri.knots, tri.degrees)] if Other else [])
         for _ in range(3):  # numba JIT / cache load, thread pool start, CPU clocks up
-            tri.evaluate(uvw)
-            tri.evaluate_with_jacobian(uvw)
+            for t in tris:
+                t.evaluate(uvw)
+                t.evaluate_with_jacobian(uvw)
         err = np.abs(tri.evaluate(uvw[:100_000]) - nd(uvw[:100_000])).max()
-        ours = best_rate(lambda t=tri: t.evaluate(uvw), n_points)
-        jac = best_rate(lambda t=tri: t.evaluate_with_jacobian(uvw), n_points)
+        ours = interleaved_rates([lambda t=t: t.evaluate(uvw) for t in tris], n_points)
+        jac = interleaved_rates([lambda t=t: t.evaluate_with_jacobian(uvw) for t in tris],
+                                n_points)
         ref = best_rate(lambda f=nd: f(uvw), n_points, repeats=3)
         name = "x".join(map(str, shape))
-        rows.append((f"F(uvw) cubic {name} (goal 20 M/s, 15x)", ours, ref, err))
-        rows.append((f"F and J cubic {name} (goal 8 M/s)", jac, ref, np.nan))
+        rows.append((f"F(uvw) cubic {name} (goal 20 M/s, 15x)", ours[0], ref, err))
+        rows.append((f"F and J cubic {name} (goal 8 M/s)", jac[0], ref, np.nan))
+        if Other:
+            rows.append((f"F(uvw) cubic {name}, --against", ours[1], ref, np.nan))
+            rows.append((f"F and J cubic {name}, --against", jac[1], ref, np.nan))
         few = uvw[:10]
         latency = 10 / best_rate(lambda t=tri, few=few: t.evaluate(few), 10, repeats=200)
         rows.append((f"F(uvw) 10 points {name}: {latency * 1e3:.3f} ms (goal <= 0.1)",
@@ -74,4 +107,10 @@ def main(n_points: int = 1_000_000, n_segments: int = 20_000) -> None:
 
 
 if __name__ == "__main__":
-    main(*(int(x) for x in sys.argv[1:2]))
+    args = sys.argv[1:]
+    base = None
+    if "--against" in args:
+        at = args.index("--against")
+        base = Path(args[at + 1]).resolve()
+        del args[at : at + 2]
+    main(*(int(x) for x in args[:1]), against=base)

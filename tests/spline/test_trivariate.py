@@ -239,15 +239,20 @@ def _one_ulp_around(values):
 
 
 @pytest.mark.parametrize("degrees", KERNEL_DEGREES)
-@pytest.mark.parametrize("knots", ["uniform", "random", "tiny span"])
+@pytest.mark.parametrize("knots", ["uniform", "uniform, 52", "random", "tiny span"])
 def test_kernel_locates_spans_exactly_at_knots_and_bin_edges(rng, degrees, knots):
     """Points on every knot, on every look-up bin's edge and one ulp either side: F and each
     one-sided partial (degree 1 has a kink at every knot, so the wrong span shows in J) equal
-    NdBSpline's, whose span is the exact t[s] <= u < t[s + 1]. 'tiny span' has a span 1e-7
-    wide, so its axis has more bins than the kernel keeps and some bins contain knots."""
+    NdBSpline's, whose span is the exact t[s] <= u < t[s + 1]. With 52 uniform control points
+    some knots' (u - lo) * bins rounds below the bin edge they lie on (the table alone would
+    give the span on their left); 'tiny span' has a span 1e-7 wide, so its axis has more bins
+    than the kernel keeps and some bins contain knots."""
     shape = tuple(p + 4 for p in degrees)
     if knots == "uniform":
         tri = random_trivariate(rng, degrees, uniform=True)
+    elif knots == "uniform, 52":
+        ts = tuple(clamped_uniform_knots(52, p) for p in degrees)
+        tri = Trivariate(rng.normal(size=(52, 52, 52, 3)), ts, degrees)
     else:
         ts = [random_knots(rng, n, p) for n, p in zip(shape, degrees, strict=True)]
         if knots == "tiny span":

@@ -2,7 +2,8 @@
 Equations 4 and 7).
 
 Image coordinates are pixels, x right, y down. C is a B-spline through the user's points
-(scipy's `make_interp_spline`, cubic when there are four or more points, chord-length knots),
+(not-a-knot ends, cubic when there are four or more points, chord-length parameters:
+spline.interp, the floats of scipy's `make_interp_spline` without importing scipy.interpolate),
 then re-parameterised by arc length so that u in [0, 1] is proportional to distance along the
 sketch. N(u) is the unit normal in the image plane, the tangent turned by +90 degrees in
 (x, y): N = (-T_y, T_x). The offsets are C±(u) = C(u) ± d(u) N(u) (Equation 4) and the strip is
@@ -14,7 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
+
+from ..spline.interp import InterpCurve
 
 _TABLE = 4096  # arc-length lookup resolution
 
@@ -40,7 +42,7 @@ class Sketch:
 
     points: np.ndarray
     length: float
-    _spline: object
+    _spline: InterpCurve
     _s: np.ndarray  # (TABLE,) arc length at the chord parameters _t
     _t: np.ndarray
 
@@ -52,7 +54,7 @@ class Sketch:
         if len(points) < 2:
             raise ValueError("a path needs at least two distinct points")
         chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-        spline = make_interp_spline(chord / chord[-1], points, k=min(3, len(points) - 1))
+        spline = InterpCurve.through(chord / chord[-1], points, min(3, len(points) - 1))
         t = np.linspace(0.0, 1.0, _TABLE)
         speed = np.linalg.norm(spline(t, 1), axis=1)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])

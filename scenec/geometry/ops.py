@@ -17,6 +17,8 @@ from scenec.jit import njit
 __all__ = [
     "compact",
     "close_groups",
+    "close_pairs",
+    "components",
     "concat",
     "corner_angles",
     "crease_normals",
@@ -270,24 +272,85 @@ def weld(vertices: np.ndarray, tol: float, normals: np.ndarray | None = None,
     """
     if normals is None:
         return close_groups(vertices, tol)
-    from scipy.sparse import coo_matrix  # imported here: scipy.spatial costs ~0.2-0.5 s to import
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
-    if normals is not None and len(pairs):
+    pairs = close_pairs(vertices, tol)
+    if len(pairs):
         a, b = normals[pairs[:, 0]], normals[pairs[:, 1]]
         free = ~(a.any(axis=1) & b.any(axis=1))
         pairs = pairs[free | (np.einsum("ij,ij->i", a, b) >= min_cos)]
-    n = len(vertices)
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
+    label = components(len(vertices), pairs)
     # Relabel so groups are numbered by their first member: stable and deterministic.
     _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
     order = np.argsort(first)
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
     return rank[inverse].astype(np.int64), first[order].astype(np.int64)
+
+
+def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The aranges starts[i] .. starts[i] + counts[i] - 1, concatenated (int64)."""
+    before = np.repeat(np.cumsum(counts) - counts, counts)
+    return np.repeat(starts, counts) + (np.arange(int(counts.sum()), dtype=np.int64) - before)
+
+
+#: The 13 of the 26 neighbouring grid cells that come after a cell: each pair of cells once.
+_FORWARD = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+            if (i, j, k) > (0, 0, 0)]
+
+
+def close_pairs(vertices: np.ndarray, tol: float) -> np.ndarray:
+    """(p, 2) int64 pairs i < j of (n, 3) float vertices at most tol apart (cKDTree's
+    query_pairs, in numpy: small meshes need no scipy.spatial, ~0.1-0.2 s to import). A hash
+    grid of cells wider than 2 tol, so a pair lies in one cell or in two neighbouring ones;
+    every pair of points in such cells is measured, so clusters stay small or this is slow."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if len(vertices) < 2:
+        return np.zeros((0, 2), np.int64)
+    low = vertices.min(axis=0)
+    cell = max(2.0 * tol, float(np.ptp(vertices, axis=0).max()) * 2.0**-20, 1e-300)
+    keys = np.floor((vertices - low) / cell).astype(np.int64) + 1  # 1 .. 2^20 + 1: 21 bits
+    packed = (keys[:, 0] << 42) | (keys[:, 1] << 21) | keys[:, 2]
+    order = np.argsort(packed, kind="stable")
+    cells, start, count = np.unique(packed[order], return_index=True, return_counts=True)
+    # pairs inside one cell: each point with the ones after it
+    at = np.arange(len(order), dtype=np.int64)
+    after = np.repeat(start + count, count) - 1 - at
+    first, second = [np.repeat(at, after)], [_ranges(at + 1, after)]
+    for di, dj, dk in _FORWARD:  # pairs across neighbouring cells
+        target = cells + ((di << 42) + (dj << 21) + dk)
+        j = np.minimum(np.searchsorted(cells, target), len(cells) - 1)
+        a = np.flatnonzero(cells[j] == target)
+        if not len(a):
+            continue
+        b = j[a]
+        points_a = _ranges(start[a], count[a])
+        times = np.repeat(count[b], count[a])
+        first.append(np.repeat(points_a, times))
+        second.append(_ranges(np.repeat(start[b], count[a]), times))
+    i, j = order[np.concatenate(first)], order[np.concatenate(second)]
+    near = np.einsum("ij,ij->i", vertices[i] - vertices[j], vertices[i] - vertices[j]) <= tol * tol
+    return np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)[near]
+
+
+def components(n: int, pairs: np.ndarray) -> np.ndarray:
+    """(n,) int64 a label per vertex, equal within each connected component of the graph with
+    edges `pairs` (p, 2): the least index met, by label propagation with pointer jumping."""
+    label = np.arange(n, dtype=np.int64)
+    if not len(pairs):
+        return label
+    a, b = pairs[:, 0], pairs[:, 1]
+    while True:
+        least = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, least)
+        np.minimum.at(new, b, least)
+        while True:  # every label points at a smaller index of its component: follow to the root
+            jumped = new[new]
+            if np.array_equal(jumped, new):
+                break
+            new = jumped
+        if np.array_equal(new, label):
+            return label
+        label = new
 
 
 def facet_mesh(vertices: np.ndarray, faces: np.ndarray, facet: np.ndarray) -> Mesh:

@@ -112,3 +112,63 @@ def test_cell_order_is_lexsorts(spread):
     keys[1::7] = keys[: len(keys[1::7])]  # repeated cells
     np.testing.assert_array_equal(ops._cell_order(keys),
                                   np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0])))
+
+
+def _kdtree_weld_with_normals(vertices, tol, normals, min_cos):
+    """ops.weld's normals path as it was: cKDTree's pairs, scipy's connected components."""
+    pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
+    a, b = normals[pairs[:, 0]], normals[pairs[:, 1]]
+    free = ~(a.any(axis=1) & b.any(axis=1))
+    pairs = pairs[free | (np.einsum("ij,ij->i", a, b) >= min_cos)]
+    n = len(vertices)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[inverse], first[order]
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("tol", [0.0, 1e-9, 3e-4, 0.05, 0.8])
+def test_close_pairs_are_the_kdtrees(seed, tol):
+    rng = np.random.default_rng(10 + seed)
+    base = rng.random((1500, 3)) * 10 - 5
+    if seed % 2:
+        base = np.round(base * 4) / 4  # shared coordinates, points on cell faces
+    copies = base[rng.integers(0, len(base), 800)] + rng.normal(size=(800, 3)) * 1e-4
+    vertices = rng.permutation(np.concatenate([base, copies, copies[:100]]))
+    got = ops.close_pairs(vertices, tol)
+    want = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
+    assert (got[:, 0] < got[:, 1]).all()
+    assert set(map(tuple, got.tolist())) == set(map(tuple, want.tolist()))
+    assert len(got) == len(want)  # no pair twice
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("min_cos", [-1.0, 0.0, np.cos(np.radians(30.0))])
+def test_weld_with_normals_equals_the_kdtree_graphs(seed, min_cos):
+    """The normals path (teapot seams and creases) without scipy: the same groups, numbered
+    the same way, as cKDTree pairs filtered by the normals and scipy's components."""
+    rng = np.random.default_rng(seed)
+    base = rng.random((1200, 3)) * 4
+    normals = ops.normalize(rng.normal(size=(1200, 3)))
+    pick = rng.integers(0, len(base), 1600)
+    vertices = np.concatenate([base, base[pick] + rng.normal(size=(1600, 3)) * 1e-9])
+    bent = ops.normalize(normals[pick] + rng.normal(size=(1600, 3)) * rng.choice([0.05, 2.0], 1600)[:, None])
+    normals = np.concatenate([normals, bent])
+    normals[rng.random(len(normals)) < 0.05] = 0.0  # no normal: joins any neighbour
+    order = rng.permutation(len(vertices))
+    vertices, normals = vertices[order], normals[order]
+    index, first = ops.weld(vertices, 1e-7, normals, min_cos)
+    ref_index, ref_first = _kdtree_weld_with_normals(vertices, 1e-7, normals, min_cos)
+    np.testing.assert_array_equal(index, ref_index)
+    np.testing.assert_array_equal(first, ref_first)
+
+
+def test_components_of_a_path_and_isolated_points():
+    pairs = np.array([[3, 4], [1, 2], [2, 3], [6, 7]])
+    label = ops.components(9, pairs)
+    assert label[1] == label[2] == label[3] == label[4]
+    assert label[6] == label[7] and len({label[0], label[1], label[5], label[6], label[8]}) == 5

@@ -489,15 +489,21 @@ def _cross_sections(rows: np.ndarray, moved: np.ndarray, lifted: np.ndarray, cam
     # a row also lies across the relaxed line where its centre line turned beside a lifted one (a
     # resting row at the edge of a gap, where the route turned down the wall and the bridge goes
     # on straight)
-    from scipy.ndimage import maximum_filter1d
-
     turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", T0, T1), -1.0, 1.0)))
     reach = max(int(round(half / max(float(arc[-1]) / max(K - 1, 1), 1e-300))), 1)
-    near = maximum_filter1d(lifted, size=2 * reach + 1, mode="nearest")
+    near = _sliding_max(lifted, reach)
     lifted = np.maximum(lifted, np.clip(turn / 20.0, 0.0, 1.0) * near)
     w = lifted[:, None, None]
     laid = (1.0 - w) * moved + w * straight
     return _along(arc, target, laid), np.interp(target, arc, lifted), np.interp(target, arc, u)
+
+
+def _sliding_max(x: np.ndarray, reach: int) -> np.ndarray:
+    """(n,) the largest of x[i - reach .. i + reach], the ends repeated past them (scipy's
+    maximum_filter1d(x, 2 reach + 1, mode="nearest"), exact; scipy.ndimage costs ~0.1 s to
+    import)."""
+    padded = np.pad(x, reach, mode="edge")
+    return np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1).max(axis=1)
 
 
 def _off_sketch(rows: np.ndarray, camera: Camera, sketch, image_u: np.ndarray) -> float:

@@ -1,12 +1,13 @@
 """Time in the language: the `animate` block and keyed settings.
 
 A keyed item `span 0 0.4 at 0, 0.6 1 at 23` gives a setting's numbers at frames. Between keys
-each number follows scipy's PchipInterpolator (a monotone cubic: C1, no overshoot, so a span
-keyed inside [0, 1] stays inside it and a height keyed positive stays positive); before the
-first key and after the last it holds. With two keys PCHIP is the straight line between them:
-a model keyed from one span to another slides at a constant speed. A vector (`location <x, y,
-z>`) is interpolated component by component, the same way. A whole-number key (`samples`,
-`copies` ...) is interpolated as a number and rounded to the nearest whole number (halves up).
+each number follows PCHIP (spline.interp.pchip, the floats of scipy's PchipInterpolator: a
+monotone cubic, C1, no overshoot, so a span keyed inside [0, 1] stays inside it and a height
+keyed positive stays positive); before the first key and after the last it holds. With two
+keys PCHIP is the straight line between them: a model keyed from one span to another slides at
+a constant speed. A vector (`location <x, y, z>`) is interpolated component by component, the
+same way. A whole-number key (`samples`, `copies` ...) is interpolated as a number and rounded
+to the nearest whole number (halves up).
 
 Every number key of `place` and of its `springs { }` and `refine { }` blocks may be keyed,
 and the numbers of `camera` and `light`. A keyed camera only moves the view: the paths were
@@ -126,9 +127,9 @@ def interpolate(frames, values, at) -> np.ndarray:
     t = np.clip(np.asarray(at, dtype=np.float64), f[0], f[-1])
     if len(f) == 1:
         return np.repeat(v, len(t), axis=0)
-    from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate takes ~0.5 s to import
+    from ..spline.interp import pchip  # scipy's PchipInterpolator, without scipy.interpolate
 
-    return np.asarray(PchipInterpolator(f, v, axis=0)(t)).reshape(len(t), -1)
+    return pchip(f, v, t)
 
 
 def keyed_placement(st: Statement, placement: ir.Placement | None,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["InterpCurve", "deboor", "find_interval", "interpolate", "not_a_knot"]
+__all__ = ["InterpCurve", "deboor", "find_interval", "interpolate", "not_a_knot", "pchip"]
 
 
 def not_a_knot(x: np.ndarray, k: int) -> np.ndarray:
@@ -117,3 +117,49 @@ class InterpCurve:
             out += c[ell + a - k] * basis[:, a : a + 1]
         out[np.isnan(x)] = np.nan
         return out.reshape(x.shape + self.coefs.shape[1:])
+
+
+def _pchip_end_slope(h0, h1, m0, m1):
+    """The end derivative of PCHIP: a one-sided three-point estimate, set to 0 or 3 m0 where
+    it would break monotonicity (Moler, Numerical Computing with MATLAB, pchiptx)."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    wrong_sign = np.sign(d) != np.sign(m0)
+    steep = (np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3.0 * np.abs(m0))
+    d[wrong_sign] = 0.0
+    d[~wrong_sign & steep] = 3.0 * m0[~wrong_sign & steep]
+    return d
+
+
+def pchip(x, y, at) -> np.ndarray:
+    """(m, d): the monotone piecewise cubic Hermite interpolant (Fritsch & Butland) through
+    (x[i], y[i]) at `at` (m,), extrapolating from the end pieces: scipy's
+    PchipInterpolator(x, y, axis=0)(at), the same floats. x (n >= 2,) increasing, y (n, d)."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64).reshape(len(x), -1)
+    h = (x[1:] - x[:-1])[:, None]
+    slope = (y[1:] - y[:-1]) / h
+    if len(x) == 2:
+        dydx = np.concatenate([slope, slope])
+    else:
+        sign = np.sign(slope)
+        flat = (sign[1:] != sign[:-1]) | (slope[1:] == 0) | (slope[:-1] == 0)
+        w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            harmonic = (w1 / slope[:-1] + w2 / slope[1:]) / (w1 + w2)
+            inner = np.where(flat, 0.0, 1.0 / harmonic)
+        dydx = np.concatenate([_pchip_end_slope(h[0], h[1], slope[0], slope[1])[None], inner,
+                               _pchip_end_slope(h[-1], h[-2], slope[-1], slope[-2])[None]])
+    # the Hermite cubic of each piece in powers of s = t - x[i] (scipy's CubicHermiteSpline)
+    secant = np.diff(y, axis=0) / h
+    t = (dydx[:-1] + dydx[1:] - 2 * secant) / h
+    c = (t / h, (secant - dydx[:-1]) / h - t, dydx[:-1], y[:-1])
+    at = np.ascontiguousarray(np.asarray(at, dtype=np.float64).ravel())
+    i = np.clip(np.searchsorted(x, at, side="right") - 1, 0, len(x) - 2)
+    s = (at - x[i])[:, None]
+    # summed from the constant term up with s, s^2, s^3 as scipy's evaluate_poly1 does
+    out, power = 0.0 + c[3][i], s
+    out = out + c[2][i] * power
+    power = power * s
+    out = out + c[1][i] * power
+    power = power * s
+    return out + c[0][i] * power

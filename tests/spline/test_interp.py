@@ -95,3 +95,34 @@ def test_a_degree_above_the_points_derivative_is_zero_as_scipys():
     for nu in range(3):
         np.testing.assert_array_equal(curve(u, nu), ref(u, nu))
     np.testing.assert_array_equal(curve(u, 2), 0.0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pchip_equals_scipys_pchip_interpolator_bit_for_bit(seed):
+    from scipy.interpolate import PchipInterpolator
+
+    from scenec.spline.interp import pchip
+
+    rng = np.random.default_rng(seed)
+    for case in range(200):
+        n, d = int(rng.integers(2, 12)), int(rng.integers(1, 4))
+        x = np.sort(rng.choice(np.arange(60), n, replace=False)).astype(float)  # key frames
+        y = rng.normal(size=(n, d)) * rng.choice([0.01, 1.0, 100.0])
+        if case % 3 == 0:
+            y[rng.random((n, d)) < 0.3] = 0.0  # flat keys: zero slopes
+        if case % 5 == 0:
+            y = np.cumsum(np.abs(y), axis=0)  # monotone keys
+        at = np.concatenate([np.arange(x[0], x[-1] + 1), rng.uniform(x[0] - 3, x[-1] + 3, 20)])
+        ref = np.asarray(PchipInterpolator(x, y, axis=0)(at)).reshape(len(at), -1)
+        np.testing.assert_array_equal(pchip(x, y, at), ref)
+
+
+def test_pchip_keeps_monotone_keys_monotone_and_passes_through_them():
+    from scenec.spline.interp import pchip
+
+    x = np.array([0.0, 3.0, 4.0, 10.0])
+    y = np.array([[0.0], [0.1], [0.9], [1.0]])  # a steep middle: a cubic spline overshoots
+    at = np.linspace(0.0, 10.0, 201)
+    values = pchip(x, y, at)[:, 0]
+    assert (np.diff(values) >= 0).all() and values.min() >= 0.0 and values.max() <= 1.0
+    np.testing.assert_allclose(pchip(x, y, x), y, atol=1e-15)

@@ -48,3 +48,31 @@ def test_a_rigid_compile_never_imports_numba(tmp_path):
                          check=True)
     assert out.stdout.strip() == "False", out.stderr
     assert (tmp_path / "stairs.inc").is_file()
+
+
+def _modules_after(argv: list[str]) -> set[str]:
+    code = ("import sys\nfrom scenec.cli import main\n"
+            f"assert main({argv!r}) == 0\n"
+            "print(' '.join(sorted(m for m in sys.modules if m.startswith('scipy'))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True)
+    return set(out.stdout.split())
+
+
+def test_a_placement_compile_imports_only_the_scipy_it_needs(tmp_path):
+    """scipy.interpolate (0.2-0.3 s to import with optimize, fft, special, spatial), ndimage
+    and spatial stay out of a compile with placements, springs and keyed settings: the sketch,
+    the PCHIP keys and the springs' sliding max are numpy (spline.interp, springs)."""
+    for scene in ("bridge", "snake_slide"):
+        loaded = _modules_after(["compile", f"scenes/{scene}.place", "-o", str(tmp_path / scene),
+                                 "-q"])
+        assert "scipy.linalg" in loaded  # numba's start-up and the banded solves need it
+        heavy = {"scipy.interpolate", "scipy.ndimage", "scipy.optimize", "scipy.fft"}
+        assert not heavy & loaded, (scene, heavy & loaded)
+        if scene == "snake_slide":  # no dodecahedron (its hull is scipy.spatial's); the
+            assert "scipy.spatial" not in loaded  # gait's elliptic integrals are scipy.special's
+
+
+def test_the_teapot_compiles_without_scipy(tmp_path):
+    loaded = _modules_after(["compile", "scenes/teapot.place", "-o", str(tmp_path), "-q"])
+    assert not loaded, loaded

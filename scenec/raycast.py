@@ -190,6 +190,45 @@ def _offset_from_hits(start, unit, up_face, down_face, corner, normal, eps):
     return bound
 
 
+@njit(cache=True)
+def _cell_range(low, high, origin, cell, n):
+    """(first, last + 1) of the cells along one axis that the interval [low, high] touches,
+    clipped to [0, n); first >= last + 1 when none."""
+    first = int(np.floor((low - origin) / cell))
+    stop = int(np.floor((high - origin) / cell)) + 1
+    return max(first, 0), min(stop, n)
+
+
+@njit(cache=True)
+def _mark_cells(low, high, corner, normal, origin, cell, shape, margin, max_work):
+    """Raycaster.surface_cells: per face, the cells of its box grown by margin (and a cell's
+    rounding), kept where the face's plane passes within margin of the cell's box."""
+    marked = np.zeros((shape[0], shape[1], shape[2]), np.bool_)
+    half = 0.5 * cell
+    slack = margin + 1e-9 * cell
+    work = 0
+    for f in range(low.shape[0]):
+        i0, i1 = _cell_range(low[f, 0] - slack, high[f, 0] + slack, origin[0], cell, shape[0])
+        j0, j1 = _cell_range(low[f, 1] - slack, high[f, 1] + slack, origin[1], cell, shape[1])
+        k0, k1 = _cell_range(low[f, 2] - slack, high[f, 2] + slack, origin[2], cell, shape[2])
+        if i0 >= i1 or j0 >= j1 or k0 >= k1:
+            continue
+        work += (i1 - i0) * (j1 - j0) * (k1 - k0)
+        if work > max_work:
+            return marked, False
+        n0, n1, n2 = normal[f, 0], normal[f, 1], normal[f, 2]
+        reach = half * (abs(n0) + abs(n1) + abs(n2)) + slack  # the cell's box against the slab
+        for i in range(i0, i1):
+            x = origin[0] + (i + 0.5) * cell - corner[f, 0]
+            for j in range(j0, j1):
+                y = origin[1] + (j + 0.5) * cell - corner[f, 1]
+                for k in range(k0, k1):
+                    z = origin[2] + (k + 0.5) * cell - corner[f, 2]
+                    if abs(n0 * x + n1 * y + n2 * z) <= reach:
+                        marked[i, j, k] = True
+    return marked, True
+
+
 class Raycaster:
     """An Embree scene of fixed meshes, all in one Embree geometry so a hit's primitive index is a
     row of one face table. Build a new one to add a mesh (`with_mesh`)."""
@@ -215,12 +254,13 @@ class Raycaster:
             # per face, in double precision: a corner and the unit winding normal (the plane)
             self._corner = tri[:, 0]
             self._normal = np.divide(cross, length, out=np.zeros_like(cross), where=length > 0)
+            self._low, self._high = tri.min(axis=1), tri.max(axis=1)  # each face's box
             TriangleMesh(scene=self._scene, vertices=(allv - self.centre).astype(np.float32),
                          indices=faces.astype(np.int32))
         else:
             self.centre = np.zeros(3)
             self.size = 0.0
-            self._corner = self._normal = np.zeros((0, 3))
+            self._corner = self._normal = self._low = self._high = np.zeros((0, 3))
 
     def with_mesh(self, mesh: Mesh) -> Raycaster:
         return Raycaster(self.meshes + [mesh])
@@ -251,6 +291,21 @@ class Raycaster:
     def _misses(self, n: int) -> Hits:
         return Hits(np.full(n, np.inf), np.full((n, 3), np.nan), np.zeros((n, 3)),
                     np.full(n, -1, np.int64), np.full(n, -1, np.int64), np.zeros(n, dtype=bool))
+
+    def surface_cells(self, origin: np.ndarray, cell: float, shape: tuple[int, int, int],
+                      margin: float, max_work: int) -> np.ndarray | None:
+        """(nx, ny, nz) bool: the cells of the grid origin + cell * [0, n) per axis that some
+        face of the terrain comes within `margin` of (conservatively: the cell's box grown by
+        margin meets both the face's box and the slab of its plane), so a point in an unmarked
+        cell is farther than margin from every face. None when marking would visit more than
+        max_work cells (large faces slanted across the grid), for the caller to do without."""
+        shape = tuple(int(k) for k in shape)
+        if not len(self._corner):
+            return np.zeros(shape, dtype=bool)
+        marked, done = _mark_cells(self._low, self._high, self._corner, self._normal,
+                                   np.ascontiguousarray(origin, dtype=np.float64), float(cell),
+                                   np.array(shape, dtype=np.int64), float(margin), int(max_work))
+        return marked if done else None
 
     def offset_bounds(self, points: np.ndarray, directions: np.ndarray,
                       reach: float | np.ndarray | None = None) -> np.ndarray:

@@ -92,3 +92,35 @@ def test_first_hits_numpy_twins_match_the_kernels_bit_for_bit(ball):
         np.testing.assert_array_equal(a, b)
     hits = ball.first_hits(origins, directions, t_min)
     np.testing.assert_allclose(np.linalg.norm(hits.points[hits.hit], axis=1), 1.0, atol=2e-3)
+
+
+@pytest.mark.parametrize("margin", [1e-4, 0.05])
+def test_surface_cells_mark_every_cell_within_margin_of_a_face(margin):
+    """surface_cells is conservative: every point within `margin` of a terrain face (the
+    distance by trimesh's closest points) lies in a marked cell; and it marks few cells for
+    axis-aligned faces (a floor marks one layer)."""
+    rng = np.random.default_rng(3)
+    tilted = trimesh.creation.icosphere(subdivisions=1, radius=0.7)
+    tilted.apply_translation([0.2, 0.5, -0.1])
+    floor = trimesh.Trimesh([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], [[0, 2, 1], [0, 3, 2]])
+    caster = raycast.Raycaster([Mesh(m.vertices, m.faces, np.zeros_like(m.vertices))
+                                for m in (tilted, floor)])
+    origin, cell, shape = np.array([-1.0, -0.3, -1.0]), 0.04, (50, 40, 50)
+    marked = caster.surface_cells(origin, cell, shape, margin, 10**8)
+    both = trimesh.util.concatenate([tilted, floor])
+    # points near the surfaces (pulled onto them, then pushed off by less than the margin)
+    points = rng.uniform(origin, origin + cell * np.array(shape), size=(20000, 3))
+    on, _, _ = trimesh.proximity.closest_point(both, points)
+    push = rng.normal(size=points.shape)
+    push *= rng.uniform(0, 0.999 * margin, size=(len(points), 1)) / np.linalg.norm(push, axis=1,
+                                                                                    keepdims=True)
+    near = on + push
+    inside = np.all((near >= origin) & (near < origin + cell * np.array(shape)), axis=1)
+    index = np.floor((near[inside] - origin) / cell).astype(int)
+    assert marked[tuple(index.T)].all()
+    assert marked.mean() < 0.25  # the slabs of the faces' planes, not their boxes
+    assert caster.surface_cells(origin, cell, shape, margin, 100) is None  # too much work
+    flat = raycast.Raycaster([Mesh(floor.vertices, floor.faces, np.zeros((4, 3)))])
+    layers = flat.surface_cells(origin, cell, shape, margin, 10**8).any(axis=(0, 2))
+    assert np.flatnonzero(layers).tolist() == ([6, 7, 8] if margin > 0.5 * cell else [7])
+    # y = 0 lies 0.3 = 7.5 cells above the origin: in layer 7, and margin 0.05 reaches 6 and 8

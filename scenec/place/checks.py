@@ -64,8 +64,16 @@ def _where(camera: Camera, u: np.ndarray, points: np.ndarray, bad: np.ndarray,
     return float(u[bad].min()), float(u[bad].max()), px
 
 
-#: Faces per block of skin_contact's samples (4 each): bounded memory at any model size.
+#: Probed faces per block of skin_contact's samples (4 each): bounded memory at any size.
 _FACE_BLOCK = 1 << 16
+#: Faces per partial sum of the areas (the figures' summation order, kept from when the
+#: samples of every face were made in blocks of this many).
+_AREA_BLOCK = 1 << 16
+#: Faces with no terrain face within this many probe offsets (Raycaster.offset_bounds' 1e-7 of
+#: the scene) are not probed: the way down reaches 64 offsets past a non-bottom sample.
+_CLEAR_OFFSETS = 256.0
+#: False probes every face's samples (the tests compare both).
+_CULL = True
 
 
 @njit(cache=True)
@@ -98,26 +106,18 @@ def _interp_unit(u, grid_u, grid_normals, out, row):
 
 
 @njit(cache=True, parallel=True)
-def _face_samples(vertices, uvw, faces, start, stop, inner, grid_u, grid_normals):
-    """The samples of faces start..stop: for each, its len(inner) points (barycentric rows of
-    inner), their u and w, the unit route normal under them (_outward) and their face's area.
-    Faces are independent (no sums across them), so they are shared among threads."""
-    m, s = stop - start, inner.shape[0]
+def _face_samples(vertices, uvw, faces, index, inner, grid_u, grid_normals):
+    """The samples of faces[index]: for each, its len(inner) points (barycentric rows of
+    inner), their u and w and the unit route normal under them (_outward). Faces are
+    independent (no sums across them), so they are shared among threads."""
+    m, s = index.size, inner.shape[0]
     points = np.empty((m * s, 3))
     u = np.empty(m * s)
     w = np.empty(m * s)
     out = np.empty((m * s, 3))
-    area = np.empty(m)
     for f in prange(m):
-        a, b, c = faces[start + f, 0], faces[start + f, 1], faces[start + f, 2]
-        e10, e11, e12 = (vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1],
-                         vertices[b, 2] - vertices[a, 2])
-        e20, e21, e22 = (vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1],
-                         vertices[c, 2] - vertices[a, 2])
-        x = e11 * e22 - e12 * e21
-        y = e12 * e20 - e10 * e22
-        z = e10 * e21 - e11 * e20
-        area[f] = 0.5 * np.sqrt(x * x + y * y + z * z)
+        g = index[f]
+        a, b, c = faces[g, 0], faces[g, 1], faces[g, 2]
         for q in range(s):
             row = f * s + q
             l0, l1, l2 = inner[q, 0], inner[q, 1], inner[q, 2]
@@ -126,7 +126,52 @@ def _face_samples(vertices, uvw, faces, start, stop, inner, grid_u, grid_normals
             u[row] = l0 * uvw[a, 0] + l1 * uvw[b, 0] + l2 * uvw[c, 0]
             w[row] = l0 * uvw[a, 2] + l1 * uvw[b, 2] + l2 * uvw[c, 2]
             _interp_unit(u[row], grid_u, grid_normals, out, row)
-    return points, u, w, out, area
+    return points, u, w, out
+
+
+@njit(cache=True, parallel=True)
+def _probed(vertices, uvw, faces, inner, vertex_depth, bottom, marked, origin, cell, margin):
+    """((m,) bool, (m,) float): the faces whose samples need probes, and every face's area
+    (half the norm of its edges' cross). A face needs no probes when its corners are outside
+    the terrain (depth below -margin), none of its samples is on the bottom skin (w <= bottom,
+    as _face_samples computes w), and its box grown by margin meets no marked cell (no terrain
+    face within margin of it). marked: an empty grid probes every face."""
+    m = faces.shape[0]
+    probe = np.empty(m, np.bool_)
+    area = np.empty(m)
+    for f in prange(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e10, e11, e12 = (vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1],
+                         vertices[b, 2] - vertices[a, 2])
+        e20, e21, e22 = (vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1],
+                         vertices[c, 2] - vertices[a, 2])
+        x = e11 * e22 - e12 * e21
+        y = e12 * e20 - e10 * e22
+        z = e10 * e21 - e11 * e20
+        area[f] = 0.5 * np.sqrt(x * x + y * y + z * z)
+        if marked.size == 0:
+            probe[f] = True
+            continue
+        need = max(vertex_depth[a], vertex_depth[b], vertex_depth[c]) >= -margin
+        for q in range(inner.shape[0]):
+            if need:
+                break
+            need = inner[q, 0] * uvw[a, 2] + inner[q, 1] * uvw[b, 2] + inner[q, 2] * uvw[c, 2] <= bottom
+        if not need:
+            lo = np.empty(3, np.int64)
+            hi = np.empty(3, np.int64)
+            for k in range(3):
+                low = min(vertices[a, k], vertices[b, k], vertices[c, k]) - margin
+                high = max(vertices[a, k], vertices[b, k], vertices[c, k]) + margin
+                lo[k] = max(int(np.floor((low - origin[k]) / cell)), 0)
+                hi[k] = min(int(np.floor((high - origin[k]) / cell)) + 1, marked.shape[k])
+            for i in range(lo[0], hi[0]):
+                for j in range(lo[1], hi[1]):
+                    for k in range(lo[2], hi[2]):
+                        if marked[i, j, k]:
+                            need = True
+        probe[f] = need
+    return probe, area
 
 
 @njit(cache=True, parallel=True)
@@ -152,7 +197,7 @@ class _SkinTally:
         self.touch = np.inf  # the bottom's least gap anywhere, creases and bridges included
         self.touch_point, self.touch_u = None, 0.0
 
-    def add(self, points, u, w, depth, area=None):
+    def add(self, points, u, w, depth):
         h = self.height
         if depth.size and depth.max() > self.deepest:
             worst = int(np.argmax(depth))
@@ -161,23 +206,24 @@ class _SkinTally:
         for mask, rng in ((depth > PENETRATION * h, self.bad_range), (inside, self.inside_range)):
             if mask.any():
                 rng[0], rng[1] = min(rng[0], float(u[mask].min())), max(rng[1], float(u[mask].max()))
-        if area is not None:  # face samples: each stands for area / len(_INNER) of the skin
-            self.area_inside += float((np.repeat(area / len(_INNER), len(_INNER)) * inside).sum())
-        bottom = (w <= _BOTTOM) & ~inside
-        if (inside & (w <= _BOTTOM)).any():
+        bottom_skin = w <= _BOTTOM
+        bottom = np.flatnonzero(bottom_skin & ~inside)
+        if (inside & bottom_skin).any():
             self.touch = 0.0
-        elif bottom.any() and -depth[bottom].max() < self.touch:
-            nearest = int(np.argmax(np.where(bottom, depth, -np.inf)))
+        elif bottom.size and -depth[bottom].max() < self.touch:
+            nearest = bottom[int(np.argmax(depth[bottom]))]  # the first of the nearest
             self.touch, self.touch_point = float(-depth[nearest]), points[nearest]
             self.touch_u = float(u[nearest])
+        off, ub = np.zeros(bottom.size, dtype=bool), u[bottom]
         for u0, u1 in (self.near_crease if self.near_crease is not None else ()):
-            bottom &= ~((u >= u0) & (u <= u1))  # a few creases, not points
+            off |= (ub >= u0) & (ub <= u1)  # a few creases, over the bottom samples only
+        bottom = bottom[~off]
         gap = -depth[bottom]
         supported = gap <= _SUPPORT * h
         self.unsupported += int((~supported).sum())
         self.gaps.append(gap[supported])
-        self.gap_points.append(points[bottom][supported])
-        self.gap_u.append(u[bottom][supported])
+        self.gap_points.append(points[bottom[supported]])
+        self.gap_u.append(u[bottom[supported]])
 
 
 def _block_depth(raycaster: Raycaster, points: np.ndarray, outward: np.ndarray, w: np.ndarray,
@@ -188,6 +234,50 @@ def _block_depth(raycaster: Raycaster, points: np.ndarray, outward: np.ndarray, 
     reach = np.where(w <= _BOTTOM, _SUPPORT * height, 0.0)
     bound = raycaster.offset_bounds(points, outward, reach)
     return np.where(np.isfinite(bound), bound, -np.inf)
+
+
+def _probed_faces(vertices: np.ndarray, uvw: np.ndarray, faces: np.ndarray,
+                  vertex_depth: np.ndarray, raycaster: Raycaster) -> tuple[np.ndarray, np.ndarray]:
+    """((m,) bool, (m,) float): the faces whose inside samples skin_contact probes (_probed),
+    and the faces' areas. The rest are
+    clear of the terrain: no terrain face comes within _CLEAR_OFFSETS probe offsets of them
+    (a grid of cells over the model, Raycaster.surface_cells), so they cross no surface, lie
+    wholly on their corners' side of it (outside), and their samples' probes, on the way up
+    and a few offsets down, would meet no back face and nothing within reach: depth -inf,
+    which no figure reads. Every face is probed when the grid cannot be built cheaply."""
+    margin = _CLEAR_OFFSETS * 1e-7 * max(1.0, raycaster.size)
+    low, high = vertices.min(axis=0) - margin, vertices.max(axis=0) + margin
+    extent = high - low
+    target = float(np.clip(2 * len(faces), 1 << 16, 1 << 23))
+    cell = max(float(np.prod(np.maximum(extent, 1e-300))) ** (1.0 / 3.0) / target ** (1.0 / 3.0),
+               float(extent.max()) / 4096.0, margin)
+    shape = np.maximum(1, np.ceil(extent / cell)).astype(np.int64)
+    while shape.prod() > 2 * target:
+        cell *= 1.25
+        shape = np.maximum(1, np.ceil(extent / cell)).astype(np.int64)
+    marked = None
+    if _CULL and len(faces):
+        marked = raycaster.surface_cells(low, cell, tuple(shape), margin, int(16 * target))
+    if marked is None:
+        marked = np.zeros((0, 0, 0), dtype=bool)
+    return _probed(vertices, uvw, faces, _INNER, vertex_depth, _BOTTOM, marked, low, cell, margin)
+
+
+def _area_inside(area: np.ndarray, index: np.ndarray, inside: np.ndarray) -> float:
+    """The area the inside samples stand for (a quarter of their face's each): inside (k, 4)
+    bool of the samples of faces index (k,), summed per _AREA_BLOCK faces in order over all
+    the block's samples, as when each block's samples were all probed (the same float)."""
+    s = len(_INNER)
+    total = 0.0
+    block = index // _AREA_BLOCK
+    for b in np.unique(block):
+        start = b * _AREA_BLOCK
+        stop = min(area.size, start + _AREA_BLOCK)
+        full = np.zeros(s * (stop - start), dtype=bool)
+        rows = (index[block == b] - start)[:, None] * s + np.arange(s)
+        full[rows.ravel()] = inside[block == b].ravel()
+        total += float((np.repeat(area[start:stop] / s, s) * full).sum())
+    return total
 
 
 def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: np.ndarray,
@@ -206,7 +296,9 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
     lies nowhere flat, so it has no rest figures, but it must still touch (`must_touch`; the
     stage lets springs that bridged part of the strip answer for that with their own check that
     the beam rests on a support: a tapered snake's bottom band lies where its body is thickest,
-    over the gap). The faces' samples are made
+    over the gap). A face's inside samples are probed only where they could read anything
+    (_probed_faces: the bottom skin, faces near the terrain or with a corner in it; at 1M
+    triangles on stairs ~1 in 8), with the figures of probing all. The faces' samples are made
     and probed _FACE_BLOCK faces at a time (compiled), so memory does not grow with the model."""
     vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     uvw = np.ascontiguousarray(uvw, dtype=np.float64)
@@ -214,16 +306,29 @@ def skin_contact(mesh: Mesh, uvw: np.ndarray, grid_u: np.ndarray, grid_normals: 
     grid_u = np.ascontiguousarray(grid_u, dtype=np.float64)
     grid_normals = np.ascontiguousarray(grid_normals, dtype=np.float64)
     tally = _SkinTally(height, near_crease)
-    tally.add(vertices, uvw[:, 0], uvw[:, 2],
-              _block_depth(raycaster, vertices, _vertex_outward(uvw[:, 0], grid_u, grid_normals),
-                           uvw[:, 2], height))
+    vertex_depth = _block_depth(raycaster, vertices,
+                                _vertex_outward(uvw[:, 0], grid_u, grid_normals), uvw[:, 2], height)
+    tally.add(vertices, uvw[:, 0], uvw[:, 2], vertex_depth)
+    probed, area = _probed_faces(vertices, uvw, faces, vertex_depth, raycaster)
+    del vertex_depth
+    probed = np.flatnonzero(probed)
+    inside_faces, inside_samples = [], []
+    for start in range(0, probed.size, _FACE_BLOCK):  # blocks of probed faces, not faces
+        index = probed[start : start + _FACE_BLOCK]
+        points, u, w, outward = _face_samples(vertices, uvw, faces, index, _INNER, grid_u,
+                                              grid_normals)
+        depth = _block_depth(raycaster, points, outward, w, height)
+        tally.add(points, u, w, depth)
+        inside = (depth > _INSIDE * height).reshape(-1, len(_INNER))
+        some = inside.any(axis=1)
+        if some.any():
+            inside_faces.append(index[some]), inside_samples.append(inside[some])
     total_area = 0.0
-    for start in range(0, len(faces), _FACE_BLOCK):  # blocks of faces, not faces
-        points, u, w, outward, area = _face_samples(vertices, uvw, faces, start,
-                                                    min(len(faces), start + _FACE_BLOCK), _INNER,
-                                                    grid_u, grid_normals)
-        tally.add(points, u, w, _block_depth(raycaster, points, outward, w, height), area)
-        total_area += float(area.sum())
+    for start in range(0, len(faces), _AREA_BLOCK):
+        total_area += float(area[start : start + _AREA_BLOCK].sum())
+    if inside_faces:
+        tally.area_inside = _area_inside(area, np.concatenate(inside_faces),
+                                         np.concatenate(inside_samples))
     rest = np.concatenate(tally.gaps)
     area_inside = tally.area_inside / total_area if total_area > 0 else 0.0
     deepest = max(0.0, tally.deepest) if np.isfinite(tally.deepest) else 0.0

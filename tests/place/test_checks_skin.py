@@ -78,6 +78,11 @@ def test_blocks_give_the_reference_figures(placed_snake, lift, monkeypatch):
             assert figures[key] == value, key
         else:
             assert figures[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+    monkeypatch.setattr(checks, "_CULL", False)  # every face's samples probed: the same figures
+    every, every_findings = checks.skin_contact(moved, placed.uvw, grid.u, grid.normals, caster,
+                                                camera, height, near_crease=creases)
+    assert every == figures
+    assert [f.text() for f in every_findings] == [f.text() for f in findings]
     cuts = [f for f in findings if "cuts" in f.message]
     floats = [f for f in findings if "floats" in f.message]
     if lift < 0:
@@ -122,3 +127,54 @@ def test_a_model_over_creases_only_must_still_touch(placed_snake):
         assert figures["rest_median"] is None
         assert (figures["touch"] > 0.1 * height) == floats, figures["touch"]
         assert any("touches the terrain nowhere" in f.message for f in findings) == floats
+
+
+def _sheet(n: int, y: float):
+    """A flat n x n grid of triangles over [-2, 2]^2 at height y, every vertex at w = 0.5
+    (no bottom skin): its figures come from the faces' inside samples alone."""
+    x = np.linspace(-2.0, 2.0, n + 1)
+    xx, zz = np.meshgrid(x, x, indexing="ij")
+    vertices = np.stack([xx.ravel(), np.full(xx.size, y), zz.ravel()], axis=1)
+    i, k = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    a, b = (i * (n + 1) + k).ravel(), (i * (n + 1) + k + 1).ravel()
+    c, d = a + n + 1, b + n + 1
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([b, d, c], 1)])
+    uvw = np.stack([(vertices[:, 0] + 2) / 4, (vertices[:, 2] + 2) / 4,
+                    np.full(len(vertices), 0.5)], axis=1)
+    return Mesh(vertices, faces, np.tile([0.0, 1.0, 0.0], (len(vertices), 1))), uvw
+
+
+def test_a_post_through_a_face_between_its_corners_is_found(monkeypatch):
+    """The cut a face's inside samples exist for: a thin post of the terrain pokes through
+    the middle of one long triangle, whose corners are all outside it. Most faces are far from
+    the terrain and go unprobed, yet the cut is found, with the figures of probing every face."""
+    import trimesh
+
+    from scenec.camera import Camera
+
+    post = trimesh.creation.box(extents=[0.06, 0.6, 0.06])
+    post.apply_translation([-5 / 3, 0.3, -5 / 3])  # at the centroid of the sheet's face 64
+    floor = trimesh.Trimesh([[-5, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5]], [[0, 2, 1], [0, 3, 2]])
+    caster = Raycaster([Mesh(m.vertices, m.faces, np.zeros_like(m.vertices)) for m in (floor, post)])
+    mesh, uvw = _sheet(8, 0.5)
+    camera = Camera((0.0, 4.0, -6.0), (0.0, 0.0, 0.0), 50.0, 320, 240)
+    grid_u, grid_normals = np.array([0.0, 1.0]), np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    args = (mesh, uvw, grid_u, grid_normals, caster, camera, 1.0)
+    figures, findings = checks.skin_contact(*args)
+    depth = checks._block_depth(caster, mesh.vertices, np.tile([0.0, 1.0, 0.0], (len(uvw), 1)),
+                                uvw[:, 2], 1.0)
+    assert np.all(depth == -np.inf)  # no corner is in the terrain
+    probed, _ = checks._probed_faces(mesh.vertices, uvw, mesh.faces.astype(np.int64), depth, caster)
+    assert 0 < probed.sum() <= 8  # the faces around the post, not the sheet's 128
+    assert probed[64]
+    assert figures["penetration"] == pytest.approx(0.1, abs=1e-6)  # the post's top, 0.6 - 0.5
+    assert figures["area_inside"] == pytest.approx(0.25 * 0.125 / 16.0)  # 1 of the face's 4 samples
+    (cut,) = [f for f in findings if "cuts" in f.message]
+    assert cut.u0 == cut.u1 == pytest.approx((-5 / 3 + 2) / 4)
+    monkeypatch.setattr(checks, "_CULL", False)
+    assert checks.skin_contact(*args)[0] == figures
+    mesh_far, uvw_far = _sheet(8, 1.5)  # above the post: clear of the terrain, nothing probed
+    figures_far, findings_far = checks.skin_contact(mesh_far, uvw_far, *args[2:])
+    monkeypatch.setattr(checks, "_CULL", True)
+    assert checks.skin_contact(mesh_far, uvw_far, *args[2:]) == (figures_far, findings_far)
+    assert figures_far["penetration"] == 0.0 and not findings_far

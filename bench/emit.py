@@ -50,13 +50,25 @@ def main(max_triangles: int = 1_000_000) -> None:
 
 def include_rows(sizes=(1_000_000, 4_000_000), repeats: int = 3) -> None:
     """The whole NAME.inc as a compile makes it (mesh2_include_parts: checks, degenerate faces,
-    normals, rows; the pieces are written one after another, never joined) against the str path
+    normals, rows; the pieces are written one after another, never joined; rows formatted a
+    piece at a time as they are written, where the checkout does so) against the str path
     it replaced (text rows in one f-string, then encoded). On a checkout without the pieces
     (--against in scale.py's sense: run this file from another checkout) mesh2_include_bytes."""
     from scenec.emit import pov
     from scenec.emit.pov import drop_degenerate_faces
 
-    ours = getattr(pov, "mesh2_include_parts", mesh2_include_bytes)
+    parts = getattr(pov, "mesh2_include_parts", mesh2_include_bytes)
+
+    def ours(obj: EmitObject, scene_file: str) -> int:
+        """The include's bytes as a compile writes them: each piece, or each chunk of a piece
+        that is formatted as it is written (emit._text.Rows), counted."""
+        total = 0
+        for piece in parts(obj, scene_file):
+            if isinstance(piece, (bytes, bytearray, memoryview)):
+                total += len(piece)
+            else:
+                total += sum(len(chunk) for chunk in piece)
+        return total
 
     def text_path(obj: EmitObject) -> bytes:
         mesh = obj.mesh

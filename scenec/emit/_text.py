@@ -13,6 +13,8 @@ floats). Here the nine significant digits are found in numpy, and numba lays the
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..jit import njit, prange
@@ -245,29 +247,31 @@ def _int_rows(values, n_cols):
     return _pack(buf, starts, stops)
 
 
-def float_rows_bytes(array: np.ndarray) -> memoryview:
+def float_rows_bytes(array: np.ndarray, small: int | None = None) -> memoryview:
     """Rows of a finite (n, k) float array as `  <a,b,c>` lines joined by `,\\n`, each number as
     `%.9g` writes it, as ASCII bytes (a view of the compiled layout's buffer, not copied).
-    ValueError for non-finite values."""
+    ValueError for non-finite values. small: arrays of at most this many numbers are laid
+    out by Python's `%` (default SMALL)."""
     array = np.asarray(array, dtype=np.float64)
     if array.size == 0:
         return memoryview(b"")
     flat = np.ascontiguousarray(array).ravel()
     if not np.isfinite(flat).all():
         raise ValueError("float_rows needs finite values")
-    if flat.size <= SMALL:
+    if flat.size <= (SMALL if small is None else small):
         return memoryview(_python_rows(flat, array.shape[1], "%.9g"))
     D, X = _digits(flat)
     return memoryview(_float_rows(np.signbit(flat), D, X, array.shape[1]))
 
 
-def int_rows_bytes(array: np.ndarray) -> memoryview:
-    """Rows of an (n, k) integer array as `  <i,j,k>` lines joined by `,\\n` (`%d`), as bytes."""
+def int_rows_bytes(array: np.ndarray, small: int | None = None) -> memoryview:
+    """Rows of an (n, k) integer array as `  <i,j,k>` lines joined by `,\\n` (`%d`), as bytes;
+    small as float_rows_bytes'."""
     array = np.asarray(array)
     if array.size == 0:
         return memoryview(b"")
     flat = np.ascontiguousarray(array, dtype=np.int64).ravel()
-    if flat.size <= SMALL:
+    if flat.size <= (SMALL if small is None else small):
         return memoryview(_python_rows(flat, array.shape[1], "%d"))
     return memoryview(_int_rows(flat, array.shape[1]))
 
@@ -329,7 +333,8 @@ def _int_rows_tagged(values, n_cols, tags):
     return buf[:pos]
 
 
-def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray) -> memoryview:
+def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray,
+                          small: int | None = None) -> memoryview:
     """int_rows_bytes with `,TAG` after each row whose (n,) int tag is >= 0: mesh2 face_indices
     with texture indices (`<a,b,c>,t`), rows without a tag left as they are."""
     array = np.asarray(array)
@@ -339,6 +344,41 @@ def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray) -> memoryview:
     tags = np.ascontiguousarray(tags, dtype=np.int64).ravel()
     if tags.shape != (len(array),):
         raise ValueError(f"tags {tags.shape} must be one per row ({len(array)},)")
-    if flat.size <= SMALL:
+    if flat.size <= (SMALL if small is None else small):
         return memoryview(_python_rows(flat, array.shape[1], "%d", tags))
     return memoryview(_int_rows_tagged(flat, array.shape[1], tags))
+
+
+#: Rows per piece of a Rows' text: what is formatted (and held) at a time while a file is
+#: written (~20 MB of text; a few pieces per million triangles, each one parallel kernel call).
+PIECE_ROWS = 1 << 19
+
+
+class Rows:
+    """The text of rows_bytes(array) (float_rows_bytes, int_rows_bytes, or
+    int_rows_tagged_bytes with `tags`), made when iterated: PIECE_ROWS rows at a time, each
+    piece after the first preceded by the `,\\n` between rows, so the pieces written one after
+    another are the whole text's bytes and no more than one piece is held (4M triangles: the
+    writer's peak ~600 MB -> ~80 MB). prepare maps each block of rows before it is formatted
+    (row by row, so the same numbers as mapping the whole array)."""
+
+    def __init__(self, rows_bytes: Callable, array: np.ndarray, tags: np.ndarray | None = None,
+                 prepare: Callable[[np.ndarray], np.ndarray] | None = None):
+        self.rows_bytes, self.array, self.tags, self.prepare = rows_bytes, array, tags, prepare
+
+    def __iter__(self):
+        array, n = self.array, len(self.array)
+        small = SMALL if array.size <= SMALL else -1  # a large array's last piece compiled too
+        for start in range(0, n, PIECE_ROWS):
+            if start:
+                yield b",\n"
+            block = array[start : start + PIECE_ROWS]
+            if self.prepare is not None:
+                block = self.prepare(block)
+            if self.tags is None:
+                yield self.rows_bytes(block, small)
+            else:
+                yield self.rows_bytes(block, self.tags[start : start + PIECE_ROWS], small)
+
+    def __bytes__(self) -> bytes:
+        return b"".join(self)

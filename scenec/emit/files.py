@@ -27,7 +27,8 @@ OUR_SUFFIXES = (".pov", ".inc", ".json", ".png", ".npz", ".ini", ".obj", ".ply",
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
-#: What a file holds: text (written as UTF-8), bytes, or a tuple of bytes-like pieces.
+#: What a file holds: text (written as UTF-8), bytes, or a tuple of pieces (bytes-like, or an
+#: iterable of bytes-like chunks).
 FileData = str | bytes | tuple
 
 
@@ -87,11 +88,16 @@ def _write_file(path: Path, data: str | bytes) -> None:
 
 
 def _write_data(f, data: FileData) -> None:
-    """A file's data: text (UTF-8), bytes, or a tuple of bytes-like pieces written in order
-    (a large mesh2 include, never joined in memory)."""
+    """A file's data: text (UTF-8), bytes, or a tuple of pieces written in order (a large
+    mesh2 include, never joined in memory): bytes-like, or an iterable of bytes-like chunks
+    (emit._text.Rows: rows formatted a piece at a time as the file is written)."""
     if isinstance(data, tuple):
         for piece in data:
-            f.write(piece)
+            if isinstance(piece, (bytes, bytearray, memoryview)):
+                f.write(piece)
+            else:
+                for chunk in piece:
+                    f.write(chunk)
     else:
         f.write(data.encode("utf-8") if isinstance(data, str) else data)
 

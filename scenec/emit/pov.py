@@ -17,7 +17,7 @@ from .. import __version__
 from ..geometry.mesh import Material, Mesh
 from ..ir import Appearance, Light, Scene
 from ..jit import njit, prange
-from ._text import SMALL, float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
+from ._text import SMALL, Rows, float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
 from .pov_scene import scene_pov_text
 
 
@@ -128,14 +128,20 @@ def _keep_mask(v, f, threshold):
 
 def mesh2_include_bytes(obj: EmitObject, scene_file: str) -> bytes:
     """The bytes of `NAME.inc` (UTF-8): mesh2_include_parts joined."""
-    return b"".join(mesh2_include_parts(obj, scene_file))
+    return b"".join(bytes(piece) if isinstance(piece, Rows) else piece
+                    for piece in mesh2_include_parts(obj, scene_file))
 
 
-def mesh2_include_parts(obj: EmitObject, scene_file: str) -> tuple[bytes | np.ndarray, ...]:
+def _unit_rows(normals: np.ndarray) -> np.ndarray:
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
+def mesh2_include_parts(obj: EmitObject, scene_file: str) -> tuple[bytes | Rows, ...]:
     """`NAME.inc` (UTF-8) as the pieces that make it, in order: a header, an include guard
-    and one `#declare NAME = mesh2`. The number rows come from the compiled formatter as exact
-    byte arrays; emit/files.py writes the pieces one after another, so the file's bytes are
-    never joined in memory (4M triangles: ~250 MB less at the emit's peak)."""
+    and one `#declare NAME = mesh2`. The number rows are Rows, laid out by the compiled
+    formatter a piece at a time as emit/files.py writes them, so the file's text is never held
+    whole in memory (4M triangles: ~600 MB less at the emit's peak); the checks (finite
+    numbers, degenerate faces) run here, before anything is written."""
     mesh = obj.mesh
     if not (np.isfinite(mesh.vertices).all() and np.isfinite(mesh.normals).all()):
         raise ValueError(f"mesh of {obj.name} has non-finite vertices or normals")
@@ -148,7 +154,6 @@ def mesh2_include_parts(obj: EmitObject, scene_file: str) -> tuple[bytes | np.nd
     textured = parts is not None and bool((parts >= 0).any())
     ident = identifier(obj.name)
     guard = f"scenec_inc_{ident[len('scenec_'):]}"
-    normals = mesh.normals / np.linalg.norm(mesh.normals, axis=1, keepdims=True)
     n, m = len(mesh.vertices), len(faces)
     head = (
         f"// scenec {__version__}: {obj.origin}\n"
@@ -160,17 +165,16 @@ def mesh2_include_parts(obj: EmitObject, scene_file: str) -> tuple[bytes | np.nd
         f"#declare {ident} = mesh2 {{\n"
         f"  vertex_vectors {{\n  {n},\n"
     )
-    vertex_rows = _rows(mesh.vertices, "%.9g")
-    normal_rows = _rows(normals, "%.9g")
-    del normals
+    vertex_rows = Rows(float_rows_bytes, mesh.vertices)
+    normal_rows = Rows(float_rows_bytes, mesh.normals, prepare=_unit_rows)
     textures = b""
     if textured:  # the parts with a material of their own; the rest take the object's texture
         textures = (f"\n  }}\n  texture_list {{\n  {len(mesh.materials)},\n".encode()
                     + "\n".join(f"  {material_texture(mat, obj.appearance)}"
                                  for mat in mesh.materials).encode("utf-8"))
-        face_rows = int_rows_tagged_bytes(faces, parts)
+        face_rows = Rows(int_rows_tagged_bytes, faces, tags=parts)
     else:
-        face_rows = _rows(faces, "%d")
+        face_rows = Rows(int_rows_bytes, faces)
     return (
         head.encode("utf-8"), vertex_rows,
         f"\n  }}\n  normal_vectors {{\n  {n},\n".encode(), normal_rows, textures,

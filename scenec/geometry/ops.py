@@ -219,8 +219,12 @@ def _weld_roots(vertices, order, keys, cell, tol):
 def _number_groups(roots):
     """(index (n,), first (k,)): groups numbered by their first member, in order."""
     n = roots.size
-    number = np.full(n, -1, np.int64)
-    first = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        if roots[i] == i:
+            k += 1
+    number = np.full(n, -1, np.int32)  # group numbers < n < 2**31; first exactly k long
+    first = np.empty(k, np.int64)
     k = 0
     for i in range(n):
         if roots[i] == i:
@@ -230,7 +234,7 @@ def _number_groups(roots):
     index = np.empty(n, np.int64)
     for i in range(n):
         index[i] = number[roots[i]]
-    return index, first[:k]
+    return index, first
 
 
 def _cell_order(keys: np.ndarray) -> np.ndarray:
@@ -519,8 +523,12 @@ def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
     diagonal = float(np.linalg.norm(np.ptp(vertices, axis=0)))
     welded, _ = weld(vertices, weld_tol * max(diagonal, 1e-300))
     area2, unit = _face_units(vertices, faces)
-    parent = _smooth_corners(np.ascontiguousarray(welded[faces]), int(welded.max()) + 1, area2,
-                             unit, float(np.cos(np.radians(angle)) - 1e-12))
+    ends = np.empty(faces.shape, np.int32)  # welded ids < 2**31: half the bytes, in blocks
+    for start in range(0, m, 1 << 18):
+        ends[start : start + (1 << 18)] = welded[faces[start : start + (1 << 18)]]
+    parent = _smooth_corners(ends, int(welded.max()) + 1, area2, unit,
+                             float(np.cos(np.radians(angle)) - 1e-12))
+    del ends
     del area2
     vertex_of_corner, first_corner = _number_groups(parent)
     del parent
@@ -561,7 +569,7 @@ def _edge_buckets(ends, n):
     for v in range(n):
         start[v + 1] += start[v]
     fill = start[:-1].copy()
-    edges = np.empty(3 * m, np.int64)
+    edges = np.empty(3 * m, np.int32)  # 3m < 2**31
     for e in range(3 * m):
         f, k = e // 3, e % 3
         v = min(ends[f, k], ends[f, (k + 1) % 3])
@@ -579,8 +587,8 @@ def _smooth_corners(ends, n, area2, unit, min_cos):
     side, and vice versa. The groups do not depend on the order in which pairs are joined."""
     m = ends.shape[0]
     start, edges = _edge_buckets(ends, n)
-    parent = np.arange(3 * m)
-    other = np.empty(3 * m, np.int64)  # each edge's larger end
+    parent = np.arange(3 * m).astype(np.int32)  # corners and welded ids < 2**31
+    other = np.empty(3 * m, np.int32)  # each edge's larger end
     for v in range(n):
         lo, hi = start[v], start[v + 1]
         for a in range(lo, hi):
@@ -593,7 +601,8 @@ def _smooth_corners(ends, n, area2, unit, min_cos):
             while b < hi and other[b] == other[a]:
                 b += 1
             if b - a == 2:
-                _join_if_smooth(edges[a], edges[a + 1], ends, area2, unit, min_cos, parent)
+                _join_if_smooth(np.int64(edges[a]), np.int64(edges[a + 1]), ends, area2, unit,
+                                min_cos, parent)
             a = b
     for i in range(3 * m):
         root = i

@@ -14,6 +14,9 @@ from ..geometry.mesh import Mesh
 from ..geometry.ops import normalize
 from ..spline.trivariate import Trivariate, det3
 
+#: Vertices per block of deform_with_jacobians' products.
+_BLOCK = 1 << 16
+
 
 def model_to_uvw(mesh: Mesh, span: tuple[float, float], flip_v: bool,
                  box: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -67,12 +70,16 @@ def deform_with_jacobians(volume: Trivariate, mesh: Mesh, uvw: np.ndarray,
                           A: np.ndarray) -> tuple[Mesh, np.ndarray, np.ndarray]:
     """deform_with_jacobian's (mesh, J A) and det J_F (n,) at the vertices, from the same
     evaluation (the fold check counts the vertices where it has the wrong sign; the numbers
-    Trivariate.det_jacobian gives, without evaluating J again)."""
-    points, jac = volume.evaluate_with_jacobian(uvw)
-    det_f = det3(jac)
-    total = jac @ A  # J A: d(world)/d(model)
-    del jac
-    normals, det = normals_through(total, mesh.normals)
+    Trivariate.det_jacobian gives, without evaluating J again). J A and the normals are made
+    _BLOCK vertices at a time, J A over J itself (each row's numbers are its own, so the same
+    as one pass; 2M vertices: ~500 MB of (n, 3, 3) and (n, 3) temporaries less)."""
+    points, total = volume.evaluate_with_jacobian(uvw)
+    det_f = det3(total)
+    normals, det = np.empty_like(points), np.empty(len(points))
+    for start in range(0, len(points), _BLOCK):  # J A: d(world)/d(model), over J in place
+        block = slice(start, start + _BLOCK)
+        total[block] = total[block] @ A
+        normals[block], det[block] = normals_through(total[block], mesh.normals[block])
     faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
     # faces keep their order: parts too
     return mesh.with_geometry(points, faces, normals), total, det_f

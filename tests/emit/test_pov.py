@@ -84,9 +84,17 @@ def _python_rows(array, fmt: str) -> str:
     return (",\n".join([line] * len(array))) % tuple(array.ravel().tolist())
 
 
-def test_include_bytes_match_python_formatting():
+@pytest.mark.parametrize("piece_rows", [1 << 19, 64])
+def test_include_bytes_match_python_formatting(piece_rows, monkeypatch, tmp_path):
     """The bytes path against the text the writer built before it: Python's `%` for every row,
-    one f-string, UTF-8 (a non-ASCII origin and scene name included)."""
+    one f-string, UTF-8 (a non-ASCII origin and scene name included); and the file a compile
+    writes from the pieces (rows formatted 64 at a time, compiled) the same bytes."""
+    from scenec.emit import _text
+    from scenec.emit.files import write_all
+
+    monkeypatch.setattr(_text, "PIECE_ROWS", piece_rows)
+    if piece_rows == 64:
+        monkeypatch.setattr(_text, "SMALL", 0)
     rng = np.random.default_rng(11)
     v = rng.normal(size=(300, 3)) * 10.0 ** rng.integers(-6, 7, size=(300, 1))
     mesh = Mesh(v, rng.integers(0, 300, size=(500, 3)), rng.normal(size=(300, 3)))
@@ -108,6 +116,8 @@ def test_include_bytes_match_python_formatting():
     ).encode()
     assert mesh2_include_bytes(obj, "ü.place") == expected
     assert mesh2_include(obj, "ü.place") == expected.decode("utf-8")
+    write_all({tmp_path / "snake.inc": pov.mesh2_include_parts(obj, "ü.place")})
+    assert (tmp_path / "snake.inc").read_bytes() == expected
 
 
 def test_non_finite_vertices_are_refused():

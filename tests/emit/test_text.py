@@ -66,3 +66,23 @@ def test_int_rows_match_python(rng):
 def test_non_finite_is_refused():
     with pytest.raises(ValueError, match="finite"):
         float_rows(np.array([[0.0, np.nan, 1.0]]))
+
+
+@pytest.mark.parametrize("rows", [1, 36, 37, 38, 1000])
+def test_rows_in_pieces_are_the_whole_text(rng, rows, monkeypatch):
+    """Rows (what a compile writes, a piece at a time) joined: the text of all rows at once
+    as Python's `%` writes it, for pieces of 37 rows (one, several, a ragged last one), with
+    the per-block `prepare` (normals made unit) and mesh2's texture tags."""
+    monkeypatch.setattr(_text, "PIECE_ROWS", 37)
+    normals = rng.normal(size=(rows, 3)) * 10.0 ** rng.integers(-3, 3, size=(rows, 1))
+    unit = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    pieces = list(_text.Rows(_text.float_rows_bytes, normals,
+                             prepare=lambda a: a / np.linalg.norm(a, axis=1, keepdims=True)))
+    assert len(pieces) == 2 * -(-rows // 37) - 1  # the pieces and the `,\n` between them
+    assert b"".join(pieces).decode() == python_rows(unit, "%.9g")
+    faces = rng.integers(0, 10**6, size=(rows, 3))
+    tags = rng.integers(-1, 3, size=rows)
+    tagged = bytes(_text.Rows(_text.int_rows_tagged_bytes, faces, tags=tags)).decode()
+    expected = ",\n".join("  <" + ",".join(str(x) for x in row) + ">" + (f",{t}" if t >= 0 else "")
+                          for row, t in zip(faces.tolist(), tags.tolist(), strict=True))
+    assert tagged == expected

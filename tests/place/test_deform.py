@@ -65,3 +65,31 @@ def test_the_jacobian_deform_returns_is_the_maps_own_and_the_checks_reuse_it():
     fresh = cross_section(volume, uvw, A, 0.2, 0.2, camera)
     assert given[0] == fresh[0]
     assert (given[1] is None) == (fresh[1] is None)
+
+
+def test_deform_in_blocks_is_the_one_pass_formulation(monkeypatch):
+    """deform_with_jacobians makes J A and the normals a block at a time, over J in place:
+    the very numbers (bit for bit) of J @ A and normals_through over all vertices at once, for
+    blocks of 97 vertices (ragged last one)."""
+    import scenec.place.deform as deform_module
+    from scenec.geometry.shapes import SHAPES
+    from scenec.spline.trivariate import Trivariate, det3
+
+    spec = SHAPES["snake"]
+    model = spec.build({**{k: p.default for k, p in spec.params.items()}, "rings": 40, "segments": 12})
+    base = Trivariate.identity((8, 4, 3), (3, 3, 2), box=[[0, 0, 0], [4, 1, 0.5]])
+    lattice = base.lattice.copy()
+    lattice[..., 1] += 0.3 * np.sin(1.7 * lattice[..., 0])
+    lattice[..., 2] += 0.2 * np.cos(2.3 * lattice[..., 1])
+    volume = Trivariate(lattice, base.knots, base.degrees)
+    uvw, A = deform_module.model_to_uvw(model, (0.05, 0.95), False)
+    points, jac = volume.evaluate_with_jacobian(uvw)
+    total = jac @ A
+    normals, det = normals_through(total, model.normals)
+    monkeypatch.setattr(deform_module, "_BLOCK", 97)
+    assert len(uvw) > 3 * 97
+    mesh, got_total, det_f = deform_module.deform_with_jacobians(volume, model, uvw, A)
+    for got, want in ((mesh.vertices, points), (got_total, total), (mesh.normals, normals),
+                      (det_f, det3(jac))):
+        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    assert (mesh.faces == (model.faces if np.median(det) > 0 else model.faces[:, ::-1])).all()

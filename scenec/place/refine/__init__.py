@@ -42,6 +42,7 @@ from .bisect import (
     MeshState,
     close_marks,
     cut_faces,
+    edge_keys,
     edge_table,
     face_corners,
     guard_splits,
@@ -105,21 +106,30 @@ class RefineOptions:
 _EDGE_BLOCK = 1 << 18
 
 
-def _bound_edges(volume: Trivariate, state: MeshState, key: np.ndarray, lo: np.ndarray,
-                 hi: np.ndarray, cache: EdgeCache, options: RefineOptions, curvature: np.ndarray):
-    """(value (E,), t (E,), exact (E,) bool): bound (or Eq. 2 sample) and split parameter of
-    each edge not yet accepted (cached ones keep their value; t 1/2 where not split).
+def _bound_edges(volume: Trivariate, state: MeshState, lo: np.ndarray, hi: np.ndarray,
+                 cache: EdgeCache, options: RefineOptions, curvature: np.ndarray):
+    """(value (E,), t (E,), exact (E,) bool, todo): bound (or Eq. 2 sample) and split parameter
+    of each edge (cached ones keep their value; t 1/2 where not split), and the indices of the
+    edges bounded here, not cached (None: all of them).
 
     maxerror screens first (bounds.edge_screen): an edge whose cheap upper bound is within the
     tolerance is accepted as the exact bound would accept it, with that upper bound as its
     value (exact False); only the rest get the exact Bezier bound and its split parameter."""
-    hit, cached, cached_exact = cache.lookup(key)
-    todo = np.flatnonzero(~hit)
-    value, t = np.where(hit, cached, 0.0), np.full(key.size, 0.5)
-    exact = np.where(hit, cached_exact, True)
+    found = cache.lookup(edge_keys(lo, hi)) if cache.key.size else None
+    t = np.full(lo.size, 0.5)
+    if found is None:  # nothing cached: every edge, without (E,) keys or an index array
+        todo, count = None, lo.size
+        value, exact = np.zeros(lo.size), np.ones(lo.size, bool)
+    else:
+        hit, cached, cached_exact = found
+        todo = np.flatnonzero(~hit)
+        count = todo.size
+        value, exact = np.where(hit, cached, 0.0), np.where(hit, cached_exact, True)
+        del hit, cached, cached_exact
     if options.method == "maxerror":
-        for start in range(0, todo.size, _EDGE_BLOCK):  # blocks: the (k, 3) gathers stay small
-            block = todo[start : start + _EDGE_BLOCK]
+        for start in range(0, count, _EDGE_BLOCK):  # blocks: the (k, 3) gathers stay small
+            stop = min(count, start + _EDGE_BLOCK)
+            block = np.arange(start, stop) if todo is None else todo[start:stop]
             a, b = state.c_uvw[lo[block]], state.c_uvw[hi[block]]
             upper = edge_screen(volume, a, b, curvature)
             screened = upper <= options.tolerance
@@ -129,14 +139,21 @@ def _bound_edges(volume: Trivariate, state: MeshState, key: np.ndarray, lo: np.n
             value[rest], t[rest] = edge_bounds(volume, a[~screened], b[~screened],
                                                state.c_world[lo[rest]], state.c_world[hi[rest]],
                                                options.merge_tol)
-        t = np.clip(t, options.split_margin, 1.0 - options.split_margin)
+        np.clip(t, options.split_margin, 1.0 - options.split_margin, out=t)
     else:
-        a, b = state.c_uvw[lo[todo]], state.c_uvw[hi[todo]]
-        p1, p2 = state.c_world[lo[todo]], state.c_world[hi[todo]]
-        value[todo] = midpoint_estimates(volume, a, b, p1, p2)
-    ok = todo[value[todo] <= options.tolerance]
-    cache.add(key[ok], value[ok], exact[ok])
-    return value, t, exact
+        every = np.arange(lo.size) if todo is None else todo
+        a, b = state.c_uvw[lo[every]], state.c_uvw[hi[every]]
+        p1, p2 = state.c_world[lo[every]], state.c_world[hi[every]]
+        value[every] = midpoint_estimates(volume, a, b, p1, p2)
+    return value, t, exact, todo
+
+
+def _cache_accepted(cache: EdgeCache, lo: np.ndarray, hi: np.ndarray, value: np.ndarray,
+                    exact: np.ndarray, todo: np.ndarray | None, tolerance: float) -> None:
+    """Remember the edges of `todo` (None: all) bounded within the tolerance (for the next
+    round)."""
+    ok = np.flatnonzero(value <= tolerance) if todo is None else todo[value[todo] <= tolerance]
+    cache.add(edge_keys(lo[ok], hi[ok]), value[ok], exact[ok])
 
 
 def _exact_top(volume: Trivariate, state: MeshState, lo: np.ndarray, hi: np.ndarray,
@@ -178,8 +195,8 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     rounds = edges_split = faces_split = by_closure = 0
     converged = True
     while True:
-        face_edge, lo, hi, key = edge_table(state.faces, state.canon)
-        value, t, exact = _bound_edges(volume, state, key, lo, hi, cache, options, curvature)
+        face_edge, lo, hi = edge_table(state.faces, state.canon, keys=False)
+        value, t, exact, todo = _bound_edges(volume, state, lo, hi, cache, options, curvature)
         mark = value > tol
         longest = longest_sides(state.c_world, lo, hi, face_edge)
         if options.faces:
@@ -191,6 +208,10 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         if rounds >= options.max_rounds or len(state.faces) > options.max_triangles:
             converged = False
             break
+        # cached only when another round follows (a mesh within tolerance at once: 1M
+        # triangles, ~40 MB less at the refinement's peak)
+        _cache_accepted(cache, lo, hi, value, exact, todo, tol)
+        del todo
         marked = int(mark.sum())
         mark = close_marks(face_edge, longest, mark)
         by_closure += int(mark.sum()) - marked
@@ -204,7 +225,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     known = None
     if options.method == "maxerror":  # the last round bounded every edge of the result
         known = (lo, hi, value, exact)
-    del face_edge, key, t, mark, cache  # the report and the mesh do not need them
+    del face_edge, t, mark, cache, todo  # the report and the mesh do not need them
     report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged,
                      known)
     del known, lo, hi, value, exact  # before the result's arrays are made (4M: ~300 MB)
@@ -223,7 +244,7 @@ def _report(volume: Trivariate, state: MeshState, options: RefineOptions, model:
     Upper bounds that could be the largest are made exact (_exact_top), so the maximum and the
     count over the tolerance are a full exact pass's."""
     if known is None:
-        _, lo, hi, _ = edge_table(state.faces, state.canon)
+        _, lo, hi = edge_table(state.faces, state.canon, keys=False)
         upper = edge_screen(volume, state.c_uvw[lo], state.c_uvw[hi])
         known = (lo, hi, upper, np.zeros(upper.size, dtype=bool))
     lo, hi, value, exact = known

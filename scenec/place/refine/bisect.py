@@ -32,7 +32,8 @@ from ...geometry.ops import _sort_by_other, weld
 from ...jit import njit
 from ...spline.trivariate import Trivariate
 
-__all__ = ["EdgeCache", "MeshState", "close_marks", "cut_faces", "edge_table", "face_corners",
+__all__ = ["EdgeCache", "MeshState", "close_marks", "cut_faces", "edge_keys", "edge_table",
+           "face_corners",
            "guard_splits", "longest_sides", "quality", "split_marked", "start_state"]
 
 #: Edge key = low id * _KEY + high id (ids stay below 2**31).
@@ -73,8 +74,14 @@ class MeshState:
         return self.model.with_geometry(vertices, self.faces, self.normals, self.root), uvw
 
 
-def edge_table(faces: np.ndarray, canon: np.ndarray):
-    """(face_edge (m, 3) into the unique canonical edges, lo (E,), hi (E,), key (E,) sorted).
+def edge_keys(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The edges' int64 keys lo * _KEY + hi (ascending in edge_table's order)."""
+    return lo * _KEY + hi
+
+
+def edge_table(faces: np.ndarray, canon: np.ndarray, keys: bool = True):
+    """(face_edge (m, 3) into the unique canonical edges, lo (E,), hi (E,), key (E,) sorted);
+    keys False leaves the keys out (edge_keys makes them where a cache needs them).
 
     np.unique of the keys lo * _KEY + hi with its inverse, by one compiled counting sort on
     lo and a short sort of each lo's few edges by hi (an argsort of 3m keys was a quarter of a
@@ -83,9 +90,9 @@ def edge_table(faces: np.ndarray, canon: np.ndarray):
     canon = np.ascontiguousarray(canon, dtype=np.int64)
     if not len(faces):
         empty = np.zeros(0, dtype=np.int64)
-        return np.zeros((0, 3), dtype=np.int64), empty, empty, empty
+        return (np.zeros((0, 3), dtype=np.int64), empty, empty) + ((empty,) if keys else ())
     inverse, lo, hi = _edge_table(faces, canon, int(canon.max()) + 1)
-    return inverse, lo, hi, lo * _KEY + hi
+    return (inverse, lo, hi) + ((edge_keys(lo, hi),) if keys else ())
 
 
 @njit(cache=True)
@@ -102,8 +109,8 @@ def _edge_table(faces, canon, n):
     for v in range(n):
         start[v + 1] += start[v]
     fill = start[:-1].copy()
-    edges = np.empty(3 * m, np.int64)
-    high = np.empty(3 * m, np.int64)
+    edges = np.empty(3 * m, np.int32)  # ids < 2**31 (_KEY), 3 m too: half the bytes
+    high = np.empty(3 * m, np.int32)
     for f in range(m):
         for k in range(3):
             a, b = canon[faces[f, k]], canon[faces[f, (k + 1) % 3]]
@@ -112,8 +119,8 @@ def _edge_table(faces, canon, n):
             high[fill[v]] = max(a, b)
             fill[v] += 1
     inverse = np.empty((m, 3), np.int64)
-    lo = np.empty(3 * m, np.int64)
-    hi = np.empty(3 * m, np.int64)
+    lo = np.empty(3 * m, np.int32)
+    hi = np.empty(3 * m, np.int32)
     u = -1
     for v in range(n):
         s, e = start[v], start[v + 1]
@@ -123,7 +130,7 @@ def _edge_table(faces, canon, n):
                 u += 1
                 lo[u], hi[u] = v, high[i]
             inverse[edges[i] // 3, edges[i] % 3] = u
-    return inverse, lo[: u + 1].copy(), hi[: u + 1].copy()
+    return inverse, lo[: u + 1].astype(np.int64), hi[: u + 1].astype(np.int64)
 
 
 def _edge_table_numpy(faces: np.ndarray, canon: np.ndarray):
@@ -146,21 +153,28 @@ def longest_sides(c_world: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                           np.ascontiguousarray(face_edge, dtype=np.int64))
 
 
+@njit(cache=True, inline="always")
+def _edge_length(c_world, a, b):
+    d0 = c_world[b, 0] - c_world[a, 0]
+    d1 = c_world[b, 1] - c_world[a, 1]
+    d2 = c_world[b, 2] - c_world[a, 2]
+    return np.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+
+
 @njit(cache=True)
 def _longest_sides(c_world, lo, hi, face_edge):
-    length = np.empty(lo.size)
-    for e in range(lo.size):
-        a, b = lo[e], hi[e]
-        d0 = c_world[b, 0] - c_world[a, 0]
-        d1 = c_world[b, 1] - c_world[a, 1]
-        d2 = c_world[b, 2] - c_world[a, 2]
-        length[e] = np.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+    """Each face's three edge lengths computed where they are compared (the same numbers as
+    an (E,) table of them, without it: 48 MB at 4M triangles)."""
     longest = np.empty(face_edge.shape[0], np.int64)
     for f in range(face_edge.shape[0]):
         best = 0
+        e = face_edge[f, 0]
+        top = _edge_length(c_world, lo[e], hi[e])
         for k in range(1, 3):
-            if length[face_edge[f, k]] > length[face_edge[f, best]]:
-                best = k
+            e = face_edge[f, k]
+            length = _edge_length(c_world, lo[e], hi[e])
+            if length > top:
+                best, top = k, length
         longest[f] = best
     return longest
 
@@ -284,9 +298,9 @@ def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: floa
     canon, rep = weld(uvw, weld_tol) if len(uvw) else (np.zeros(0, np.int64), np.zeros(0, np.int64))
     c_uvw = np.clip(uvw[rep], 0.0, 1.0)
     c_world = volume.evaluate(c_uvw)
-    return MeshState(model.faces.copy(), canon, model.normals.copy(), c_uvw,
-                     model.vertices[rep].copy(), c_world, np.arange(len(model.faces), dtype=np.int64),
-                     model)
+    # the model's faces and normals themselves: no round changes a state's arrays in place
+    return MeshState(model.faces, canon, model.normals, c_uvw, model.vertices[rep], c_world,
+                     np.arange(len(model.faces), dtype=np.int64), model)
 
 
 class EdgeCache:
@@ -298,10 +312,11 @@ class EdgeCache:
         self.value = np.zeros(0)
         self.exact = np.zeros(0, dtype=bool)
 
-    def lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(hit (n,) bool, value (n,), exact (n,) bool) of keys (n,) int64."""
-        if not self.key.size:
-            return np.zeros(key.size, dtype=bool), np.zeros(key.size), np.ones(key.size, bool)
+    def lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(hit (n,) bool, value (n,), exact (n,) bool) of keys (n,) int64; None when the cache
+        is empty (no key hits)."""
+        if not self.key.size:  # the first round: nothing cached (no (n,) arrays to make)
+            return None
         at = np.clip(np.searchsorted(self.key, key), 0, self.key.size - 1)
         return self.key[at] == key, self.value[at], self.exact[at]
 

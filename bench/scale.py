@@ -5,7 +5,9 @@ seconds of report.json.
 
 Same-run baselines: the seconds per million triangles against the 100k row (linearity), and the
 peak memory of a process that only imports the compiler (its fixed cost, subtracted before the
-bytes per triangle).
+bytes per triangle, B/tri); "B/tri>10k" is the slope above the 10k row's peak instead, (peak -
+peak at 10k) / (triangles - 10k): what each triangle adds once numba, its kernels and scipy are
+loaded (~130 MB that a process importing the compiler has not paid yet).
 
     .venv/bin/python bench/scale.py [max_triangles] [--against CHECKOUT]
 
@@ -105,7 +107,7 @@ def main(max_triangles: int = SIZES[-1], against: Path | None = None) -> None:
     _, idle_rss, _, _ = run([python, "-c", "import scenec.compile, scenec.lang.resolve, numpy"])
     print(f"fixed cost (a process that imports the compiler): {idle_rss / 2**20:.0f} MB")
     print(f"{'triangles':>10} {'wall s':>7} {'CPU s':>6} {'s/M tri':>8} {'vs 100k':>8} {'peak MB':>8} "
-          f"{'B/tri':>6}  {'goal':<24} stages (s)")
+          f"{'B/tri':>6} {'B/tri>10k':>9}  {'goal':<24} stages (s)")
     per_m_100k = {}
     with tempfile.TemporaryDirectory() as tmp:
         for size in [s for s in SIZES if s <= max_triangles]:
@@ -131,6 +133,10 @@ def _row(python, scene: Path, out: Path, size: int, idle_rss: int, root: Path,
     per_m = wall / (size / 1e6)
     if size == 100_000:
         per_m_100k[root] = per_m
+    if size == 10_000:
+        per_m_100k[(root, "peak")] = rss
+    low = per_m_100k.get((root, "peak"))
+    slope = f"{(rss - low) / (size - 10_000):.0f}" if low and size > 10_000 else "-"
     base = per_m_100k.get(root)
     ratio = f"{per_m / base:.2f}" if base and size > 100_000 else "-"
     per_tri = (rss - idle_rss) / size
@@ -140,7 +146,7 @@ def _row(python, scene: Path, out: Path, size: int, idle_rss: int, root: Path,
     stages = " ".join(f"{k} {v:.2f}" for k, v in seconds.items() if v >= 0.01)
     stages += f" other {rest:.2f}"
     return (f"{size:>10,} {wall:>7.2f} {cpu:>6.2f} {per_m:>8.2f} {ratio:>8} {rss / 2**20:>8.0f} "
-            f"{per_tri:>6.0f}  {goal:<24} {stages} (out {m:,}){label}")
+            f"{per_tri:>6.0f} {slope:>9}  {goal:<24} {stages} (out {m:,}){label}")
 
 
 def load_rows(size: int = 1_000_000, repeats: int = 2) -> None:

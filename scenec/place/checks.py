@@ -129,6 +129,18 @@ def _face_samples(vertices, uvw, faces, index, inner, grid_u, grid_normals):
     return points, u, w, out
 
 
+@njit(cache=True)
+def _any_marked(marked, lo, hi):
+    """Whether any cell of marked[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] is set (the first
+    one found ends the search)."""
+    for i in range(lo[0], hi[0]):
+        for j in range(lo[1], hi[1]):
+            for k in range(lo[2], hi[2]):
+                if marked[i, j, k]:
+                    return True
+    return False
+
+
 @njit(cache=True, parallel=True)
 def _probed(vertices, uvw, faces, inner, vertex_depth, bottom, marked, origin, cell, margin):
     """((m,) bool, (m,) float): the faces whose samples need probes, and every face's area
@@ -165,11 +177,7 @@ def _probed(vertices, uvw, faces, inner, vertex_depth, bottom, marked, origin, c
                 high = max(vertices[a, k], vertices[b, k], vertices[c, k]) + margin
                 lo[k] = max(int(np.floor((low - origin[k]) / cell)), 0)
                 hi[k] = min(int(np.floor((high - origin[k]) / cell)) + 1, marked.shape[k])
-            for i in range(lo[0], hi[0]):
-                for j in range(lo[1], hi[1]):
-                    for k in range(lo[2], hi[2]):
-                        if marked[i, j, k]:
-                            need = True
+            need = _any_marked(marked, lo, hi)
         probe[f] = need
     return probe, area
 
@@ -256,7 +264,7 @@ def _probed_faces(vertices: np.ndarray, uvw: np.ndarray, faces: np.ndarray,
         cell *= 1.25
         shape = np.maximum(1, np.ceil(extent / cell)).astype(np.int64)
     marked = None
-    if _CULL and len(faces):
+    if _CULL and len(faces) and np.isfinite(extent).all():
         marked = raycaster.surface_cells(low, cell, tuple(shape), margin, int(16 * target))
     if marked is None:
         marked = np.zeros((0, 0, 0), dtype=bool)

@@ -237,12 +237,21 @@ def _number_groups(roots):
     return index, first
 
 
+def column_bounds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(min (k,), max (k,)) of the columns of (n, k) a, n > 0: a.min(axis=0) and a.max(axis=0)
+    by one 1D reduction per column (numpy's reduction down the rows of an (n, 3) array, one
+    3-long inner loop per row, took 0.5 s for np.ptp at 2M rows); min and max are exact, so the
+    same numbers, bar the sign of a zero that ties with a zero of the other sign."""
+    columns = range(a.shape[1])
+    return (np.array([a[:, k].min() for k in columns]), np.array([a[:, k].max() for k in columns]))
+
+
 def _cell_order(keys: np.ndarray) -> np.ndarray:
     """np.lexsort of (n, 3) int64 cell keys by (x, y, z), the same permutation: one stable
     argsort of the keys packed into one int64 when their ranges allow (lexsort took 1-5 s at
     2M points), lexsort itself otherwise."""
-    low = keys.min(axis=0)
-    span = [int(x) + 1 for x in keys.max(axis=0) - low]
+    low, high = column_bounds(keys)
+    span = [int(x) + 1 for x in high - low]
     if span[0] * span[1] * span[2] >= 2**62:
         return np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))
     packed = ((keys[:, 0] - low[0]) * span[1] + (keys[:, 1] - low[1])) * span[2] + (keys[:, 2] - low[2])
@@ -257,7 +266,8 @@ def close_groups(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarr
     n = len(vertices)
     if n == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    extent = float(np.ptp(vertices, axis=0).max()) + float(np.abs(vertices).max())
+    low, high = column_bounds(vertices)  # a zero's sign cannot change the cell below
+    extent = float((high - low).max()) + float(np.abs(np.concatenate([low, high])).max())
     cell = max(1024.0 * tol, extent * 2.0**-40, 1e-300)
     keys = np.floor(vertices / cell).astype(np.int64)
     order = _cell_order(keys)
@@ -520,7 +530,8 @@ def crease_normals(mesh: Mesh, angle: float, weld_tol: float = 1e-9) -> Mesh:
     if m == 0:
         return mesh
     vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
-    diagonal = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    low, high = column_bounds(vertices)
+    diagonal = float(np.linalg.norm(high - low))  # np.ptp(axis=0)'s numbers
     welded, _ = weld(vertices, weld_tol * max(diagonal, 1e-300))
     area2, unit = _face_units(vertices, faces)
     ends = np.empty(faces.shape, np.int32)  # welded ids < 2**31: half the bytes, in blocks

@@ -17,7 +17,7 @@ from numba import njit, prange
 
 from ..camera import Camera
 from ..geometry.mesh import Mesh
-from ..geometry.ops import normalize
+from ..geometry.ops import column_bounds, normalize
 from ..raycast import Raycaster
 
 PENETRATION = 0.01  # of the height: deepest skin point inside the terrain
@@ -254,7 +254,8 @@ def _probed_faces(vertices: np.ndarray, uvw: np.ndarray, faces: np.ndarray,
     and a few offsets down, would meet no back face and nothing within reach: depth -inf,
     which no figure reads. Every face is probed when the grid cannot be built cheaply."""
     margin = _CLEAR_OFFSETS * 1e-7 * max(1.0, raycaster.size)
-    low, high = vertices.min(axis=0) - margin, vertices.max(axis=0) + margin
+    low, high = column_bounds(vertices) if len(vertices) else (np.zeros(3), np.zeros(3))
+    low, high = low - margin, high + margin
     extent = high - low
     target = float(np.clip(2 * len(faces), 1 << 16, 1 << 23))
     cell = max(float(np.prod(np.maximum(extent, 1e-300))) ** (1.0 / 3.0) / target ** (1.0 / 3.0),

@@ -172,3 +172,20 @@ def test_components_of_a_path_and_isolated_points():
     label = ops.components(9, pairs)
     assert label[1] == label[2] == label[3] == label[4]
     assert label[6] == label[7] and len({label[0], label[1], label[5], label[6], label[8]}) == 5
+
+
+def test_column_bounds_are_numpys_reductions_down_the_rows():
+    """ops.column_bounds (one reduction per column) against a.min(axis=0) / a.max(axis=0):
+    the same numbers for floats of every sign and scale and for int64 keys, NaN kept."""
+    from scenec.geometry.ops import column_bounds
+
+    rng = np.random.default_rng(5)
+    floats = rng.normal(size=(100_003, 3)) * 10.0 ** rng.integers(-8, 8, size=(100_003, 1))
+    ints = rng.integers(-(2**40), 2**40, size=(70_001, 3))
+    for a in (floats, ints, floats[:1]):
+        low, high = column_bounds(a)
+        np.testing.assert_array_equal(low, a.min(axis=0))
+        np.testing.assert_array_equal(high, a.max(axis=0))
+    floats[77, 1] = np.nan
+    low, high = column_bounds(floats)
+    assert np.isnan(low[1]) and np.isnan(high[1]) and np.isfinite(low[[0, 2]]).all()

@@ -10,7 +10,7 @@ from scipy.interpolate import NdBSpline
 
 import scenec.place.refine as refine_pkg
 from scenec.place.refine import RefineOptions, refine_mesh
-from scenec.place.refine.bounds import edge_screen, second_derivative_bounds
+from scenec.place.refine.bounds import edge_screen, edge_screen_at, second_derivative_bounds
 from scenec.spline.compose import chord_deviation, compose_line
 from scenec.spline.knots import breakpoints
 from scenec.spline.trivariate import Trivariate
@@ -71,6 +71,26 @@ def test_the_screen_is_never_below_the_exact_bound_and_passes_short_edges(degree
     assert (~crosses).mean() > 0.4
 
 
+@pytest.mark.parametrize("degrees", [(3, 3, 1), (2, 3, 2)])
+def test_the_screen_at_indices_is_the_screen_of_the_gathered_ends(degrees):
+    """edge_screen_at (the ends read in the kernel, as the refinement calls it) against
+    edge_screen of the gathered (n, 3) ends, bit for bit, over a subset of the edges in any
+    order, repeats included."""
+    volume = random_volume(degrees, sum(degrees))
+    rng = np.random.default_rng(4)
+    c_uvw = np.clip(0.5 + np.cumsum(rng.normal(scale=0.01, size=(2000, 3)), axis=0), 0, 1)
+    c_uvw[:7] = c_uvw[7:14]  # repeated points: zero-length edges
+    lo = rng.integers(0, 1990, size=9000)
+    hi = lo + rng.integers(0, 10, size=9000)  # near along the walk: most in one cell
+    edges = rng.integers(0, 9000, size=5000)
+    curvature = second_derivative_bounds(volume)
+    ours = edge_screen_at(volume, c_uvw, lo, hi, edges, curvature)
+    theirs = edge_screen(volume, c_uvw[lo[edges]], c_uvw[hi[edges]], curvature)
+    np.testing.assert_array_equal(ours.view(np.int64), theirs.view(np.int64))
+    assert np.isfinite(ours).mean() > 0.1 and np.isinf(ours).any()
+    assert edge_screen_at(volume, c_uvw, lo, hi, edges[:0]).shape == (0,)
+
+
 @pytest.mark.parametrize("volume_fn", [bending_volume, folded_volume])
 @pytest.mark.parametrize("model_name", ["car", "snake", "box"])
 def test_refinement_with_the_screen_equals_refinement_without(volume_fn, model_name, monkeypatch):
@@ -78,23 +98,23 @@ def test_refinement_with_the_screen_equals_refinement_without(volume_fn, model_n
     model, uvw = placed(model_name)
     options = RefineOptions(tolerance=0.01)
     screened = []
-    real = refine_pkg.edge_screen
+    real = refine_pkg.edge_screen_at  # what the rounds call (the ends read by index)
 
     def counting(*args, **kwargs):
         upper = real(*args, **kwargs)
         screened.append(int(np.count_nonzero(upper <= options.tolerance)))
         return upper
 
-    monkeypatch.setattr(refine_pkg, "edge_screen", counting)
+    monkeypatch.setattr(refine_pkg, "edge_screen_at", counting)
     mesh, out_uvw, report = refine_mesh(volume, model, uvw, options)
     assert sum(screened) > 0  # the screen passed edges the exact bound then never saw
     calls = []
 
-    def no_screen(volume, a, b, curvature=None):
-        calls.append(len(a))
-        return np.full(len(a), np.inf)
+    def no_screen(volume, c_uvw, lo, hi, edges, curvature=None):
+        calls.append(len(edges))
+        return np.full(len(edges), np.inf)
 
-    monkeypatch.setattr(refine_pkg, "edge_screen", no_screen)
+    monkeypatch.setattr(refine_pkg, "edge_screen_at", no_screen)
     mesh2, out_uvw2, report2 = refine_mesh(volume, model, uvw, options)
     assert calls  # the exact path really ran
     np.testing.assert_array_equal(mesh.faces, mesh2.faces)

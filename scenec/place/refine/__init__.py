@@ -55,6 +55,7 @@ from .bounds import (
     centroid_estimates,
     edge_bounds,
     edge_screen,
+    edge_screen_at,
     face_bounds,
     midpoint_estimates,
     second_derivative_bounds,
@@ -130,13 +131,12 @@ def _bound_edges(volume: Trivariate, state: MeshState, lo: np.ndarray, hi: np.nd
         for start in range(0, count, _EDGE_BLOCK):  # blocks: the (k, 3) gathers stay small
             stop = min(count, start + _EDGE_BLOCK)
             block = np.arange(start, stop) if todo is None else todo[start:stop]
-            a, b = state.c_uvw[lo[block]], state.c_uvw[hi[block]]
-            upper = edge_screen(volume, a, b, curvature)
+            upper = edge_screen_at(volume, state.c_uvw, lo, hi, block, curvature)
             screened = upper <= options.tolerance
             value[block[screened]] = upper[screened]
             exact[block[screened]] = False
-            rest = block[~screened]
-            value[rest], t[rest] = edge_bounds(volume, a[~screened], b[~screened],
+            rest = block[~screened]  # those crossing a knot, mostly: ~2.5% of a fine mesh's
+            value[rest], t[rest] = edge_bounds(volume, state.c_uvw[lo[rest]], state.c_uvw[hi[rest]],
                                                state.c_world[lo[rest]], state.c_world[hi[rest]],
                                                options.merge_tol)
         np.clip(t, options.split_margin, 1.0 - options.split_margin, out=t)

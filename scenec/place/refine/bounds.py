@@ -34,8 +34,8 @@ from ...geometry.ops import normalize
 from ...spline.knots import breakpoints
 from ...spline.trivariate import Trivariate
 
-__all__ = ["centroid_estimates", "edge_bounds", "edge_screen", "face_bounds", "midpoint_estimates",
-           "second_derivative_bounds"]
+__all__ = ["centroid_estimates", "edge_bounds", "edge_screen", "edge_screen_at", "face_bounds",
+           "midpoint_estimates", "second_derivative_bounds"]
 
 #: Edges or faces per parallel work item.
 _BLOCK = 512
@@ -305,6 +305,43 @@ def _screen_kernel(bp, nbp, curv, a, b, factor, pad, upper):
                       min(n, (blk + 1) * size))
 
 
+@njit(cache=True)
+def _screen_at_block(bp, nbp, curv, c_uvw, lo, hi, edges, factor, pad, upper, start, stop):
+    """_screen_block of edge edges[q] running from c_uvw[lo[e]] to c_uvw[hi[e]], read where
+    it is used: the same operations on the same numbers, without gathering a and b."""
+    cell = np.empty(3, dtype=np.int64)
+    for q in range(start, stop):
+        e = edges[q]
+        ia, ib = lo[e], hi[e]
+        single = True
+        for ax in range(3):
+            lo_ax = min(c_uvw[ia, ax], c_uvw[ib, ax])
+            hi_ax = max(c_uvw[ia, ax], c_uvw[ib, ax])
+            c = _cell(bp[ax], nbp[ax], lo_ax)
+            if hi_ax > bp[ax, c + 1] or lo_ax < bp[ax, c]:
+                single = False
+            cell[ax] = c
+        if not single:
+            upper[q] = np.inf
+            continue
+        s = 0.0
+        for i in range(3):
+            di = abs(c_uvw[ib, i] - c_uvw[ia, i])
+            for j in range(3):
+                s += di * abs(c_uvw[ib, j] - c_uvw[ia, j]) * curv[cell[0], cell[1], cell[2], i, j]
+        upper[q] = factor * s + pad
+
+
+@njit(parallel=True, cache=True)
+def _screen_at_kernel(bp, nbp, curv, c_uvw, lo, hi, edges, factor, pad, upper):
+    n = edges.shape[0]
+    size = 8 * _BLOCK
+    n_blocks = (n + size - 1) // size
+    for blk in prange(n_blocks):
+        _screen_at_block(bp, nbp, curv, c_uvw, lo, hi, edges, factor, pad, upper, blk * size,
+                         min(n, (blk + 1) * size))
+
+
 # ---- bounds on arrays ------------------------------------------------------------------------
 
 
@@ -425,6 +462,30 @@ def edge_screen(volume: Trivariate, a, b, curvature: np.ndarray | None = None) -
     if a.shape[0]:
         _screen_kernel(bp, nbp, np.ascontiguousarray(curv), a, b, D / (8.0 * (D - 1)), pad,
                        upper)
+    return upper
+
+
+def edge_screen_at(volume: Trivariate, c_uvw: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                   edges: np.ndarray, curvature: np.ndarray | None = None) -> np.ndarray:
+    """edge_screen(volume, c_uvw[lo[edges]], c_uvw[hi[edges]], curvature), bit for bit, with
+    the ends read in the kernel rather than gathered into (n, 3) arrays first (the
+    refinement's screen of a 4M-triangle mesh gathered 6M edges' ends twice). c_uvw (k, 3)
+    float, already in [0, 1] (edge_screen clips its ends; the refinement's are clipped when
+    they are made); lo, hi (E,) int; edges (n,) int indices into lo and hi."""
+    c_uvw = np.ascontiguousarray(c_uvw, dtype=np.float64)
+    if c_uvw.ndim != 2 or c_uvw.shape[1] != 3:
+        raise ValueError(f"c_uvw must be (k, 3), got {c_uvw.shape}")
+    lattice, bp, nbp, _, _, deg = _tables(volume)
+    curv = second_derivative_bounds(volume) if curvature is None else curvature
+    D = int(deg.sum())
+    pad = 1e-10 * (1.0 + float(np.abs(lattice).max()))
+    edges = np.ascontiguousarray(edges, dtype=np.int64)
+    upper = np.empty(edges.shape[0])
+    if edges.shape[0]:
+        _screen_at_kernel(bp, nbp, np.ascontiguousarray(curv), c_uvw,
+                          np.ascontiguousarray(lo, dtype=np.int64),
+                          np.ascontiguousarray(hi, dtype=np.int64), edges, D / (8.0 * (D - 1)),
+                          pad, upper)
     return upper
 
 

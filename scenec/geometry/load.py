@@ -41,7 +41,8 @@ def load_mesh(path: Path, smooth: float = 30.0) -> Mesh:
     if not any((np.linalg.norm(ops.face_cross(vertices, faces[i : i + 65536]), axis=1) > 0).any()
                for i in range(0, len(faces), 65536)):  # stops at the first block with an area
         raise ValueError(f"all {len(faces)} triangles are degenerate (zero area)")
-    mesh = Mesh(vertices, faces, np.zeros_like(vertices), parts, materials)
+    # np.zeros: calloc's untouched pages (the normals are replaced below; zeros_like wrote them)
+    mesh = Mesh(vertices, faces, np.zeros(vertices.shape), parts, materials)
     return ops.flat_mesh(mesh) if smooth <= 0 else ops.crease_normals(mesh, smooth)
 
 

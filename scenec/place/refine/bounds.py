@@ -272,27 +272,30 @@ def _face_kernel(lattice, bp, nbp, coef, first, deg, corner, p0, normal, slope, 
                     blk * _BLOCK, min(n, (blk + 1) * _BLOCK))
 
 
+@njit(cache=True, inline="always")
+def _screen_edge(bp, nbp, curv, pa, ia, pb, ib, factor, pad, cell):
+    """The screen of the edge from pa[ia] to pb[ib] (rows of (k, 3) parameter arrays): inf
+    unless one knot cell holds it; cell: (3,) int64 scratch."""
+    for ax in range(3):
+        lo, hi = min(pa[ia, ax], pb[ib, ax]), max(pa[ia, ax], pb[ib, ax])
+        c = _cell(bp[ax], nbp[ax], lo)
+        # one piece of _edge_block's only if no breakpoint lies strictly inside (lo, hi)
+        if hi > bp[ax, c + 1] or lo < bp[ax, c]:
+            return np.inf
+        cell[ax] = c
+    s = 0.0
+    for i in range(3):
+        di = abs(pb[ib, i] - pa[ia, i])
+        for j in range(3):
+            s += di * abs(pb[ib, j] - pa[ia, j]) * curv[cell[0], cell[1], cell[2], i, j]
+    return factor * s + pad
+
+
 @njit(cache=True)
 def _screen_block(bp, nbp, curv, a, b, factor, pad, upper, start, stop):
     cell = np.empty(3, dtype=np.int64)
     for e in range(start, stop):
-        single = True
-        for ax in range(3):
-            lo, hi = min(a[e, ax], b[e, ax]), max(a[e, ax], b[e, ax])
-            c = _cell(bp[ax], nbp[ax], lo)
-            # one piece of _edge_block's only if no breakpoint lies strictly inside (lo, hi)
-            if hi > bp[ax, c + 1] or lo < bp[ax, c]:
-                single = False
-            cell[ax] = c
-        if not single:
-            upper[e] = np.inf
-            continue
-        s = 0.0
-        for i in range(3):
-            di = abs(b[e, i] - a[e, i])
-            for j in range(3):
-                s += di * abs(b[e, j] - a[e, j]) * curv[cell[0], cell[1], cell[2], i, j]
-        upper[e] = factor * s + pad
+        upper[e] = _screen_edge(bp, nbp, curv, a, e, b, e, factor, pad, cell)
 
 
 @njit(parallel=True, cache=True)
@@ -312,24 +315,7 @@ def _screen_at_block(bp, nbp, curv, c_uvw, lo, hi, edges, factor, pad, upper, st
     cell = np.empty(3, dtype=np.int64)
     for q in range(start, stop):
         e = edges[q]
-        ia, ib = lo[e], hi[e]
-        single = True
-        for ax in range(3):
-            lo_ax = min(c_uvw[ia, ax], c_uvw[ib, ax])
-            hi_ax = max(c_uvw[ia, ax], c_uvw[ib, ax])
-            c = _cell(bp[ax], nbp[ax], lo_ax)
-            if hi_ax > bp[ax, c + 1] or lo_ax < bp[ax, c]:
-                single = False
-            cell[ax] = c
-        if not single:
-            upper[q] = np.inf
-            continue
-        s = 0.0
-        for i in range(3):
-            di = abs(c_uvw[ib, i] - c_uvw[ia, i])
-            for j in range(3):
-                s += di * abs(c_uvw[ib, j] - c_uvw[ia, j]) * curv[cell[0], cell[1], cell[2], i, j]
-        upper[q] = factor * s + pad
+        upper[q] = _screen_edge(bp, nbp, curv, c_uvw, lo[e], c_uvw, hi[e], factor, pad, cell)
 
 
 @njit(parallel=True, cache=True)

@@ -13,9 +13,9 @@ from scenec.geometry import ops
 from scenec.geometry.mesh import Mesh
 
 
-def reference(vertices, tol):
-    pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
-    n = len(vertices)
+def _groups(pairs, n):
+    """(group of each of n points, first point of each group) from scipy's connected components
+    of the pairs, groups numbered by their first point."""
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, label = connected_components(graph, directed=False)
     _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
@@ -23,6 +23,11 @@ def reference(vertices, tol):
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
     return rank[inverse], first[order]
+
+
+def reference(vertices, tol):
+    pairs = cKDTree(vertices).query_pairs(tol, output_type="ndarray")
+    return _groups(pairs, len(vertices))
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -120,14 +125,7 @@ def _kdtree_weld_with_normals(vertices, tol, normals, min_cos):
     a, b = normals[pairs[:, 0]], normals[pairs[:, 1]]
     free = ~(a.any(axis=1) & b.any(axis=1))
     pairs = pairs[free | (np.einsum("ij,ij->i", a, b) >= min_cos)]
-    n = len(vertices)
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
-    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
-    order = np.argsort(first)
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return rank[inverse], first[order]
+    return _groups(pairs, len(vertices))
 
 
 @pytest.mark.parametrize("seed", range(4))

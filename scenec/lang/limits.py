@@ -87,3 +87,8 @@ def parse_memory(text: str) -> int:
 
 def gigabytes(n: float) -> str:
     return f"{n / (1 << 30):.2f} GB" if n >= 1 << 30 else f"{n / (1 << 20):.0f} MB"
+
+
+def memory_flag(n: float) -> str:
+    """The `--memory` value that admits an estimate of n bytes: whole gigabytes, rounded up."""
+    return f"--memory {max(1, -(-int(n) // (1 << 30)))}G"

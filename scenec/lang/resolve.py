@@ -392,7 +392,8 @@ class _Resolver:
             self.out.error(loc, f"`{shape_kind}` needs about {limits.gigabytes(need)} "
                            f"({triangles:,} triangles); the memory budget is "
                            f"{limits.gigabytes(self.memory)}",
-                           "lower its counts, or raise the budget with `--memory 8G`")
+                           f"lower its counts, or raise the budget with "
+                           f"`{limits.memory_flag(limits.BASE_BYTES + need)}`")
             return False
         self.estimates.append((need, loc, f"`{shape_kind}`"))
         return True
@@ -623,7 +624,7 @@ class _Resolver:
                            f"budget is {limits.gigabytes(self.memory)} ({what} alone needs "
                            f"{limits.gigabytes(need)})",
                            "lower the counts of its largest parts, or raise the budget with "
-                           "`--memory 8G`")
+                           f"`{limits.memory_flag(total)}`")
 
     def _estimate_placement(self, placement: ir.Placement) -> None:
         s = placement.settings

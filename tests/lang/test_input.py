@@ -92,6 +92,10 @@ def test_memory_budget_refuses_with_the_estimate(tmp_path, capsys):
     assert f"needs about {limits.gigabytes(need)}" in err and "budget is 512 MB" in err
     assert re.match(r"\S+s\.place:3:13: error: ", err)
     assert _check(tmp_path, capsys, scene.replace(b"2000", b"100"), "--memory", "512M")[0] == 0
+    # the hint names a budget that admits the scene (it said `--memory 8G` whatever was needed)
+    flag = re.search(r"`--memory (\d+G)`", err).group(1)
+    assert limits.parse_memory(flag) >= need and limits.parse_memory(flag) - need < 1 << 30
+    assert _check(tmp_path, capsys, scene, "--memory", flag)[0] == 0
 
 
 @pytest.mark.parametrize(("text", "bytes_"), [("4G", 4 << 30), ("512M", 512 << 20), ("1.5g", 3 << 29),

@@ -147,6 +147,30 @@ def _count_lines(text):
 
 
 @njit(cache=True, inline="always")
+def _digits(text, i, mant, digits, exp10, seen, lost, fraction):
+    """_number's run of digits from text[i]: (end, mantissa, its digits, exponent, any digit
+    seen, a nonzero digit lost). The first 18 significant digits go into the mantissa (below
+    10^18, it fits int64); each kept digit after the point lowers the exponent by one, and each
+    digit past the 18th before it raises it by one."""
+    n = text.size
+    while i < n and 48 <= text[i] <= 57:
+        seen = True
+        d = text[i] - 48
+        if digits < 18:
+            if mant or d:
+                mant = mant * 10 + d
+                digits += 1
+            if fraction:
+                exp10 -= 1
+        else:
+            if not fraction:
+                exp10 += 1
+            lost = lost or d != 0
+        i += 1
+    return i, mant, digits, exp10, seen, lost
+
+
+@njit(cache=True, inline="always")
 def _number(text, i, p10):
     """(value, end, state) of the decimal at text[i:], `[+-]digits[.digits][(e|E)[+-]digits]`
     (digits on one side of the point at least) ending at a space, newline or the text's end.
@@ -158,31 +182,10 @@ def _number(text, i, p10):
     if i < n and (text[i] == 43 or text[i] == 45):
         neg = text[i] == 45
         i += 1
-    mant, digits, exp10, seen, lost = 0, 0, 0, False, False
-    while i < n and 48 <= text[i] <= 57:
-        seen = True
-        d = text[i] - 48
-        if digits < 18:  # mant < 10^18 fits int64
-            if mant or d:
-                mant = mant * 10 + d
-                digits += 1
-        else:
-            exp10 += 1
-            lost = lost or d != 0
-        i += 1
+    i, mant, digits, exp10, seen, lost = _digits(text, i, 0, 0, 0, False, False, False)
     if i < n and text[i] == 46:  # '.'
-        i += 1
-        while i < n and 48 <= text[i] <= 57:
-            seen = True
-            d = text[i] - 48
-            if digits < 18:  # mant < 10^18 fits int64
-                if mant or d:
-                    mant = mant * 10 + d
-                    digits += 1
-                exp10 -= 1
-            else:
-                lost = lost or d != 0
-            i += 1
+        i, mant, digits, exp10, seen, lost = _digits(text, i + 1, mant, digits, exp10, seen, lost,
+                                                     True)
     if not seen:
         return 0.0, i, 2
     if i < n and (text[i] == 101 or text[i] == 69):  # e, E

@@ -54,7 +54,6 @@ from .bisect import (
 from .bounds import (
     centroid_estimates,
     edge_bounds,
-    edge_screen,
     edge_screen_at,
     face_bounds,
     midpoint_estimates,
@@ -245,7 +244,7 @@ def _report(volume: Trivariate, state: MeshState, options: RefineOptions, model:
     count over the tolerance are a full exact pass's."""
     if known is None:
         _, lo, hi = edge_table(state.faces, state.canon, keys=False)
-        upper = edge_screen(volume, state.c_uvw[lo], state.c_uvw[hi])
+        upper = edge_screen_at(volume, state.c_uvw, lo, hi, np.arange(lo.size))
         known = (lo, hi, upper, np.zeros(upper.size, dtype=bool))
     lo, hi, value, exact = known
     bound = _exact_top(volume, state, lo, hi, value, exact, options)

@@ -19,8 +19,10 @@ a convex quadratic programme over the control points the dipping samples touch, 
 interior-point method of the springs stage (springs_solve.interior_minimum: banded Cholesky,
 a few dozen iterations). A least-squares fit of the dips (the scheme before) lifted whole treads
 with a stair nose: the samples that do not dip could only be weighted, not held, and every
-round lifted the nose's neighbours further. Rounds repeat (the probes are re-shot: the terrain
-is not linear) while samples still dip, keeping the best net if a round makes things worse.
+round lifted the nose's neighbours further. The rows the springs laid straight across the
+strip (`straight`) lift and tilt as lines, so a stiff tube keeps its round cross-section.
+Rounds repeat (the probes are re-shot: the terrain is not linear) while samples still dip,
+keeping the best net if a round makes things worse.
 """
 
 from __future__ import annotations
@@ -62,25 +64,61 @@ def _sampling(knots_u: bytes, knots_v: bytes, pu: int, pv: int, count_u: int, co
     return B, (B.T @ B).tocsr()
 
 
-def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float,
-           tolerance: float) -> np.ndarray:
-    """(n,) lifts of the control points: the smallest move of S (|B x|^2 over all its samples)
-    that raises the dipping samples `rows` by at least `target` (m,), with 0 <= x <= cap.
+def _row_lifts(nu: int, nv: int, straight: np.ndarray) -> csr_matrix:
+    """T (nu nv, n): the control points' lifts x = T y from the unknowns y. A row across the
+    strip that is straight (`straight` (nu,) bool) has two, its lift a_i and tilt b_i, x_ij =
+    a_i + b_i t_j with t_j from -1 to 1 across: moved along its outward direction (one per row)
+    it stays straight and keeps its width (lifting one edge of a stiff tube over a stair nose
+    alone bent its cross-section by up to 47%). Every other control point has its own lift."""
+    t = np.linspace(-1.0, 1.0, nv)
+    rows, cols, vals, n = [], [], [], 0
+    for i in range(nu):  # a loop over the rows of the net (a few dozen), not over points
+        point = i * nv + np.arange(nv)
+        if straight[i]:
+            rows += [point, point]
+            cols += [np.full(nv, n), np.full(nv, n + 1)]
+            vals += [np.ones(nv), t]
+            n += 2
+        else:
+            rows.append(point)
+            cols.append(n + np.arange(nv))
+            vals.append(np.ones(nv))
+            n += nv
+    return csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(nu * nv, n))
 
-    gram: B^T B (CSR), computed once; only the control points the dipping samples touch move."""
-    Br = B[rows]
+
+def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float,
+           tolerance: float, T: csr_matrix, tilting: np.ndarray, room: np.ndarray) -> np.ndarray:
+    """(n,) lifts of the control points: the smallest move of S (|B x|^2 over all its samples)
+    that raises the dipping samples `rows` by at least `target` (m,), with x = T y
+    (_row_lifts: straight rows lift and tilt as a whole) and the unknowns y within +-cap.
+    A control point's lift is >= 0, except on a row that may tilt (`tilting` (n,) bool): there
+    the samples it acts on may go down by the tolerance or half their room (room (s,): the
+    terrain's distance below each sample along its line, 0 inside, inf past the tolerance), so
+    a row touching with one edge tilts about its axis rather than from its other edge (which
+    lifted a stiff tube's straight belly line over a stair nose by 2.2% of h).
+
+    gram: B^T B (CSR), computed once; only the unknowns the dipping samples touch move."""
+    Br = B[rows] @ T
     cols = np.unique(Br.indices)
     n = len(cols)
-    H = gram[cols][:, cols]
+    Tc = T[:, cols]
+    points = np.unique(Tc.tocsr().nonzero()[0])
+    Tc = Tc[points].tocsr()
+    H = (Tc.T @ gram[points][:, points] @ Tc).tocsr()
     H = (H + _DAMPING * float(H.diagonal().max()) * identity(n, format="csr")).tocsr()
-    constraints = vstack([Br[:, cols], identity(n, format="csr")], format="csr")
-    bound = np.concatenate([target, np.zeros(n)])
+    kept = ~tilting[points]
+    # the samples a tilting control point acts on, besides the dipping ones
+    near = np.setdiff1d(np.unique(B[:, points[~kept]].tocoo().row), rows)
+    constraints = vstack([Br[:, cols], (B[near] @ T)[:, cols], Tc[np.flatnonzero(kept)]], format="csr")
+    bound = np.concatenate([target, -np.minimum(tolerance, 0.5 * room[near]), np.zeros(int(kept.sum()))])
     # the solver's unit of force: a typical control point's stiffness times the largest lift
     force = float(H.diagonal().mean()) * cap * n
-    x, _, _ = interior_minimum(H, np.zeros(n), constraints, bound, np.ones(n, dtype=bool),
+    y, _, _ = interior_minimum(H, np.zeros(n), constraints, bound, np.ones(n, dtype=bool),
                                np.zeros(n), cap, tolerance, force, max_iter=200)
     lift = np.zeros(B.shape[1])
-    lift[cols] = x
+    lift[points] = Tc @ y
     return lift
 
 
@@ -98,14 +136,18 @@ def _deepest_per_block(rows: np.ndarray, depth: np.ndarray, count_u: int, count_
 
 def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, outward: np.ndarray,
                         raycaster: Raycaster, tolerance: float, density: int = 4,
-                        max_rounds: int = 30, tick: Callable[[int], None] | None = None
-                        ) -> tuple[np.ndarray, int, float]:
+                        max_rounds: int = 30, tick: Callable[[int], None] | None = None,
+                        straight: np.ndarray | None = None) -> tuple[np.ndarray, int, float]:
     """Raise control points along `outward` until S clears the terrain within `tolerance`.
 
     ctrl, outward: (nu, nv, 3), outward unit vectors out of the terrain at each control point.
-    Returns the new net, the number of control points raised and the largest remaining
+    straight (nu,) bool: the rows across that lift and tilt as a whole (_row_lifts; none when
+    None). Returns the new net, the number of control points raised and the largest remaining
     penetration (world units). tick(1) after each round, for progress."""
     nu, nv, _ = ctrl.shape
+    straight = np.zeros(nu, dtype=bool) if straight is None else straight
+    T = _row_lifts(nu, nv, straight)
+    tilting = np.repeat(straight, nv)
     count_u, count_v = _sample_counts(ctrl, tolerance, density)
     B, gram = _sampling(np.asarray(knots_u, dtype=np.float64).tobytes(),
                         np.asarray(knots_v, dtype=np.float64).tobytes(), pu, pv, count_u, count_v)
@@ -116,7 +158,8 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     stalled = 0
     for _ in range(max_rounds):  # rounds of lifting, not a loop over points
         points = B @ ctrl.reshape(-1, 3)
-        depth = raycaster.offset_bounds(points, directions, 0.0)  # > 0: inside (all it reads)
+        # > 0: inside; down to -tolerance, the room below (a tilting row's low edge may use it)
+        depth = raycaster.offset_bounds(points, directions, tolerance if tilting.any() else 0.0)
         penetration = float(max(0.0, np.nanmax(np.where(np.isfinite(depth), depth, 0.0))))
         if penetration < best[0]:
             best = (penetration, ctrl, raised.copy())
@@ -128,13 +171,25 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
         rows = _deepest_per_block(np.flatnonzero(depth > 0.25 * tolerance), depth, count_u, count_v,
                                   2 * (nu - pu), 2 * (nv - pv))
         cap = 2.0 * penetration
-        lift = np.clip(_lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, cap, tolerance), 0.0, cap)
-        raised |= lift > 1e-12
+        room = np.where(depth < 0, -depth, 0.0)  # -inf below the reach: room enough
+        lift = _lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, cap, tolerance, T, tilting, room)
+        lift = np.clip(lift, np.where(tilting, -cap, 0.0), cap)
+        raised |= np.abs(lift) > 1e-12
         ctrl = ctrl + (lift[:, None] * flat_out).reshape(nu, nv, 3)
         if tick:
             tick(1)
     penetration, ctrl, raised = best
     return ctrl, int(raised.sum()), penetration
+
+
+def straight_rows(ctrl: np.ndarray, height: float) -> np.ndarray:
+    """(nu,) bool: the rows across the net (nu, nv, 3) whose control points lie within 2% of h
+    of the line through the row's ends (springs._rest_across's measure of a straight row)."""
+    ends = ctrl[:, -1] - ctrl[:, 0]
+    chord = normalize(ends)
+    offset = ctrl - ctrl[:, :1]
+    off_line = offset - np.einsum("ijd,id->ij", offset, chord)[:, :, None] * chord[:, None]
+    return np.linalg.norm(off_line, axis=2).max(axis=1) <= 0.02 * height
 
 
 def outward_at_control_points(grid_u: np.ndarray, grid_normals: np.ndarray, knots_u, pu: int,

@@ -21,7 +21,7 @@ from ..raycast import Raycaster
 from ..spline.trivariate import Trivariate
 from ..threads import one_blas_thread
 from .checks import Finding, cross_section, extrude_shear, skin_contact
-from .clearance import lift_out_of_terrain, outward_at_control_points
+from .clearance import lift_out_of_terrain, outward_at_control_points, straight_rows
 from .contact import ContactGrid, MissError, drape
 from .deform import deform_with_jacobians, model_to_uvw
 from .folds import check_folds, fold_warnings
@@ -329,10 +329,13 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
     rounded = 0
     if s.volume == "offset":  # Eq. 6 folds where S bends concavely more tightly than h
         ctrl, rounded = round_concave(ctrl, outward, height)
+    # the springs laid straight rows across (springs._rest_across): they lift and tilt whole
+    straight = straight_rows(ctrl, height) if s.springs is not None else None
     with run.task("clearance", CLEARANCE_ROUNDS, "round") as task:
         ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward,
                                                         raycaster, s.clearance * height,
-                                                        max_rounds=CLEARANCE_ROUNDS, tick=task.advance)
+                                                        max_rounds=CLEARANCE_ROUNDS, tick=task.advance,
+                                                        straight=straight)
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
     run.lap("clearance")

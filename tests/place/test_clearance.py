@@ -86,3 +86,47 @@ def test_sampling_matrix_is_the_surface_and_shared_by_knot_values():
     np.testing.assert_allclose(gram.toarray(), (B.T @ B).toarray(), rtol=0, atol=0)
     again = clearance._sampling(ku.copy().tobytes(), kv.copy().tobytes(), 3, 2, 30, 11)
     assert again[0] is B and again[1] is gram
+
+
+def _block_under_one_edge(height: float = 0.05) -> Raycaster:
+    """The floor with a box `height` high under the far edge (z 1.6 .. 2.4) of a strip x 4.7 ..
+    5.3: a stair nose that one side of a tube crosses."""
+    import trimesh
+
+    block = trimesh.creation.box(extents=[0.6, height, 0.8])
+    block.apply_translation([5.0, height / 2, 2.0])
+    return Raycaster([_floor_mesh(), Mesh(block.vertices, block.faces, block.vertex_normals)])
+
+
+def _row_bend(ctrl: np.ndarray) -> float:
+    """The largest distance of a control point from the line through its row's ends."""
+    chord = ctrl[:, -1] - ctrl[:, 0]
+    chord /= np.linalg.norm(chord, axis=1, keepdims=True)
+    offset = ctrl - ctrl[:, :1]
+    off = offset - np.einsum("ijd,id->ij", offset, chord)[:, :, None] * chord[:, None]
+    return float(np.linalg.norm(off, axis=2).max())
+
+
+def test_a_straight_row_lifts_and_tilts_as_a_whole():
+    """A flat 40 x 4 net on the floor, a box 0.05 high under its far edge only. Each control
+    point on its own (the springs' rows are not marked straight), the far edge alone rises and
+    the rows across bend over the box's side; marked straight, every row stays a line (a lift
+    and a tilt), the surface clears the box (scipy's NdBSpline on the lifted net), and the near
+    edge stays on the floor, within the tolerance."""
+    nu, nv, p = 40, 4, 3
+    knots_u, knots_v = clamped_uniform_knots(nu, p), clamped_uniform_knots(nv, p)
+    ctrl = np.stack(np.meshgrid(np.linspace(0, 10, nu), np.zeros(1), np.linspace(0, 2, nv),
+                                indexing="ij"), axis=-1)[:, 0]
+    outward, tolerance = np.tile([0.0, 1.0, 0.0], (nu, nv, 1)), 0.002
+    terrain = _block_under_one_edge()
+    free, _, _ = lift_out_of_terrain(ctrl, knots_u, knots_v, p, p, outward, terrain, tolerance)
+    assert _row_bend(free) > 0.01  # the far edge bent up alone
+    lines, _, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, p, p, outward, terrain,
+                                                tolerance, straight=np.ones(nu, dtype=bool))
+    assert _row_bend(lines) < 1e-9 and penetration <= tolerance
+    uv = np.stack(np.meshgrid(np.linspace(0, 1, 401), np.linspace(0, 1, 21), indexing="ij"),
+                  axis=-1).reshape(-1, 2)
+    points = _surface(lines, knots_u, knots_v, p)(uv)
+    on_block = (np.abs(points[:, 0] - 5.0) < 0.28) & (points[:, 2] > 1.62)
+    assert points[on_block, 1].min() >= 0.05 - tolerance  # over the box
+    assert points[:, 1].min() >= -tolerance  # nothing under the floor: the near edge stays on it

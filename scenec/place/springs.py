@@ -66,6 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import Camera
+from ..geometry.ops import normalize
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
 from ..spline.fit import surface_grid_params
@@ -309,7 +310,8 @@ class Relaxed:
     new_u: np.ndarray
     report: dict
     warnings: list[tuple[str, str]]
-    normals: np.ndarray | None = None  # (K, 3) the relaxed strip's normal at new_u, facing the eye
+    # (K, 3) the relaxed strip's normal at new_u, on the side the eye sees most of
+    normals: np.ndarray | None = None
     lifted: np.ndarray | None = None  # (K,) how far each row moved, as a fraction of 0.1 h (<= 1)
 
     def remap(self, u: np.ndarray) -> np.ndarray:
@@ -381,7 +383,8 @@ def _along(arc: np.ndarray, target: np.ndarray, values: np.ndarray) -> np.ndarra
 
 
 def _rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, across: np.ndarray,
-                 toward: np.ndarray, height: float, rigid: bool) -> np.ndarray:
+                 toward: np.ndarray, height: float, rigid: bool,
+                 route: np.ndarray | None = None) -> np.ndarray:
     """(K, J, 3) the rows moved (K, J, 3) as they rest across the strip: a row that is straight
     (within 2% of h of a line), or with `rigid` every row, becomes the straight line through its
     centre (K, 3) along the terrain's slope across there (the central difference), square to the
@@ -390,7 +393,11 @@ def _rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, acr
     points to 2% of h (the slope held between the chords from the centre to them). A stiff tube lying
     across the top of a ball touches it along one line and stays round; one lying at a table's
     front edge sticks out over it level instead of bending down the front face. `toward` (K, 3):
-    the side the strip's top faces (the eye)."""
+    the side the strip's top faces (the eye). route (K, 3): the terrain's direction along the
+    strip under each row (`tangent` when None): with the terrain's direction across at the centre
+    it spans the terrain's plane there, and the plank lies in it, square to `tangent` (a row not
+    square to the route, on a floor under a tube rising off it, is level across, not tilted by
+    the rise)."""
     K, J, _ = moved.shape
     B = across - np.einsum("ij,ij->i", across, tangent)[:, None] * tangent
     B /= np.maximum(np.linalg.norm(B, axis=1, keepdims=True), 1e-300)
@@ -402,8 +409,12 @@ def _rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, acr
     n = np.einsum("kjd,kd->kj", offset, N)
     side = np.einsum("kjd,kd->kj", offset, tangent)
     mid = J // 2
-    da = a[:, mid + 1] - a[:, mid - 1]
-    m = np.where(np.abs(da) > 1e-12, (n[:, mid + 1] - n[:, mid - 1]) / np.where(da != 0, da, 1.0), 0.0)
+    # the plank's direction: in the terrain's plane at the centre (spanned by the route and the
+    # row's central difference), square to the tangent; its slope m against B
+    plane = np.cross(tangent if route is None else route, moved[:, mid + 1] - moved[:, mid - 1])
+    D = np.cross(plane, tangent)
+    da, dn = np.einsum("kd,kd->k", D, B), np.einsum("kd,kd->k", D, N)
+    m = np.where(np.abs(da) > 1e-12 * np.linalg.norm(D, axis=1), dn / np.where(da != 0, da, 1.0), 0.0)
     straight = np.sqrt((n - m[:, None] * a) ** 2 + side ** 2).max(axis=1) <= 0.02 * height
     # a rigid row may not cut into the row under it by more than 2% of h (the contact surface's
     # own ripples): its slope is held between the steepest chords from the centre to the row's
@@ -478,24 +489,74 @@ def _cross_sections(rows: np.ndarray, moved: np.ndarray, lifted: np.ndarray, cam
     here, _ = camera.project(c1)
     ahead, _ = camera.project(c1 + 1e-3 * np.abs(across).max() * B1)
     _, normal, _ = sketch.evaluate(image_u)
-    flip = np.where(steep, np.einsum("ij,ij->i", B1, B0) < 0, np.einsum("ij,ij->i", ahead - here, normal) < 0)
+    # the level segments run the way the rows they blend with run (first point to last: the
+    # contact stage's left to right of the sketch); a row seen nearly edge on has no way of its
+    # own, and takes the sketch's normal in the image (its opposite way made the blend of the
+    # two a row of no width, a pinch in a snake on a riser, and past half a reversed row)
+    own = moved[:, -1] - moved[:, 0]
+    size = np.linalg.norm(own, axis=1)
+    seen = size >= 0.25 * float(np.median(size))
+    flip = np.where(seen, np.einsum("ij,ij->i", B1, own) < 0,
+                    np.where(steep, np.einsum("ij,ij->i", B1, B0) < 0,
+                             np.einsum("ij,ij->i", ahead - here, normal) < 0))
     B1[flip] *= -1.0
     # the strip's half width in the world, as the contact stage made it (the rows bent over a
     # corner are narrower across)
     half = float(np.median(0.5 * (across[:, -1] - across[:, 0])))
     straight = c1[:, None] + (np.linspace(-half, half, J)[None, :, None]) * B1[:, None]
     # resting rows square to the relaxed centre line, as rigid planks across where `rigid`
-    moved = _rest_across(moved, c1, T1, B0, camera.toward_eye(c1), height, rigid)
+    laid = _rest_across(moved, c1, T1, B0, camera.toward_eye(c1), height, rigid, T0)
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", T0, T1), -1.0, 1.0)))
+    if rigid:  # twisting only between where it rests (and not at an edge, where the route turned)
+        laid, straight = _twist(laid, (laid != moved).any(axis=(1, 2)), straight, c1, T1, arc,
+                                (lifted < 0.2) & (turn < 30.0))
+    moved = laid
     # a row also lies across the relaxed line where its centre line turned beside a lifted one (a
     # resting row at the edge of a gap, where the route turned down the wall and the bridge goes
     # on straight)
-    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", T0, T1), -1.0, 1.0)))
     reach = max(int(round(half / max(float(arc[-1]) / max(K - 1, 1), 1e-300))), 1)
     near = _sliding_max(lifted, reach)
     lifted = np.maximum(lifted, np.clip(turn / 20.0, 0.0, 1.0) * near)
     w = lifted[:, None, None]
     laid = (1.0 - w) * moved + w * straight
     return _along(arc, target, laid), np.interp(target, arc, lifted), np.interp(target, arc, u)
+
+
+def _twist(laid: np.ndarray, planks: np.ndarray, straight: np.ndarray, centre: np.ndarray,
+           tangent: np.ndarray, arc: np.ndarray, resting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A strip stiff across twists like a torsion bar. The planks (planks (K,) of laid (K, J, 3))
+    that rest on the terrain (resting (K,)) set the slope across, each the median of those within
+    the strip's width of it (at least 3 of them, or nothing changes); every row, a plank or a
+    lifted row's level segment (straight (K, J, 3)), lies across at that slope, interpolated
+    along the centre line's arc length (K,) between the resting planks and constant past the
+    last, square to the relaxed `tangent` (K, 3), through its `centre` (K, 3), keeping its
+    offsets along itself, all running the way most of them ran. A stiff tube touching a ball's
+    front slope turned 23 degrees across over half a metre, from level rows in the air to the
+    slope where it touched, and the twist sheared its cross-section by 15%."""
+    anchor = planks & resting
+    if anchor.sum() < 3:  # a plank on a nose or a riser seen edge on: too few to set a slope
+        return laid, straight
+    D = normalize(laid[anchor, -1] - laid[anchor, 0])
+    D *= np.where(D @ D[0] < 0, -1.0, 1.0)[:, None]  # one way (a row seen edge on may run back)
+    # each resting plank's slope is the median of those within the strip's width of it along the
+    # strip: the last rows resting at a table's edge lean over it, and the overhang took their lean
+    width = float(np.median(np.linalg.norm(laid[:, -1] - laid[:, 0], axis=1)))
+    a = arc[anchor]
+    near = np.abs(a[:, None] - a[None, :]) <= width
+    D = np.nanmedian(np.where(near[:, :, None], D[None, :, :], np.nan), axis=1)
+    D = np.stack([np.interp(arc, a, D[:, c]) for c in range(3)], axis=1)
+    D -= np.einsum("ij,ij->i", tangent, D)[:, None] * tangent
+    D /= np.maximum(np.linalg.norm(D, axis=1, keepdims=True), 1e-300)
+    own = laid[:, -1] - laid[:, 0]
+    # the way most rows run (the contact stage's left to right of the sketch), every row alike
+    along = D * (-1.0 if np.sign(np.einsum("ij,ij->i", D, own)).sum() < 0 else 1.0)
+    offset = np.einsum("kjd,kd->kj", laid - centre[:, None], normalize(own))
+    laid = np.where(planks[:, None, None], centre[:, None] + offset[:, :, None] * along[:, None], laid)
+    half = 0.5 * np.linalg.norm(straight[:, -1] - straight[:, 0], axis=1)
+    J = straight.shape[1]
+    offsets = np.linspace(-1.0, 1.0, J)[None, :] * half[:, None]
+    straight = centre[:, None] + offsets[:, :, None] * along[:, None]
+    return laid, straight
 
 
 def _sliding_max(x: np.ndarray, reach: int) -> np.ndarray:
@@ -574,6 +635,10 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
     new_u, _ = surface_grid_params(moved)
     normal = np.cross(np.gradient(moved[:, J // 2], axis=0), moved[:, -1] - moved[:, 0])
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    # one side for the whole strip, the one the eye sees most of: the rows run one way (first
+    # point to last), so the normal is continuous, and where the strip goes down a step facing
+    # away from the camera it still points out of the step (turned to the eye row by row, it
+    # pointed into it there, and a row's later copies, lifted along it, cut into the one below)
     toward = camera.toward_eye(moved[:, J // 2])
-    normal *= np.where(np.einsum("ij,ij->i", normal, toward) < 0, -1.0, 1.0)[:, None]
+    normal *= -1.0 if np.einsum("ij,ij->i", normal, toward).sum() < 0 else 1.0
     return Relaxed(relaxed, knots_u, knots_v, old_u, new_u, report, [], normal, lifted)

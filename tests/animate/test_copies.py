@@ -210,14 +210,20 @@ def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid, camera):
 
 
 @pytest.mark.parametrize("stiffness", [1, 4])
-@pytest.mark.parametrize("camera", ["35deg", "60deg"])
+@pytest.mark.parametrize("camera", ["35deg", "35deg_turned", "60deg"])
 def test_a_copy_with_springs_relaxes_on_the_copy_under_it(tmp_path, camera, stiffness):
     """With springs the second copy's masses move along the camera rays through its own route,
     which lies on the first copy, not through the sketch on the floor in front of it: it stays
     centred over the first copy and rests on its top (trimesh's closest points, the quality
     matrix's targets). Through the sketch, the relaxed copy slid 0.9 (35 degrees) and 0.5 (60)
-    thicknesses toward the camera, off the first copy's near edge."""
+    thicknesses toward the camera, off the first copy's near edge. Nowhere does its skin cut
+    into the first copy or the floor by more than 1% of its thickness (scenec.measure's ray
+    parity): soft (stiffness 1), where it goes down the first copy's far end, a step facing away
+    from the camera, its volume stood up along a normal turned into the step and cut 20% (35
+    degrees) and 50% (turned) of its thickness into it."""
     import trimesh
+
+    from scenec.measure import penetration, terrain
 
     first, second, thick, bottom1, top1, centre, axis = _stack(
         tmp_path, camera, f"solid yes  springs {{ stiffness {stiffness} }}")
@@ -233,7 +239,15 @@ def test_a_copy_with_springs_relaxes_on_the_copy_under_it(tmp_path, camera, stif
     _, gap, _ = trimesh.proximity.closest_point(one, bottom2[over & middle])
     assert np.median(gap) < 0.02 * thick and gap.max() < 0.1 * thick
     assert np.all(bottom2[over, 1] > thick - 0.01 * thick)
+    floor = np.array([[-40.0, 0, -40], [40, 0, -40], [40, 0, 40], [-40, 0, 40]])
+    terrains = [terrain(floor, [[0, 2, 1], [0, 3, 2]]), terrain(first.mesh.vertices, first.mesh.faces)]
+    skin = trimesh.Trimesh(second.mesh.vertices, second.mesh.faces, process=False)
     springs = second.report["springs"]
+    # the relaxed surface; at stiffness 4 seen from 60 degrees a check fails and the unrelaxed
+    # one is kept (below), which cuts 1.04% in, as it did before
+    assert springs["converged"] or stiffness > 1
+    if springs["converged"]:
+        assert penetration(skin, terrains, thick)["penetration"] <= 1.0
     # relaxed, or kept unrelaxed with a located warning that says which check failed
     assert springs["converged"] or any("springs kept the unrelaxed surface" in w["message"]
                                        for w in second.report["warnings"])

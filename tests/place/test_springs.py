@@ -13,6 +13,8 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
+from scenec.compile import compile_scene
+from scenec.lang.resolve import load_scene
 from scenec.place.springs_beam import Beam, coefficients, rigid, settle, taut, upper_hull
 from scenec.place.springs_check import _row_violation
 from scenec.place.springs_solve import box_minimum, interior_minimum
@@ -575,3 +577,58 @@ def test_a_stiff_row_over_a_ball_is_its_tangent_and_one_in_a_dip_keeps_its_shape
     assert (plank[:, 1] >= ball[0, :, 1]).all()  # above the ball everywhere
     dip = _row(a, 1.5 - np.sqrt(1.5**2 - a**2))  # across a trough: a plank would float the centre
     np.testing.assert_array_equal(_rest_across(dip, *args, True), dip)
+
+
+def test_a_stiff_strip_does_not_twist_between_where_it_rests():
+    """_twist on rows along x (width 0.4 across z): the first half rest as planks sloping 20
+    degrees across (a ball's front slope), the last of them leaning 40 (a row at an edge); the
+    rest are in the air, level. After it every row slopes 20 degrees, the edge row too (the
+    median of the resting planks within the strip's width, carried on past the last), keeps its
+    width and centre, and runs the way it did."""
+    from scenec.place.springs import _twist
+
+    K, J = 40, 7
+    x = np.linspace(0.0, 4.0, K)
+    centre = np.stack([x, np.zeros(K), np.zeros(K)], axis=1)
+    tangent = np.tile([1.0, 0.0, 0.0], (K, 1))
+    slope = np.where(np.arange(K) < K // 2, 20.0, 0.0)
+    slope[K // 2 - 1] = 40.0
+    s = np.linspace(-0.2, 0.2, J)
+
+    def rows(degrees):
+        a = np.radians(degrees)[:, None]
+        return np.stack([np.broadcast_to(x[:, None], (K, J)), s * np.sin(a), s * np.cos(a)], axis=2)
+
+    laid = straight = rows(slope)
+    resting = np.arange(K) < K // 2
+    new_laid, new_straight = _twist(laid, np.ones(K, dtype=bool), straight, centre, tangent,
+                                    np.linalg.norm(centre - centre[0], axis=1), resting)
+    for out, where in ((new_laid, np.ones(K, dtype=bool)), (new_straight, ~resting)):
+        across = out[where, -1] - out[where, 0]
+        np.testing.assert_allclose(np.degrees(np.arctan2(across[:, 1], across[:, 2])), 20.0, atol=1e-9)
+        np.testing.assert_allclose(np.linalg.norm(across, axis=1), 0.4, rtol=1e-9)
+        np.testing.assert_allclose(out[where, J // 2], centre[where], atol=1e-12)
+
+
+def test_a_soft_snake_up_the_stairs_keeps_its_rows_one_way(tmp_path):
+    """neighborhoods.place's middle snake (stiffness 5, neighbourhood 1): where it lifted off a
+    riser, its level rows ran the other way from the resting rows they were blended with (their
+    way came from the sketch's normal in the image), and the blend was a row of no width: a
+    pinch, a folded volume and the skin 6.5% of h into the stairs. Now no vertex is folded and
+    the skin stays out of the stairs to 1% of h (scenec.measure's ray parity on the solids)."""
+    import trimesh
+
+    from scenec.measure import penetration, terrain
+
+    text = (Path(__file__).resolve().parents[2] / "scenes" / "neighborhoods.place").read_text()
+    text = "\n".join(line for line in text.splitlines()
+                     if not line.startswith("place") or "along middle" in line)
+    path = tmp_path / "middle.place"
+    path.write_text(text)
+    scene = load_scene(path)
+    placed = compile_scene(scene, tmp_path / "out", path.name).placed[0]
+    assert placed.report["springs"]["converged"]
+    assert placed.report["folds"]["vertices_folded"] == 0
+    terrains = [terrain(s.mesh.vertices, s.mesh.faces) for s in scene.solids]
+    skin = trimesh.Trimesh(placed.mesh.vertices, placed.mesh.faces, process=False)
+    assert penetration(skin, terrains, placed.report["height"])["penetration"] <= 1.0

@@ -100,13 +100,19 @@ def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float
     lifted a stiff tube's straight belly line over a stair nose by 2.2% of h).
 
     gram: B^T B (CSR), computed once; only the unknowns the dipping samples touch move."""
-    Br = B[rows] @ T
+    # scipy's products leave a row's indices unsorted, and the solver's sums would then run in
+    # another order than over B's own rows: sorted, a net with no straight rows gets the bits
+    # it got from the control points alone
+    Br = (B[rows] @ T).tocsr()
+    Br.sort_indices()
     cols = np.unique(Br.indices)
     n = len(cols)
     Tc = T[:, cols]
     points = np.unique(Tc.tocsr().nonzero()[0])
     Tc = Tc[points].tocsr()
+    Tc.sort_indices()
     H = (Tc.T @ gram[points][:, points] @ Tc).tocsr()
+    H.sort_indices()
     H = (H + _DAMPING * float(H.diagonal().max()) * identity(n, format="csr")).tocsr()
     kept = ~tilting[points]
     # the samples a tilting control point acts on, besides the dipping ones

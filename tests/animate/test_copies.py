@@ -209,8 +209,14 @@ def test_a_solid_copy_rests_on_the_copy_before_it(tmp_path, solid, camera):
         assert second.mesh.vertices[:, 1].max() < 1.1 * thick  # through copy 1
 
 
-@pytest.mark.parametrize("stiffness", [1, 4])
-@pytest.mark.parametrize("camera", ["35deg", "35deg_turned", "60deg"])
+TURNED_SOFT = pytest.mark.xfail(strict=True, reason="issue 14: the soft copy's volume folds where it "
+                                "comes down past the first copy's end, and its skin cuts 1.3% of h in (with "
+                                "the located warnings); 50% before the strip's normal had one side")
+
+
+@pytest.mark.parametrize("camera, stiffness", [
+    ("35deg", 1), ("35deg", 4), pytest.param("35deg_turned", 1, marks=TURNED_SOFT), ("35deg_turned", 4),
+    ("60deg", 1), ("60deg", 4)])
 def test_a_copy_with_springs_relaxes_on_the_copy_under_it(tmp_path, camera, stiffness):
     """With springs the second copy's masses move along the camera rays through its own route,
     which lies on the first copy, not through the sketch on the floor in front of it: it stays

@@ -47,6 +47,7 @@ Axis tables (built by trivariate._axis_tables; a = 0, 1, 2 for u, v, w; s a span
 
 from __future__ import annotations
 
+import numpy as np
 from llvmlite import ir
 from numba import boolean, float64, int64, njit, prange, types
 from numba.extending import intrinsic
@@ -55,13 +56,21 @@ from numba.extending import intrinsic
 BLOCK = 2048
 #: Basis functions per axis: the kernel serves every degree up to M - 1 = 3.
 M = 4
+#: Sorting a block's points by u span pays (measured: bench/spline.py's sort rows) only where
+#: the lattice's rows leave the core's cache and the points jump about: with more than
+#: SORT_JUMPS of a block's points more than one u span from the point before, on rows of at
+#: least SORT_BYTES (F alone) or SORT_BYTES_JAC bytes (F and J, whose gather back costs more).
+SORT_JUMPS = 0.8
+SORT_BYTES = 192 << 10
+SORT_BYTES_JAC = 384 << 10
 #: A point this close to a bin's edge (in bins) is located by the scan, not the table.
 EDGE = 1e-6
 
 #: evaluate(rows, knots, coef, dcoef, lut, ints, inv_h, reals, uvw, out, jac, with_jac) -> bad
 _SIG_EVAL = int64(float64[:, :, :, ::1], float64[:, ::1], float64[:, :, :, ::1],
                   float64[:, :, :, ::1], int64[:, ::1], int64[:, ::1], float64[:, ::1],
-                  float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, :, ::1], boolean)
+                  float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[:, :, ::1], boolean,
+                  int64)
 
 # ---- the 4-lane part, as LLVM IR ---------------------------------------------------------------
 
@@ -119,36 +128,68 @@ def _store3(builder, vec, addr, offsets):
         builder.store(value, builder.gep(base, [ir.Constant(_I64, offset)]), align=8)
 
 
+class _Chain:
+    """sum_i w_i v_i as a chain of fmas in the order the terms are added (the first a product).
+
+    eager emits each term's fma as it is added; otherwise all of them when the value is asked
+    for. The operations are the same either way; what differs is how many vectors the IR keeps
+    live, and so LLVM's schedule: F alone runs faster with whole chains, F with J (twice the
+    vectors) with eager ones, which keep it from spilling the 16 x_ab and their dw."""
+
+    def __init__(self, builder, fma, eager: bool):
+        self.builder, self.fma, self.eager = builder, fma, eager
+        self.acc, self.terms = None, []
+
+    def add(self, weight, vector):
+        if not self.eager:
+            self.terms.append((weight, vector))
+        elif self.acc is None:
+            self.acc = self.builder.fmul(weight, vector)
+        else:
+            self.acc = self.builder.call(self.fma, [weight, vector, self.acc])
+
+    def value(self):
+        if not self.eager:
+            weights, vectors = zip(*self.terms, strict=True)
+            return _sum(self.builder, self.fma, weights, vectors)
+        return self.acc
+
+
 def _contract_ir(builder, args, with_jac: bool):
-    """The basis, the separable 4 x 4 x 4 contraction and the stores of one point (module doc)."""
+    """The basis, the separable 4 x 4 x 4 contraction and the stores of one point (module doc);
+    the operations and their order do not depend on _Chain's eagerness."""
     base, sa, sb, cu, cv, cw, du, dv, dw, xu, xv, xw, out, jac = args
     fma = _fma_fn(builder.module)
     rows = builder.inttoptr(base, _F64.as_pointer())
-    nu, nv, nw = (_horner(builder, fma, c, x) for c, x in ((cu, xu), (cv, xv), (cw, xw)))
-    Nu, Nv, Nw = ([_splat(builder, n, r) for r in range(M)] for n in (nu, nv, nw))
+    N = [[_splat(builder, _horner(builder, fma, c, x), r) for r in range(M)]
+         for c, x in ((cu, xu), (cv, xv), (cw, xw))]
     if with_jac:
-        dNu, dNv, dNw = ([_splat(builder, _horner(builder, fma, d, x), r) for r in range(M)]
-                         for d, x in ((du, xu), (dv, xv), (dw, xw)))
-    ys, yvs, yws = [], [], []
+        D = [[_splat(builder, _horner(builder, fma, d, x), r) for r in range(M)]
+             for d, x in ((du, xu), (dv, xv), (dw, xw))]
+    n_out = 4 if with_jac else 1  # F, dF/du, dF/dv, dF/dw
+    F = [_Chain(builder, fma, with_jac) for _ in range(n_out)]
     for a in range(M):
-        xs, dxs = [], []
+        y = [_Chain(builder, fma, with_jac) for _ in range(max(n_out - 1, 1))]  # y_a, dv, dw
         for b in range(M):
             corner = builder.add(builder.mul(sa, ir.Constant(_I64, a)),
                                  builder.mul(sb, ir.Constant(_I64, b)))
             points = [_load4(builder, rows, builder.add(corner, ir.Constant(_I64, M * c)))
                       for c in range(M)]
-            xs.append(_sum(builder, fma, Nw, points))
+            x = _sum(builder, fma, N[2], points)
+            y[0].add(N[1][b], x)
             if with_jac:
-                dxs.append(_sum(builder, fma, dNw, points))
-        ys.append(_sum(builder, fma, Nv, xs))
+                y[1].add(D[1][b], x)
+                y[2].add(N[1][b], _sum(builder, fma, D[2], points))
+        ya = y[0].value()
+        F[0].add(N[0][a], ya)
         if with_jac:
-            yvs.append(_sum(builder, fma, dNv, xs))
-            yws.append(_sum(builder, fma, Nv, dxs))
-    _store3(builder, _sum(builder, fma, Nu, ys), out, (0, 1, 2))
+            F[1].add(D[0][a], ya)
+            F[2].add(N[0][a], y[1].value())
+            F[3].add(N[0][a], y[2].value())
+    _store3(builder, F[0].value(), out, (0, 1, 2))
     if with_jac:
-        for axis, vec in enumerate((_sum(builder, fma, dNu, ys), _sum(builder, fma, Nu, yvs),
-                                    _sum(builder, fma, Nu, yws))):
-            _store3(builder, vec, jac, (axis, 3 + axis, 6 + axis))
+        for axis in range(3):
+            _store3(builder, F[1 + axis].value(), jac, (axis, 3 + axis, 6 + axis))
 
 
 def _point_intrinsic(with_jac: bool):
@@ -197,64 +238,147 @@ def _locate(u, t, lut, p, n_ctrl, n_bins, lo, scale, hi, tol):
     return s, u - t[s], inside
 
 
+@njit(cache=True, inline="always")
+def _axis(knots, lut, inv_h, ints, reals, a):
+    """Axis a's tables, unpacked once per block: (t, lut, inv_h, p, n_ctrl, n_bins, lo, scale,
+    hi, tol)."""
+    return (knots[a], lut[a], inv_h[a], ints[a, 0], ints[a, 1], ints[a, 2], reals[a, 0],
+            reals[a, 1], reals[a, 2], reals[a, 3])
+
+
+@njit(cache=True, inline="always")
+def _span(u, ax):
+    """(span, local coordinate x in [0, 1], inside) of u on axis ax (_axis's tuple)."""
+    s, off, inside = _locate(u, ax[0], ax[1], ax[3], ax[4], ax[5], ax[6], ax[7], ax[8], ax[9])
+    return s, off * ax[2][s], inside
+
+
+@njit(cache=True, inline="always")
+def _contract(r_at, sa, sb, c, d, win, xs, i, o, j, with_jac):
+    """F (and J) of the point whose window is win[i], xs[i], into o and j (addresses)."""
+    base = r_at + 8 * win[i, 0]
+    if with_jac:
+        _point_fj(base, sa, sb, c + win[i, 1], c + win[i, 2], c + win[i, 3], d + win[i, 1],
+                  d + win[i, 2], d + win[i, 3], xs[i, 0], xs[i, 1], xs[i, 2], o, j)
+    else:
+        _point_f(base, sa, sb, c + win[i, 1], c + win[i, 2], c + win[i, 3], 0, 0, 0,
+                 xs[i, 0], xs[i, 1], xs[i, 2], o, 0)
+
+
+@njit(cache=True)
+def _by_span(key, n_keys):
+    """(order, rank), (n,) int64 each: order lists the indices of key (n,) in [0, n_keys) by
+    ascending key, stable (a counting sort: one histogram, one scatter); rank[order[k]] = k."""
+    count = np.zeros(n_keys + 1, dtype=np.int64)
+    for i in range(key.size):
+        count[key[i] + 1] += 1
+    for k in range(n_keys):
+        count[k + 1] += count[k]
+    order = np.empty(key.size, dtype=np.int64)
+    rank = np.empty(key.size, dtype=np.int64)
+    for i in range(key.size):
+        r = count[key[i]]
+        order[r] = i
+        rank[i] = r
+        count[key[i]] = r + 1
+    return order, rank
+
+
 @njit(cache=True)
 def _eval_block(rows, knots, coef, dcoef, lut, ints, inv_h, reals, uvw, out, jac, with_jac,
-                start, stop):
-    """F (and J) at points start..stop; returns how many lie outside the domain."""
-    t0, t1, t2 = knots[0], knots[1], knots[2]
-    l0, l1, l2 = lut[0], lut[1], lut[2]
-    h0, h1, h2 = inv_h[0], inv_h[1], inv_h[2]
-    p0, n0, b0 = ints[0, 0], ints[0, 1], ints[0, 2]
-    p1, n1, b1 = ints[1, 0], ints[1, 1], ints[1, 2]
-    p2, n2, b2 = ints[2, 0], ints[2, 1], ints[2, 2]
-    lo0, sc0, hi0, tol0 = reals[0, 0], reals[0, 1], reals[0, 2], reals[0, 3]
-    lo1, sc1, hi1, tol1 = reals[1, 0], reals[1, 1], reals[1, 2], reals[1, 3]
-    lo2, sc2, hi2, tol2 = reals[2, 0], reals[2, 1], reals[2, 2], reals[2, 3]
-    rows_at = rows.ctypes.data
+                sort, start, stop):
+    """F (and J) at points start..stop; returns how many lie outside the domain.
+
+    Two passes: locate every point (its window and local coordinates), then contract them, in
+    order of their u span when sort is 1 (or 2, and the points jump between u spans)."""
+    ax0 = _axis(knots, lut, inv_h, ints, reals, 0)
+    ax1 = _axis(knots, lut, inv_h, ints, reals, 1)
+    ax2 = _axis(knots, lut, inv_h, ints, reals, 2)
     sa, sb, sc = rows.strides[0] // 8, rows.strides[1] // 8, rows.strides[2] // 8
-    c_at, d_at = coef.ctypes.data, dcoef.ctypes.data
     c_axis, c_span = coef.strides[0], coef.strides[1]
-    out_at, jac_at = out.ctypes.data, jac.ctypes.data
+    n = stop - start
+    win = np.empty((n, 4), dtype=np.int64)
+    xs = np.empty((n, 3))
+    key = np.empty(n, dtype=np.int64)
     bad = 0
-    for q in range(start, stop):
-        su, off_u, ok_u = _locate(uvw[q, 0], t0, l0, p0, n0, b0, lo0, sc0, hi0, tol0)
-        sv, off_v, ok_v = _locate(uvw[q, 1], t1, l1, p1, n1, b1, lo1, sc1, hi1, tol1)
-        sw, off_w, ok_w = _locate(uvw[q, 2], t2, l2, p2, n2, b2, lo2, sc2, hi2, tol2)
+    jumps = 0
+    prev = -1
+    for i in range(n):
+        su, xu, ok_u = _span(uvw[start + i, 0], ax0)
+        sv, xv, ok_v = _span(uvw[start + i, 1], ax1)
+        sw, xw, ok_w = _span(uvw[start + i, 2], ax2)
         bad += not (ok_u & ok_v & ok_w)
-        base = rows_at + 8 * ((su - p0) * sa + (sv - p1) * sb + (sw - p2) * sc)
-        cu = su * c_span
-        cv = c_axis + sv * c_span
-        cw = 2 * c_axis + sw * c_span
-        xu, xv, xw = off_u * h0[su], off_v * h1[sv], off_w * h2[sw]
+        win[i, 0] = (su - ax0[3]) * sa + (sv - ax1[3]) * sb + (sw - ax2[3]) * sc
+        win[i, 1] = su * c_span
+        win[i, 2] = c_axis + sv * c_span
+        win[i, 3] = 2 * c_axis + sw * c_span
+        xs[i, 0], xs[i, 1], xs[i, 2] = xu, xv, xw
+        key[i] = su - ax0[3]
+        jumps += abs(su - prev) > 1
+        prev = su
+    r_at, c, d = rows.ctypes.data, coef.ctypes.data, dcoef.ctypes.data
+    o, j = out.ctypes.data + 24 * start, jac.ctypes.data + 72 * start
+    if not (sort == 1 or (sort == 2 and jumps > SORT_JUMPS * n)):
+        for i in range(n):
+            _contract(r_at, sa, sb, c, d, win, xs, i, o + 24 * i, j + 72 * i, with_jac)
+        return bad
+    # in order of u span: the windows and coordinates are permuted into that order and the
+    # results written in it (tight passes whose loads are independent; the contraction's own
+    # loop then reads and writes sequentially: scattered accesses there measured slower than
+    # the sort gained) and gathered back into the points' order
+    order, rank = _by_span(key, ax0[4] - ax0[3])
+    win_s = np.empty_like(win)
+    xs_s = np.empty_like(xs)
+    for k in range(n):
+        q = order[k]
+        for e in range(4):
+            win_s[k, e] = win[q, e]
+        for e in range(3):
+            xs_s[k, e] = xs[q, e]
+    out_s = np.empty((n, 3))
+    jac_s = np.empty((n if with_jac else 0, 3, 3))
+    o_s, j_s = out_s.ctypes.data, jac_s.ctypes.data
+    for k in range(n):
+        _contract(r_at, sa, sb, c, d, win_s, xs_s, k, o_s + 24 * k, j_s + 72 * k, with_jac)
+    for i in range(n):
+        r = rank[i]
+        for e in range(3):
+            out[start + i, e] = out_s[r, e]
         if with_jac:
-            _point_fj(base, sa, sb, c_at + cu, c_at + cv, c_at + cw, d_at + cu, d_at + cv,
-                      d_at + cw, xu, xv, xw, out_at + 24 * q, jac_at + 72 * q)
-        else:
-            _point_f(base, sa, sb, c_at + cu, c_at + cv, c_at + cw, 0, 0, 0, xu, xv, xw,
-                     out_at + 24 * q, 0)
+            for e in range(3):
+                for f in range(3):
+                    jac[start + i, e, f] = jac_s[r, e, f]
     return bad
 
 
 @njit(_SIG_EVAL, parallel=True, cache=True)
-def evaluate(rows, knots, coef, dcoef, lut, ints, inv_h, reals, uvw, out, jac, with_jac):
+def evaluate(rows, knots, coef, dcoef, lut, ints, inv_h, reals, uvw, out, jac, with_jac, sort):
     """Fill out (n, 3) with F(uvw) and, if with_jac, jac (n, 3, 3) with [dF/du dF/dv dF/dw].
 
     Parameters within the tolerance of the domain are clamped onto it; returns the number of
     points outside (their outputs are F on the domain's faces, for the caller to discard).
     rows: the zero-padded lattice (nu + M - 1 - pu, nv + M - 1 - pv, nw + M - 1 - pw, M), its
-    fourth coordinate zero. One block runs on the calling thread; more are spread over the pool.
+    fourth coordinate zero. sort: 0 visit the points in their order, 1 by u span in each block,
+    2 by u span in the blocks where they jump between spans. One block runs on the calling
+    thread; more are spread over the pool. The order changes no bit of any point's result.
     """
     n = uvw.shape[0]
     if n <= BLOCK:
         return _eval_block(rows, knots, coef, dcoef, lut, ints, inv_h, reals, uvw, out, jac,
-                           with_jac, 0, n)
+                           with_jac, sort, 0, n)
     n_blocks = (n + BLOCK - 1) // BLOCK
     bad = 0
     for blk in prange(n_blocks):
         start = blk * BLOCK
         bad += _eval_block(rows, knots, coef, dcoef, lut, ints, inv_h, reals, uvw, out, jac,
-                           with_jac, start, min(n, start + BLOCK))
+                           with_jac, sort, start, min(n, start + BLOCK))
     return bad
+
+
+def sort_mode(rows, with_jac: bool) -> int:
+    """evaluate's sort argument for a lattice's padded rows: 2 (sort the blocks whose points
+    jump about) where the rows are big enough for sorting to pay, else 0."""
+    return 2 if rows.nbytes >= (SORT_BYTES_JAC if with_jac else SORT_BYTES) else 0
 
 
 def supports(degrees) -> bool:

@@ -240,14 +240,18 @@ class Trivariate:
         """(nu, nv, nw): control points per axis."""
         return self.lattice.shape[:3]
 
-    def _run(self, uvw, with_jac: bool):
+    def _run(self, uvw, with_jac: bool, sort: int | None = None):
+        """(F, J) at uvw; sort: the kernel's point order (_kernels.evaluate), by default
+        _kernels.sort_mode's. The order changes no bit of the results."""
         uvw = _as_uvw(uvw)
         if not self._compiled:
             return self._run_numpy(uvw, with_jac)
         n = uvw.shape[0]
         out = np.empty((n, 3))
         jac = np.empty((n if with_jac else 0, 3, 3))
-        if _kernels.evaluate(self._rows, *self._tables, uvw, out, jac, with_jac):
+        if sort is None:
+            sort = _kernels.sort_mode(self._rows, with_jac)
+        if _kernels.evaluate(self._rows, *self._tables, uvw, out, jac, with_jac, sort):
             raise _outside_error(uvw)
         return out, jac
 

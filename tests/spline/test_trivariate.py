@@ -231,6 +231,53 @@ def test_kernel_blocks_do_not_change_the_numbers(rng, degrees):
     assert np.array_equal(tri.evaluate(uvw), F)
 
 
+@pytest.mark.parametrize("degrees", KERNEL_DEGREES)
+def test_kernel_sorted_by_span_gives_the_same_bits(rng, degrees):
+    """The kernel visiting each block's points in order of their u span (sort 1) gives the
+    bits of visiting them in their own order (sort 0): sorting changes only which point is
+    computed when. Points spread over several blocks, on every knot and on the faces."""
+    tri = random_trivariate(rng, degrees)
+    uvw = _kernel_points(rng, tri, "spread")
+    for with_jac in (False, True):
+        F0, J0 = tri._run(uvw, with_jac, 0)
+        F1, J1 = tri._run(uvw, with_jac, 1)
+        assert np.array_equal(F0, F1) and np.array_equal(J0, J1)
+    assert_close(F1, NdBSpline(tri.knots, tri.lattice, degrees)(uvw))
+    bad = uvw.copy()
+    bad[4321, 1] = 1.5  # a point outside the cube is still found in a sorted block
+    with pytest.raises(ValueError, match=r"uvw\[4321\]"):
+        tri._run(bad, False, 1)
+
+
+def test_kernel_sorts_big_lattices_points_that_jump_about(rng):
+    """On a lattice whose rows exceed _kernels.SORT_BYTES the default sorts blocks of random
+    points (and not a mesh's ordered ones): the same bits as no sorting, NdBSpline's values."""
+    from scenec.spline import _kernels
+
+    shape = (128, 16, 4)
+    tri = Trivariate(rng.normal(size=shape + (3,)),
+                     tuple(clamped_uniform_knots(n, 3) for n in shape), (3, 3, 3))
+    assert _kernels.sort_mode(tri._rows, False) == 2 and _kernels.sort_mode(tri._rows, True) == 0
+    small = random_trivariate(rng, (3, 3, 3))
+    assert _kernels.sort_mode(small._rows, False) == 0
+    uvw = rng.random((3 * _kernels.BLOCK + 17, 3))
+    F, J = tri.evaluate_with_jacobian(uvw)
+    assert np.array_equal(tri.evaluate(uvw), tri._run(uvw, False, 0)[0])
+    assert np.array_equal(tri.evaluate(uvw), F)
+    assert_close(F, NdBSpline(tri.knots, tri.lattice, 3)(uvw))
+
+
+def test_by_span_is_a_stable_argsort(rng):
+    """_kernels._by_span's counting sort: numpy's stable argsort, and rank its inverse."""
+    from scenec.spline._kernels import _by_span
+
+    for n, n_keys in [(0, 3), (1, 1), (2048, 125), (1000, 4000)]:
+        key = rng.integers(0, n_keys, n)
+        order, rank = _by_span(key, n_keys)
+        assert np.array_equal(order, np.argsort(key, kind="stable"))
+        assert np.array_equal(rank[order], np.arange(n))
+
+
 def _one_ulp_around(values):
     """values and their neighbours one ulp below and above, within [0, 1]."""
     values = np.asarray(values, dtype=np.float64)

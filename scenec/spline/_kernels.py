@@ -6,7 +6,14 @@ has an explicit signature and `cache=True`: it is compiled once per install (`./
 the cache) and loaded, not compiled, by every later process. Higher degrees (the scene language
 allows 5) use trivariate.trivariate_eval, the numpy evaluator.
 
-Per point (paper Eq. (3)), in two parts:
+Per point (paper Eq. (3)), in two parts, run as two passes over each block of BLOCK points (all
+points located, their windows and local coordinates kept, then all contracted: the contraction
+loop then has no branch for the out-of-order core to stall on; F 45 -> 35 ns a point on one
+thread). Between the passes a block may be sorted by u span (a counting sort), so that its
+windows are read in address order and the lattice streams through L1 once instead of being
+fetched point by point. It pays only on big lattices (rows past SORT_BYTES) and for points in
+no order (SORT_JUMPS; measured in bench/spline.py), so a mesh's vertices, in order already, are
+left as they are. The order changes which point is computed when, never a point's operations.
 
 - Locate, scalar: per axis the span s from a look-up table of bins over the domain (P&T A2.1's
   bisection had unpredictable branches). A bin lying inside one span gives s with one load; a

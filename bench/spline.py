@@ -50,26 +50,26 @@ def other_trivariate(checkout: Path):
     return importlib.import_module("scenec_against.spline.trivariate").Trivariate
 
 
-def interleaved_rates(fns, count: int, repeats: int = 5) -> list[float]:
-    """count / best wall time of each fn, the fns called in turn (so each sees the same load)."""
+def _best_times(fns, repeats: int, clock) -> list[float]:
+    """The best `clock()` time of each fn over repeats, the fns called in turn (so each sees the
+    same load)."""
     best = [np.inf] * len(fns)
     for _ in range(repeats):
         for i, fn in enumerate(fns):
-            start = time.perf_counter()
+            start = clock()
             fn()
-            best[i] = min(best[i], time.perf_counter() - start)
-    return [count / b for b in best]
+            best[i] = min(best[i], clock() - start)
+    return best
+
+
+def interleaved_rates(fns, count: int, repeats: int = 5) -> list[float]:
+    """count / best wall time of each fn, the fns called in turn (so each sees the same load)."""
+    return [count / b for b in _best_times(fns, repeats, time.perf_counter)]
 
 
 def best_cpu_ns(fns, count: int, repeats: int = 5) -> list[float]:
     """CPU nanoseconds per point of each fn (best of repeats), the fns called in turn."""
-    best = [np.inf] * len(fns)
-    for _ in range(repeats):
-        for i, fn in enumerate(fns):
-            start = time.process_time()
-            fn()
-            best[i] = min(best[i], time.process_time() - start)
-    return [1e9 * b / count for b in best]
+    return [1e9 * b / count for b in _best_times(fns, repeats, time.process_time)]
 
 
 def tube_points(n: int, rings: int = 2000) -> np.ndarray:

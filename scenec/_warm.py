@@ -58,6 +58,9 @@ def _warm_writer(scene) -> None:
 
 
 def main() -> None:
+    import os
+
+    os.environ["SCENEC_AOT"] = "0"  # numba's JIT runs every kernel here: the build records them
     from .compile import compile_scene
     from .lang.resolve import load_scene
 
@@ -75,6 +78,13 @@ def main() -> None:
 
     rows_box(np.zeros((2, 3)))
     print(f"scenec: numba kernels compiled and cached in {time.perf_counter() - start:.1f} s")
+    from . import aot
+
+    try:
+        print(aot.build())
+    except Exception as error:  # no C compiler or Python headers: numba's JIT runs the kernels
+        print(f"scenec: kernels not compiled ahead of time ({type(error).__name__}: {error}); "
+              "numba's JIT runs them (each compile ~0.9 s slower)")
 
 
 if __name__ == "__main__":

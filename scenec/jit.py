@@ -10,6 +10,9 @@ On that first call the kernel's module globals that name other deferred kernels 
 calls) are replaced by their numba dispatchers, and `prange` by numba's, so that numba types
 them as it would have; the cache files are the same ones `numba.njit(cache=True)` writes (they
 are keyed by the function's file, name and line).
+
+Where `./run setup` built scenec.aot's extension, a call whose argument types it was built for
+runs the extension's code (the same bits; numba never imported): see scenec/aot.py.
 """
 
 from __future__ import annotations
@@ -22,6 +25,16 @@ def prange(*args):
     return range(*args)
 
 
+#: Every deferred kernel, for scenec.aot's build.
+REGISTRY: list = []
+_UNSET = object()
+
+
+def kernel_id(py_func) -> str:
+    """"module:qualname": how scenec.aot's index names a kernel."""
+    return f"{py_func.__module__}:{py_func.__qualname__}"
+
+
 class LazyKernel:
     """A function to be compiled by `numba.njit(**options)` on its first call."""
 
@@ -30,6 +43,9 @@ class LazyKernel:
         self.py_func = py_func
         self._options = options
         self._dispatcher = None
+        self._variants = _UNSET
+        self.called = False  # called from Python (an entry point), not only by other kernels
+        REGISTRY.append(self)
 
     def dispatcher(self):
         """The numba dispatcher (numba imported and the kernels this one calls bound first)."""
@@ -47,6 +63,15 @@ class LazyKernel:
         return self._dispatcher
 
     def __call__(self, *args):
+        self.called = True
+        if self._variants is _UNSET:
+            from . import aot
+
+            self._variants = aot.variants(kernel_id(self.py_func), self.dispatcher)
+        if self._variants is not None:
+            function = self._variants.pick(args)
+            if function is not None:
+                return function(*args)
         return self.dispatcher()(*args)
 
 

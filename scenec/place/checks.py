@@ -13,11 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
 
 from ..camera import Camera
 from ..geometry.mesh import Mesh
 from ..geometry.ops import column_bounds, normalize
+from ..jit import njit, prange
 from ..raycast import Raycaster
 
 PENETRATION = 0.01  # of the height: deepest skin point inside the terrain

@@ -34,10 +34,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from ..camera import Camera
 from ..geometry.ops import normalize
+from ..jit import njit
 from ..raycast import Raycaster
 from .sketch import OffsetError, Sketch
 

@@ -30,7 +30,7 @@ from math import comb
 
 import numpy as np
 
-from . import _kernels
+from ._compiled import kernels as _kernels  # numba or the ahead-of-time build, on first use
 from .basis import DOMAIN_TOL, basis_ders, find_span
 from .insert import extraction_operators, refine_knots
 from .knots import clamped_uniform_knots, greville, validate_knots

@@ -28,9 +28,9 @@ from __future__ import annotations
 from math import comb
 
 import numpy as np
-from numba import njit, prange
 
 from ...geometry.ops import normalize
+from ...jit import njit, prange
 from ...spline.knots import breakpoints
 from ...spline.trivariate import Trivariate
 

@@ -1,0 +1,128 @@
+"""scenec.aot: the kernels compiled ahead of time give numba's JIT's bits, and spare a placement
+compile numba's start."""
+
+from __future__ import annotations
+
+import filecmp
+import marshal
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+from scenec import aot
+from scenec.spline.knots import clamped_uniform_knots
+from scenec.spline.trivariate import Trivariate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _loaded():
+    loaded = aot._load()
+    assert loaded is not None, "no current ahead-of-time build: run ./run setup"
+    return loaded
+
+
+@pytest.mark.parametrize("value", [
+    np.zeros((4, 3)), np.zeros((4, 3))[:, 1], np.zeros((4, 3)).T, np.zeros((0, 3, 3)),
+    np.zeros((4, 3))[::2], np.zeros(5, dtype=np.int32), np.zeros((2, 2), dtype=np.bool_),
+    np.frombuffer(b"abc", dtype=np.uint8), 3, 2.5, True, np.float64(1.5), np.int64(2),
+    np.int32(7), (1.0, 2.0, 3.0), (np.zeros(3), 2),
+], ids=repr)
+def test_argument_keys_follow_numbas_typeof(value):
+    """The run-time key of a value is the build's key of numba's type for it."""
+    assert aot.value_key(value) == aot.type_key(numba.typeof(value))
+
+
+def test_a_read_only_array_is_not_a_writable_ones_variant():
+    a = np.zeros(3)
+    b = a.copy()
+    b.flags.writeable = False
+    assert aot.value_key(a) != aot.value_key(b)
+
+
+def _random_trivariate(rng, degrees):
+    shape = tuple(p + 1 + int(rng.integers(1, 5)) for p in degrees)
+    knots = []
+    for n, p in zip(shape, degrees, strict=True):
+        t = clamped_uniform_knots(n, p).copy()
+        inner = slice(p + 1, n)
+        t[inner] = np.sort(rng.uniform(0, 1, n - p - 1))
+        knots.append(t)
+    return Trivariate(rng.normal(size=shape + (3,)), tuple(knots), degrees)
+
+
+@pytest.mark.parametrize("degrees", [(3, 3, 1), (2, 3, 3), (1, 1, 1), (2, 1, 3)])
+def test_the_ffd_kernel_built_ahead_gives_the_jits_bits(degrees):
+    """F and J of the compiled variant against numba's dispatcher, bit for bit, with points on
+    knots, on the domain's faces and just outside it."""
+    from scenec.spline import _kernels  # numba's
+
+    _loaded()
+    rng = np.random.default_rng(sum(degrees))
+    tri = _random_trivariate(rng, degrees)
+    uvw = rng.uniform(-1e-10, 1.0 + 1e-10, (5000, 3))
+    uvw[:300] = np.round(uvw[:300] * 4) / 4
+    args = (tri._rows, *tri._tables, uvw)
+    for with_jac in (False, True):
+        results = []
+        for function in (aot.variants("scenec.spline._kernels:evaluate", None).pick(
+                args + (np.empty((5000, 3)), np.empty((5000, 3, 3)), with_jac)), _kernels.evaluate):
+            assert function is not None
+            out, jac = np.empty((5000, 3)), np.empty((5000, 3, 3))
+            bad = function(*args, out, jac, with_jac)
+            results.append((bad, out.tobytes(), jac.tobytes() if with_jac else b""))
+        assert results[0] == results[1]
+
+
+def test_a_large_call_of_a_parallel_kernel_runs_numbas_threads():
+    _loaded()
+    found = aot.variants("scenec.spline._kernels:evaluate", None)
+    assert found.parallel
+    key, function = next(iter(found.by_key.items()))
+    big = [np.empty(aot.PARALLEL_MIN) if isinstance(k, tuple) else 0 for k in key]
+    assert found.pick(big) is None
+
+
+def test_an_edited_kernel_source_turns_the_build_off(tmp_path, monkeypatch):
+    index = marshal.loads(aot.INDEX.read_bytes())
+    first = next(iter(index["sources"]))
+    index["sources"][first] = "0" * 40
+    stale = tmp_path / "stale.idx"
+    stale.write_bytes(marshal.dumps(index))
+    monkeypatch.setattr(aot, "INDEX", stale)
+    monkeypatch.setattr(aot, "_state", {})
+    assert aot._load() is None
+    monkeypatch.setattr(aot, "_state", {})
+    monkeypatch.setattr(aot, "INDEX", tmp_path / "none.idx")
+    assert aot._load() is None
+
+
+def _compile(scene: str, out: Path, aot_on: bool) -> str:
+    code = ("import sys\nfrom scenec.cli import main\n"
+            f"assert main(['compile', 'scenes/{scene}.place', '-o', {str(out)!r}, '-q']) == 0\n"
+            "print('numba' in sys.modules)")
+    env = dict(os.environ, SCENEC_AOT="1" if aot_on else "0")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
+                         text=True, check=True)
+    return run.stdout.strip()
+
+
+@pytest.mark.parametrize("scene", ["car_bump", "teapot_snake"])
+def test_a_placement_compile_without_numba_writes_numbas_bytes(tmp_path, scene):
+    """Refinement (both rules), stacking, springs, the skin checks and the writer's kernels:
+    the .pov/.inc files of the build's kernels are those of numba's JIT, and numba is not
+    imported."""
+    _loaded()
+    assert _compile(scene, tmp_path / "aot", True) == "False"
+    assert _compile(scene, tmp_path / "jit", False) == "True"
+    names = sorted(p.name for p in (tmp_path / "jit").iterdir() if p.name != "report.json")
+    assert names and names == sorted(p.name for p in (tmp_path / "aot").iterdir()
+                                     if p.name != "report.json")
+    match, mismatch, errors = filecmp.cmpfiles(tmp_path / "jit", tmp_path / "aot", names,
+                                               shallow=False)
+    assert (mismatch, errors) == ([], []), mismatch

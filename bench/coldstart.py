@@ -5,9 +5,10 @@ compiles of every example scene, each `scenec compile` in its own process.
 The copy is the working tree's scenec/ without any __pycache__ (so without numba's cache), run
 from this checkout's .venv with PYTHONPATH pointing at it: what a fresh clone has after
 `./run setup`, minus installing the dependencies. Same-run baselines: the start of a bare Python,
-of one that imports numpy, scipy and numba, and of one that starts numba with a cached kernel
-(what no compile with a placement can avoid paying); with `--against main`, main's scenec timed
-scene by scene in the same run.
+of one that imports numpy, numba, scipy's sparse and linalg (which every placement's clearance
+and sketch use), of one that starts numba with a cached kernel (what main's compiles with a
+placement all paid) and of one that loads the kernels compiled ahead of time instead (scenec.aot);
+with `--against main`, main's scenec timed scene by scene in the same run.
 
     .venv/bin/python bench/coldstart.py                    # every example scene
     .venv/bin/python bench/coldstart.py stairs bridge --against main --repeats 3
@@ -64,7 +65,7 @@ def _copy(tree: Path, clone: Path, rev: str | None = None) -> None:
     without __pycache__: a fresh clone's files."""
     if rev is None:
         shutil.copytree(tree / "scenec", clone / "scenec",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "_aot_kernels.*"))
         shutil.copytree(tree / "scenes", clone / "scenes")
         return
     clone.mkdir(parents=True)
@@ -113,13 +114,18 @@ def main() -> None:
         clone = Path(tmp) / "clone"
         _copy(ROOT, clone)
         env = dict(os.environ, PYTHONPATH=str(clone))
-        bare = best([python, "-c", "pass"], env, clone)[0]
+        floors = {name: best([python, "-c", code], env, clone) for name, code in (
+            ("bare python", "pass"), ("import numpy", "import numpy"),
+            ("import numba", "import numba"),
+            ("import scipy.sparse, scipy.linalg", "import scipy.sparse, scipy.linalg"))}
         libs, libs_cpu = best([python, "-c", "import numpy, scipy, numba"], env, clone)
         warm = _set_up(clone, env)
         first, first_cpu = timed([python, "-m", "scenec", "compile", "scenes/snake_stairs.place",
                                   "-o", str(Path(tmp) / "o")], env, clone)
         # after the first compile, so that they cannot warm anything it would have paid for
-        kernels, kernels_cpu = best([python, "-c", "import scenec.spline.trivariate"], env, clone)
+        kernels, kernels_cpu = best([python, "-c", "import scenec.spline._kernels"],
+                                    dict(env, SCENEC_AOT="0"), clone)
+        aot, aot_cpu = best([python, "-c", "import scenec.aot as a; assert a._load()"], env, clone)
         modules = best([python, "-c", "import scenec.cli, scenec.compile, scenec.place.stage"],
                        env, clone)[0]
         base_env = None
@@ -128,10 +134,12 @@ def main() -> None:
             _copy(ROOT, base, args.against)
             base_env = dict(os.environ, PYTHONPATH=str(base))
             _set_up(base, base_env, args.against)
-        print(f"baselines (same run): bare python {bare:.2f} s; python + import numpy scipy numba "
-              f"{libs:.2f} s ({libs_cpu:.2f} s CPU); numba started with a cached kernel "
-              f"(import scenec.spline.trivariate) {kernels:.2f} s ({kernels_cpu:.2f} s CPU): "
-              "the floor of any compile with a placement")
+        print("baselines (same run), wall s / CPU s: " + "; ".join(
+            f"{name} {wall:.2f} / {cpu:.2f}" for name, (wall, cpu) in floors.items()))
+        print(f"  python + import numpy scipy numba {libs:.2f} / {libs_cpu:.2f}; numba started "
+              f"with a cached kernel (import scenec.spline._kernels, SCENEC_AOT=0) {kernels:.2f} "
+              f"/ {kernels_cpu:.2f}: main's floor of a compile with a placement; the kernels "
+              f"compiled ahead of time loaded instead (scenec.aot) {aot:.2f} / {aot_cpu:.2f}")
         print(f"setup warm-up (python -m scenec._warm, once per install): {warm:.1f} s; "
               f"import scenec.cli + compile + place.stage {modules:.2f} s")
         print(f"first compile of snake_stairs in a fresh copy: {first:.2f} s ({first_cpu:.2f} s "

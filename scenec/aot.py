@@ -45,12 +45,13 @@ _state: dict = {}
 
 
 def value_key(value):
-    """A hashable description of a call argument, as numba's typeof would type it."""
+    """A hashable description of a call argument, as numba's typeof would type it (a few
+    microseconds: this runs on every kernel call)."""
     kind = type(value)
-    if kind is _ndarray():
+    if kind is _ndarray:
         flags = value.flags
         layout = "C" if flags.c_contiguous else "F" if flags.f_contiguous else "A"
-        return (value.dtype.name, value.ndim, layout, bool(flags.writeable))
+        return (value.dtype.num, value.ndim, layout, flags.writeable)
     if kind is bool:
         return "bool"
     if kind is int:
@@ -70,13 +71,7 @@ def call_key(args) -> tuple:
     return tuple(map(value_key, args))
 
 
-def _ndarray():
-    ndarray = _state.get("ndarray")
-    if ndarray is None:
-        import numpy as np
-
-        ndarray = _state["ndarray"] = np.ndarray
-    return ndarray
+_ndarray = None  # numpy.ndarray, once a kernel is looked up (numpy is not imported for this)
 
 
 def type_key(ty):
@@ -85,7 +80,7 @@ def type_key(ty):
     from numba.np.numpy_support import as_dtype
 
     if isinstance(ty, types.Array) and type(ty) is types.Array:
-        return (as_dtype(ty.dtype).name, ty.ndim, ty.layout, bool(ty.mutable))
+        return (as_dtype(ty.dtype).num, ty.ndim, ty.layout, bool(ty.mutable))
     if isinstance(ty, types.Boolean):
         return "bool"
     if isinstance(ty, (types.Integer, types.Float)) and not isinstance(ty, types.Literal):
@@ -98,8 +93,7 @@ def type_key(ty):
 
 def largest(args) -> int:
     """Elements in the largest array argument."""
-    ndarray = _ndarray()
-    return max((a.size for a in args if type(a) is ndarray), default=0)
+    return max((a.size for a in args if type(a) is _ndarray), default=0)
 
 
 # ---- the build, at setup -----------------------------------------------------------------------
@@ -191,7 +185,7 @@ def build(verbose: bool = False) -> str:
     cc.target_cpu = "host"  # numba's JIT compiles for this machine's CPU too
     cc.verbose = verbose
     kernels: dict = {}
-    sources: dict = {}
+    sources = {"aot.py": _digest(PACKAGE / "aot.py")}  # the index's own format
     count = 0
     for kernel_id, filename, dispatcher, parallel in _dispatchers():
         path = Path(filename).resolve()
@@ -229,13 +223,15 @@ def _load():
     """(index, extension module) when the build is there and current, else None."""
     if "loaded" in _state:
         return _state["loaded"]
+    global _ndarray
+    import numpy as np
+
+    _ndarray = np.ndarray
     _state["loaded"] = None
     if os.environ.get("SCENEC_AOT", "1") == "0" or not INDEX.is_file():
         return None
     try:
         index = marshal.loads(INDEX.read_bytes())
-        import numpy as np
-
         if index["numpy"] != np.__version__ or index["python"] != sys.version:
             return None
         for rel, digest in index["sources"].items():

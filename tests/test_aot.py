@@ -35,10 +35,12 @@ def _loaded():
 ], ids=repr)
 def test_argument_keys_follow_numbas_typeof(value):
     """The run-time key of a value is the build's key of numba's type for it."""
+    _loaded()
     assert aot.value_key(value) == aot.type_key(numba.typeof(value))
 
 
 def test_a_read_only_array_is_not_a_writable_ones_variant():
+    _loaded()
     a = np.zeros(3)
     b = a.copy()
     b.flags.writeable = False

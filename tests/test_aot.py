@@ -128,3 +128,25 @@ def test_a_placement_compile_without_numba_writes_numbas_bytes(tmp_path, scene):
     match, mismatch, errors = filecmp.cmpfiles(tmp_path / "jit", tmp_path / "aot", names,
                                                shallow=False)
     assert (mismatch, errors) == ([], []), mismatch
+
+
+def test_the_kernel_modules_names_come_from_the_build_with_the_modules_values():
+    """spline._kernels' constants and its plain `supports` served from the build (no numba)
+    equal the module's own."""
+    from scenec.spline import _compiled, _kernels
+
+    _loaded()
+    served = _compiled.LazyModule("scenec.spline._kernels")
+    for name in ("M", "EDGE", "BLOCK"):
+        assert getattr(served, name) == getattr(_kernels, name)
+    assert served._module is None  # not imported for them
+    for degrees in [(1, 1, 1), (3, 3, 3), (3, 4, 1), (5, 2, 2)]:
+        assert served.supports(degrees) == _kernels.supports(degrees)
+
+
+def test_a_name_the_build_lacks_comes_from_the_module(monkeypatch):
+    from scenec.spline import _compiled, knots
+
+    monkeypatch.setattr(_compiled, "_lookup", lambda module, name: _compiled.MISSING)
+    served = _compiled.LazyModule("scenec.spline.knots")
+    assert served.greville is knots.greville

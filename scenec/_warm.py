@@ -4,7 +4,8 @@ Numba's `cache=True` keeps compiled code in `__pycache__` beside each module (it
 PYTHONDONTWRITEBYTECODE), so one run here makes every later process load the kernels instead of
 compiling them (tens of seconds on a busy two-core machine). The warm-up compiles a tiny scene
 that reaches every kernel: ray casting, the trivariate kernel with and without the Jacobian, both
-refinement rules, and a plain OBJ model's reader, weld and crease normals.
+refinement rules, and a plain OBJ model's reader, weld and crease normals. Then scenec.aot
+builds the kernels it called, for the argument types it called them with, ahead of time.
 """
 
 from __future__ import annotations

@@ -202,6 +202,12 @@ def build(verbose: bool = False) -> str:
             variants.append((key, export))
         if variants:
             kernels[kernel_id] = (parallel, variants)
+    from . import jit
+
+    for kernel in jit.REGISTRY:  # callees too: a callee's source is compiled into its callers
+        if kernel._dispatcher is not None:
+            path = Path(kernel.py_func.__code__.co_filename).resolve()
+            sources[str(path.relative_to(PACKAGE))] = _digest(path)
     for old in PACKAGE.glob(f"{NAME}.*"):
         old.unlink()
     with warnings.catch_warnings(), _serial_callees():

@@ -145,6 +145,29 @@ def _module_names(name: str) -> dict:
 
 
 @contextlib.contextmanager
+def _numpy_errors(functions: set):
+    """numba compiles a parallel kernel's prange body with error_model "numpy" (a division by
+    zero gives inf or nan, as numpy's); pycc compiles every export with "python" (it raises
+    ZeroDivisionError): while the build compiles, the exports of parallel kernels get numpy's."""
+    from numba.pycc import compiler
+
+    original = compiler.compile_extra
+
+    def compile_extra(typingctx, targetctx, func, args, return_type, flags, locals, library):
+        if func in functions:
+            flags = flags.copy()
+            flags.error_model = "numpy"
+        return original(typingctx, targetctx, func, args, return_type, flags, locals=locals,
+                        library=library)
+
+    compiler.compile_extra = compile_extra
+    try:
+        yield
+    finally:
+        compiler.compile_extra = original
+
+
+@contextlib.contextmanager
 def _serial_callees():
     """A parallel kernel called by another kernel (emit._text's _pack) compiles as a parfor,
     which needs numba's threading layer, not in a pycc module: while the build compiles, the
@@ -187,7 +210,10 @@ def build(verbose: bool = False) -> str:
     kernels: dict = {}
     sources = {"aot.py": _digest(PACKAGE / "aot.py")}  # the index's own format
     count = 0
+    parallel_functions = set()
     for kernel_id, filename, dispatcher, parallel in _dispatchers():
+        if parallel:
+            parallel_functions.add(dispatcher.py_func)
         path = Path(filename).resolve()
         sources[str(path.relative_to(PACKAGE))] = _digest(path)
         variants = []
@@ -210,7 +236,7 @@ def build(verbose: bool = False) -> str:
             sources[str(path.relative_to(PACKAGE))] = _digest(path)
     for old in PACKAGE.glob(f"{NAME}.*"):
         old.unlink()
-    with warnings.catch_warnings(), _serial_callees():
+    with warnings.catch_warnings(), _serial_callees(), _numpy_errors(parallel_functions):
         warnings.simplefilter("ignore")
         cc.compile()
     index = {"numpy": np.__version__, "python": sys.version, "sources": sources,

@@ -150,3 +150,19 @@ def test_a_name_the_build_lacks_comes_from_the_module(monkeypatch):
     monkeypatch.setattr(_compiled, "_lookup", lambda module, name: _compiled.MISSING)
     served = _compiled.LazyModule("scenec.spline.knots")
     assert served.greville is knots.greville
+
+
+def test_a_parallel_kernel_divides_by_zero_as_numbas_prange_does():
+    """numba compiles a prange body with numpy's error model (inf, nan: no exception); the
+    build's serial variant of a parallel kernel must too (a `width 0` placement's distortion
+    divides by a zero scale)."""
+    from scenec.place import checks
+
+    _loaded()
+    total = np.random.default_rng(5).normal(size=(40, 3, 3))
+    total[:5] = 0.0
+    args = (total, 0.0, 0.0)
+    built = aot.variants("scenec.place.checks:_distortion", None).pick(args)
+    assert built is not None
+    numba_kernel = checks._distortion.dispatcher()
+    assert built(*args).tobytes() == numba_kernel(*args).tobytes()

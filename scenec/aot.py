@@ -125,6 +125,18 @@ def _dispatchers():
     return found
 
 
+def _globals_read(code) -> set:
+    """The global names a code object (and the code nested in it) reads; attribute names,
+    which co_names lists too, are not among them."""
+    import dis
+
+    found = {i.argval for i in dis.get_instructions(code) if i.opname in ("LOAD_GLOBAL", "LOAD_NAME")}
+    for const in code.co_consts:
+        if hasattr(const, "co_code"):
+            found |= _globals_read(const)
+    return found
+
+
 def _module_names(name: str) -> dict:
     """The plain values and functions of kernel module `name` that the build provides: numbers,
     and functions of numbers and builtins (their code marshalled)."""
@@ -139,7 +151,7 @@ def _module_names(name: str) -> dict:
     for k, v in vars(module).items():
         if (isinstance(v, types.FunctionType) and v.__module__ == name and not v.__closure__
                 and not v.__defaults__ and not v.__kwdefaults__
-                and all(n in constants or hasattr(builtins, n) for n in v.__code__.co_names)):
+                and all(n in constants or hasattr(builtins, n) for n in _globals_read(v.__code__))):
             functions[k] = marshal.dumps(v.__code__)
     return {"constants": constants, "functions": functions}
 

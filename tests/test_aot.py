@@ -59,35 +59,41 @@ def _random_trivariate(rng, degrees):
 
 
 @pytest.mark.parametrize("degrees", [(3, 3, 1), (2, 3, 3), (1, 1, 1), (2, 1, 3)])
-def test_the_ffd_kernel_built_ahead_gives_the_jits_bits(degrees):
-    """F and J of the compiled variant against numba's dispatcher, bit for bit, with points on
-    knots, on the domain's faces and just outside it."""
-    from scenec.spline import _kernels  # numba's
+def test_the_ffd_kernel_built_ahead_gives_the_jits_bits(degrees, monkeypatch):
+    """F, and F with J, through the build's variant against numba's dispatcher, bit for bit,
+    with points on knots, on the domain's faces and just outside it."""
+    from scenec.spline import _kernels, trivariate  # _kernels: numba's
 
     _loaded()
     rng = np.random.default_rng(sum(degrees))
     tri = _random_trivariate(rng, degrees)
     uvw = rng.uniform(-1e-10, 1.0 + 1e-10, (5000, 3))
     uvw[:300] = np.round(uvw[:300] * 4) / 4
-    args = (tri._rows, *tri._tables, uvw)
-    for with_jac in (False, True):
-        results = []
-        for function in (aot.variants("scenec.spline._kernels:evaluate", None).pick(
-                args + (np.empty((5000, 3)), np.empty((5000, 3, 3)), with_jac)), _kernels.evaluate):
-            assert function is not None
-            out, jac = np.empty((5000, 3)), np.empty((5000, 3, 3))
-            bad = function(*args, out, jac, with_jac)
-            results.append((bad, out.tobytes(), jac.tobytes() if with_jac else b""))
-        assert results[0] == results[1]
+    served = trivariate._kernels.evaluate
+    assert isinstance(served, aot.Kernel)
+    picked = []
+    pick = served._variants.pick
+    monkeypatch.setattr(served._variants, "pick",
+                        lambda args: picked.append(pick(args)) or picked[-1])
+    built = (tri.evaluate(uvw), *tri.evaluate_with_jacobian(uvw))
+    assert len(picked) == 2 and None not in picked  # the build's code ran, not numba's
+    monkeypatch.setattr(trivariate._kernels, "evaluate", _kernels.evaluate)
+    jit = (tri.evaluate(uvw), *tri.evaluate_with_jacobian(uvw))
+    assert [a.tobytes() for a in built] == [a.tobytes() for a in jit]
 
 
 def test_a_large_call_of_a_parallel_kernel_runs_numbas_threads():
     _loaded()
-    found = aot.variants("scenec.spline._kernels:evaluate", None)
-    assert found.parallel
-    key, function = next(iter(found.by_key.items()))
-    big = [np.empty(aot.PARALLEL_MIN) if isinstance(k, tuple) else 0 for k in key]
-    assert found.pick(big) is None
+    small, big = np.zeros(10), np.zeros(aot.PARALLEL_MIN)
+    def function(x):
+        return x
+
+    module = type("Built", (), {"k": staticmethod(function)})
+    for parallel, expected in ((True, None), (False, function)):
+        found = aot.Variants(module, parallel, [(aot.call_key((small,)), "k")], None)
+        assert found.pick((small,)) is function
+        assert found.pick((big,)) is expected
+    assert aot.variants("scenec.spline._kernels:evaluate", None).parallel
 
 
 def test_an_edited_kernel_source_turns_the_build_off(tmp_path, monkeypatch):

@@ -89,6 +89,20 @@ class Path2D:
 
 
 @dataclass(frozen=True)
+class RefineBudget:
+    """What the memory budget leaves a placement's refinement (lang/limits.refine_cap):
+    `triangles` the most it may make, bound by the `memory` budget (bytes; `by` "budget") or
+    by the per-object limit (`by` "limit"); `loaded` the scene's estimate with its models as
+    loaded (bytes), whose rest of the budget `sharing` refined placements share equally."""
+
+    triangles: int
+    memory: int
+    loaded: int
+    sharing: int = 1
+    by: str = "budget"
+
+
+@dataclass(frozen=True)
 class Placement:
     """`place MODEL along PATH { ... }`: settings already checked and defaulted."""
 
@@ -102,6 +116,7 @@ class Placement:
     keyed: tuple = ()  # animate.keys.Track per keyed setting (empty: the same in every frame)
     row: str = ""  # a copy's row (the `place` block's name); its route is on the terrain under the row
     present: tuple[bool, ...] = ()  # per frame, is this copy there (a keyed `copies`); () always
+    refine_budget: RefineBudget | None = None  # refinement's cap from the memory budget
 
     def present_at(self, frame: int) -> bool:
         return not self.present or self.present[frame]

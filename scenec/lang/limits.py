@@ -5,6 +5,11 @@ stage allocates from (triangles of each shape, rays of each placement, control p
 estimated here from the checked keys, before anything is built, and compared with a named
 limit and with the memory budget (default 4 GB, `--memory` to change). The bytes per item are
 measured peaks of a compile on this kind of machine (README: limits), rounded up.
+
+Refinement's growth is not guessed up front: a scene is estimated with its models as loaded,
+and what the budget leaves over is shared equally by the refined placements as a cap on the
+triangles each may make (`refine_cap`); refinement stops, with a warning, before a round that
+would pass it.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ DEFAULT_MEMORY = 4 << 30  # bytes
 BASE_BYTES = 300 << 20  # the interpreter, numpy, numba's kernels and Embree, before any scene
 BYTES_PER_SOLID_TRIANGLE = 320  # mesh, transformed copies, Embree's BVH, mesh2 text
 BYTES_PER_MODEL_TRIANGLE = 640  # plus uvw, the deformation, its Jacobian and normals
+BYTES_PER_REFINED_TRIANGLE = 1200  # refinement's peak per triangle it leaves (its rounds' tables)
 BYTES_PER_RAY = 200  # strip points, hits, the contact fit
 NOISE_BYTES_PER_NODE = 8  # heightfield noise lattices, one float per node
 
@@ -92,3 +98,15 @@ def gigabytes(n: float) -> str:
 def memory_flag(n: float) -> str:
     """The `--memory` value that admits an estimate of n bytes: whole gigabytes, rounded up."""
     return f"--memory {max(1, -(-int(n) // (1 << 30)))}G"
+
+
+def refine_cap(triangles: int, spare: float, sharing: int) -> tuple[int, str]:
+    """(most triangles, what binds: "budget" or "limit") a refined placement of `triangles`
+    may grow to when `sharing` refined placements share `spare` bytes of the budget equally:
+    each triangle refinement adds costs BYTES_PER_REFINED_TRIANGLE (a 12-triangle box refined
+    to 459k peaked 1,050 bytes per triangle above the compile before it), and no object passes
+    MAX_OBJECT_TRIANGLES."""
+    by_budget = triangles + max(0, int(spare)) // max(1, sharing) // BYTES_PER_REFINED_TRIANGLE
+    if by_budget > MAX_OBJECT_TRIANGLES:
+        return max(triangles, MAX_OBJECT_TRIANGLES), "limit"
+    return by_budget, "budget"

@@ -105,10 +105,14 @@ def _short(text: str, n: int = 40) -> str:
     return text if len(text) <= n else text[:n] + "..."
 
 
+def _refined(placement: ir.Placement) -> bool:
+    """Every placement is refined unless its block says `refine { method off }`."""
+    return (placement.settings.refine or {}).get("method") != "off"
+
+
 _SINGLE = ("image", "background", "animate")
 DEFAULT_CAMERA = "default"  # the name of an unnamed `camera { }`
 MAX_PATH_POINTS = 10_000
-REFINE_GROWTH = 16  # refinement may split a model's triangles this many times over (its caps)
 
 
 class _Resolver:
@@ -528,7 +532,7 @@ class _Resolver:
         placements = self._placements(paths)
         self._keyed_lights()
         self._check_raw_names(placements)
-        self._check_budget()
+        placements = self._check_budget(placements)
         self.out.raise_if_any()
         width, height = render_size((w0, h0), overrides.width, overrides.height)
         render = self._render_camera(cameras, overrides.camera)
@@ -615,8 +619,10 @@ class _Resolver:
                                "rename one of them")
             seen.setdefault(raw.include, raw)
 
-    def _check_budget(self) -> None:
-        """The whole scene's estimate against the memory budget, named by its largest part."""
+    def _check_budget(self, placements: list[ir.Placement]) -> list[ir.Placement]:
+        """The whole scene's estimate, its models as loaded, against the memory budget (an
+        error at its largest part when over); then the placements with what the budget leaves
+        over shared equally among the refined ones as their refinement's triangle cap."""
         total = limits.BASE_BYTES + sum(b for b, _, _ in self.estimates)
         if total > self.memory and not self.out.errors:
             need, loc, what = max(self.estimates, key=lambda e: e[0])
@@ -625,15 +631,24 @@ class _Resolver:
                            f"{limits.gigabytes(need)})",
                            "lower the counts of its largest parts, or raise the budget with "
                            f"`{limits.memory_flag(total)}`")
+            return placements
+        refined = [i for i, p in enumerate(placements) if _refined(p)]
+        out = list(placements)
+        for i in refined:
+            triangles = len(placements[i].model.mesh.faces)
+            cap, by = limits.refine_cap(triangles, self.memory - total, len(refined))
+            out[i] = replace(placements[i], refine_budget=ir.RefineBudget(
+                cap, self.memory, total, len(refined), by))
+        return out
 
     def _estimate_placement(self, placement: ir.Placement) -> None:
+        """Its rays and its model as loaded (refinement gets what the budget leaves over)."""
         s = placement.settings
         rays = s.samples[0] * s.samples[1]
         keyed = next((t for t in placement.keyed if t.key == "samples"), None)
         if keyed is not None:  # the most any frame casts (keys hold between, no overshoot)
             rays = max(round(a) * round(b) for a, b in keyed.values)
-        refined = (s.refine or {}).get("method") != "off"  # every placement is refined by default
-        triangles = len(placement.model.mesh.faces) * (REFINE_GROWTH if refined else 1)
+        triangles = len(placement.model.mesh.faces)
         need = rays * limits.BYTES_PER_RAY + triangles * limits.BYTES_PER_MODEL_TRIANGLE
         self.estimates.append((need, placement.loc, f"placement `{placement.name}`"))
 

@@ -15,6 +15,7 @@ from .. import ir
 from ..camera import Camera
 from ..geometry.mesh import Mesh
 from ..geometry.ops import flat_mesh
+from ..lang import limits
 from ..lang.errors import Collector, Diagnostic, SceneError
 from ..progress import NULL, Progress, as_progress
 from ..raycast import Raycaster
@@ -260,19 +261,44 @@ DEFAULT_REFINE_TOLERANCE = 0.01  # of the height: every placement is refined thi
 
 def _refine(run: _Run, volume: Trivariate, model: Mesh, uvw: np.ndarray, height: float):
     """§4.2's certified refinement (refine/): a model's long triangles bend with the volume
-    (a box car over a bump cuts into it otherwise), to `tolerance` or 1% of the height."""
-    from .refine import refine
+    (a box car over a bump cuts into it otherwise), to `tolerance` or 1% of the height, making
+    no more triangles than the memory budget leaves the placement (ir.RefineBudget)."""
+    from .refine import RefineOptions, refine
 
     keys = dict(run.placement.settings.refine or {"method": "maxerror", "faces": False})
     if keys.get("tolerance") is None:
         keys["tolerance"] = DEFAULT_REFINE_TOLERANCE * height
+    options = RefineOptions.from_dict(keys)
+    budget = run.placement.refine_budget
+    if budget is not None:
+        options = replace(options, max_triangles=budget.triangles)
     with run.task("refine", None, "round") as task:
-        model, uvw, report = refine(volume, model, uvw, keys, tick=task.advance)
-    if not report.get("converged", True):
+        model, uvw, report = refine(volume, model, uvw, options, tick=task.advance)
+    if report.get("stopped_by") == "triangles" and budget is not None:
+        _warn_refine_cap(run, report, budget)
+    elif not report.get("converged", True):
         run.warn("refine", "refinement stopped at its round or triangle cap with "
                  f"{report.get('edges_over_tolerance', '?')} edges over the tolerance",
                  "raise `tolerance`, or give the model more triangles to start with")
     return model, uvw, report
+
+
+def _warn_refine_cap(run: _Run, report: dict, budget: ir.RefineBudget) -> None:
+    """Refinement stopped before a round that would pass the triangles the memory budget (or
+    the per-object limit) leaves it: say which, and what would let it go on."""
+    made = f"refinement stopped at {report['triangles_out']:,} triangles"
+    over = f"{report['edges_over_tolerance']:,} edges are over the tolerance"
+    if budget.by == "limit":
+        run.warn("refine", f"{made}: another round would pass the limit of "
+                 f"{budget.triangles:,} triangles per object; {over}", "raise `tolerance`")
+        return
+    shared = "" if budget.sharing == 1 else f", shared by {budget.sharing} refined placements"
+    flag = limits.memory_flag(2 * budget.memory)
+    room, _ = limits.refine_cap(report["triangles_in"],
+                                limits.parse_memory(flag.split()[1]) - budget.loaded, budget.sharing)
+    run.warn("refine", f"{made}: another round would pass the {budget.triangles:,} that the "
+             f"memory budget ({limits.gigabytes(budget.memory)}{shared}) leaves it; {over}",
+             f"raise `tolerance`, or the budget: `{flag}` leaves it about {room:,} triangles")
 
 
 def _volume_warnings(run: _Run, record: dict) -> None:

@@ -74,7 +74,9 @@ class RefineOptions:
     method: maxerror or midpoint. faces: also bound the inside of triangles. split_margin:
     maxerror's split parameter is kept in [margin, 1 - margin]. weld_tol: parameter-space
     distance under which vertices are one. merge_tol: knot crossings closer than this in t are
-    one. max_rounds, max_triangles: stop (report converged false) rather than run away.
+    one. max_rounds, max_triangles: stop (report converged false, and which of them stopped
+    it) rather than run away; no round is done that would make more than max_triangles (the
+    placement stage derives it from the memory budget: lang/limits.refine_cap).
     """
 
     tolerance: float
@@ -192,7 +194,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     cache = EdgeCache()
     curvature = second_derivative_bounds(volume) if options.method == "maxerror" else None
     rounds = edges_split = faces_split = by_closure = 0
-    converged = True
+    converged, stopped = True, None
     while True:
         face_edge, lo, hi = edge_table(state.faces, state.canon, keys=False)
         value, t, exact, todo = _bound_edges(volume, state, lo, hi, cache, options, curvature)
@@ -204,15 +206,21 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
             mark[face_edge[bulge, longest[bulge]]] = True  # t stays 1/2: bisection
         if not mark.any():
             break
-        if rounds >= options.max_rounds or len(state.faces) > options.max_triangles:
-            converged = False
+        if rounds >= options.max_rounds:
+            converged, stopped = False, "rounds"
             break
+        marked = int(mark.sum())
+        closed = close_marks(face_edge, longest, mark)
+        # a face with k marked edges becomes k + 1 faces: stop before a round that passes the cap
+        if len(state.faces) + int(np.count_nonzero(closed[face_edge])) > options.max_triangles:
+            converged, stopped = False, "triangles"
+            break
+        mark = closed
+        del closed
         # cached only when another round follows (a mesh within tolerance at once: 1M
         # triangles, ~40 MB less at the refinement's peak)
         _cache_accepted(cache, lo, hi, value, exact, todo, tol)
         del todo
-        marked = int(mark.sum())
-        mark = close_marks(face_edge, longest, mark)
         by_closure += int(mark.sum()) - marked
         t = np.where(value > tol, t, 0.5)  # closure and face marks bisect
         t = guard_splits(state, face_edge, lo, hi, longest, mark, t, value > tol)
@@ -227,6 +235,8 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     del face_edge, t, mark, cache, todo  # the report and the mesh do not need them
     report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged,
                      known)
+    report["stopped_by"] = stopped  # None, "rounds" or "triangles" (max_triangles)
+    report["max_triangles"] = options.max_triangles
     del known, lo, hi, value, exact  # before the result's arrays are made (4M: ~300 MB)
     mesh, out_uvw = state.mesh()
     report["edges_split_by_closure"] = by_closure  # within tolerance, split to keep shape

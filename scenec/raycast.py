@@ -18,7 +18,7 @@ from .geometry.mesh import Mesh
 from .jit import njit
 
 #: Points per block of offset_bounds' probes (bounded memory; the rays are independent).
-_PROBE_BLOCK = 1 << 18
+_PROBE_BLOCK = 1 << 16
 #: offset_bounds splits calls of at least this many points across threads.
 _THREAD_MIN = 1 << 15
 #: A `reach`'s way down runs this many probe offsets (1e-7 of the scene) further: Embree's

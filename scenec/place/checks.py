@@ -483,21 +483,38 @@ def _distortion_numpy(total: np.ndarray, scale_y: float, scale_z: float) -> np.n
                               tilt(cos(along, across_unit))])
 
 
+def section_scales(height: float, half_width: float, extent: np.ndarray) -> tuple[float, float]:
+    """(scale_y, scale_z) of cross_section: the world lengths per model unit that `height` and
+    the strip's half-width ask of the model's y and z extents (extent (3,))."""
+    return (float(height / max(extent[1], 1e-12)),
+            float(2.0 * half_width / max(extent[2], 1e-12)))
+
+
+def section_distortion(total: np.ndarray, scale_y: float, scale_z: float) -> np.ndarray:
+    """(n,) cross_section's distortion per vertex from total (n, 3, 3) = J A."""
+    return _distortion(np.ascontiguousarray(total, dtype=np.float64), float(scale_y),
+                       float(scale_z))
+
+
 def cross_section(volume, uvw: np.ndarray, A: np.ndarray, scale_y: float, scale_z: float,
                   camera: Camera, points: np.ndarray | None = None,
-                  total: np.ndarray | None = None) -> tuple[dict, Finding | None]:
+                  total: np.ndarray | None = None,
+                  distortion: np.ndarray | None = None) -> tuple[dict, Finding | None]:
     """How much the deformation distorts the model's cross-section (its y-z plane): at every
     vertex (uvw (n, 3); A (3, 3) = d(uvw)/d(model)), the world images of the model's y and z axes
     against the lengths the `height` and `width` ask for (scale_y, scale_z), the cosine of the
     angle between them, and how far the section tilts against the image of the x axis (1 - cos
     of the tilt). A ring of a tube stays round and square to its axis exactly when all are 0; the
     largest is its radius error to first order. points (n, 3) = F(uvw) and total (n, 3, 3) =
-    J A, when the deformation already has them (deform_with_jacobian), are not evaluated again."""
-    if points is None or total is None:
-        points, jac = volume.evaluate_with_jacobian(uvw)
-        total = jac @ A
-    distortion = _distortion(np.ascontiguousarray(total, dtype=np.float64), float(scale_y),
-                             float(scale_z))
+    J A, when the deformation already has them (deform_with_jacobian), are not evaluated again;
+    nor is J with distortion (n,), section_distortion's figures (deform.deform_measured's)."""
+    if distortion is None:
+        if points is None or total is None:
+            points, jac = volume.evaluate_with_jacobian(uvw)
+            total = jac @ A
+        distortion = section_distortion(total, scale_y, scale_z)
+    elif points is None:
+        points = volume.evaluate(uvw)
     figures = {"mean": float(distortion.mean()), "max": float(distortion.max())} if len(uvw) else {}
     if not len(uvw) or (figures["mean"] <= CROSS_MEAN and figures["max"] <= CROSS_MAX):
         return figures, None

@@ -83,3 +83,25 @@ def deform_with_jacobians(volume: Trivariate, mesh: Mesh, uvw: np.ndarray,
     faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
     # faces keep their order: parts too
     return mesh.with_geometry(points, faces, normals), total, det_f
+
+
+def deform_measured(volume: Trivariate, mesh: Mesh, uvw: np.ndarray, A: np.ndarray,
+                    measure) -> tuple[Mesh, np.ndarray, np.ndarray]:
+    """deform_with_jacobians' mesh and det J_F (n,), and measure(J A) (n,) in place of J A:
+    F and J are evaluated _BLOCK vertices at a time, so J (n, 3, 3) is never whole (1M
+    vertices: 72 MB of J and J A less at the deformation's and the checks' peaks). Each
+    point's F and J are its own whatever its block (the FFD kernel), so the numbers are
+    deform_with_jacobians' bit for bit. measure: (k, 3, 3) -> (k,) float, per vertex."""
+    n = len(uvw)
+    points, normals = np.empty((n, 3)), np.empty((n, 3))
+    det_f, det, measured = np.empty(n), np.empty(n), np.empty(n)
+    for start in range(0, n, _BLOCK):
+        block = slice(start, start + _BLOCK)
+        points[block], jac = volume.evaluate_with_jacobian(uvw[block])
+        det_f[block] = det3(jac)
+        jac = jac @ A
+        normals[block], det[block] = normals_through(jac, mesh.normals[block])
+        measured[block] = measure(jac)
+    faces = mesh.faces if np.median(det) > 0 else mesh.faces[:, ::-1]
+    return mesh.with_geometry(points, faces, normals), measured, det_f
+

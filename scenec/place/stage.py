@@ -17,14 +17,15 @@ from ..geometry.mesh import Mesh
 from ..geometry.ops import flat_mesh
 from ..lang import limits
 from ..lang.errors import Collector, Diagnostic, SceneError
+from ..memory import release_freed
 from ..progress import NULL, Progress, as_progress
 from ..raycast import Raycaster
 from ..spline.trivariate import Trivariate
 from ..threads import one_blas_thread
-from .checks import Finding, cross_section, extrude_shear, skin_contact
+from .checks import Finding, cross_section, extrude_shear, section_distortion, section_scales, skin_contact
 from .clearance import lift_out_of_terrain, outward_at_control_points, straight_rows
 from .contact import ContactGrid, MissError, drape
-from .deform import deform_with_jacobians, model_to_uvw
+from .deform import deform_measured, model_to_uvw
 from .folds import check_folds, fold_warnings
 from .settings import PlaceSettings
 from .sketch import OffsetError, Sketch
@@ -119,6 +120,7 @@ class _Run:
         self._clock = time.perf_counter()
 
     def lap(self, name: str) -> None:
+        release_freed()  # the stage's temporaries, before the next stage's (scenec/memory.py)
         now = time.perf_counter()
         self.timings[name] = round(now - self._clock, 4)
         self._clock = now
@@ -381,7 +383,7 @@ class _Deformed:
     model_from_uvw: np.ndarray  # A of model_to_uvw: the model's frame from (u, v, w)
     volume_record: dict
     refine: dict | None
-    jacobian: np.ndarray  # (n, 3, 3) d(world)/d(model) at the emitted vertices
+    distortion: np.ndarray  # (n,) checks.cross_section's figure at the emitted vertices
     det_f: np.ndarray  # (n,) det J_F at the emitted vertices (the fold check's count)
 
 
@@ -405,13 +407,16 @@ def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
     if (s.refine or {}).get("method") != "off":
         model, uvw, refine_report = _refine(run, volume, model, uvw, height)
         run.lap("refine")
-    mesh, total, det_f = deform_with_jacobians(volume, model, uvw, A)
+    low, high = run.placement.model.frame_box
+    scale_y, scale_z = section_scales(height, surface.grid.half_width, high - low)
+    mesh, distortion, det_f = deform_measured(
+        volume, model, uvw, A, lambda total: section_distortion(total, scale_y, scale_z))
     if run.placement.appearance.smooth <= 0:  # `smooth flat`: the deformed triangles' own normals
         corners = mesh.faces.reshape(-1)
-        uvw, total, det_f = uvw[corners], total[corners], det_f[corners]
+        uvw, distortion, det_f = uvw[corners], distortion[corners], det_f[corners]
         mesh = flat_mesh(mesh)
     run.lap("deform")
-    return _Deformed(volume, span, mesh, uvw, A, record, refine_report, total, det_f)
+    return _Deformed(volume, span, mesh, uvw, A, record, refine_report, distortion, det_f)
 
 
 def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Surface,
@@ -430,9 +435,8 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
                                                               surface.bridged]),
                                   must_touch=not len(surface.bridged))
     section, distorted = cross_section(volume, uvw, result.model_from_uvw,
-                                       height / max(extent[1], 1e-12),
-                                       2.0 * grid.half_width / max(extent[2], 1e-12), camera,
-                                       result.mesh.vertices, result.jacobian)
+                                       *section_scales(height, grid.half_width, extent), camera,
+                                       result.mesh.vertices, distortion=result.distortion)
     findings += [distorted] if distorted else []
     nowhere = skin["bottom_samples"] and skin["bottom_unsupported"] == skin["bottom_samples"]
     if nowhere and median_gap > height:

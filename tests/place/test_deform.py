@@ -93,3 +93,35 @@ def test_deform_in_blocks_is_the_one_pass_formulation(monkeypatch):
                       (det_f, det3(jac))):
         np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
     assert (mesh.faces == (model.faces if np.median(det) > 0 else model.faces[:, ::-1])).all()
+
+
+def test_deform_measured_is_deform_with_jacobians_and_the_section_figure(monkeypatch):
+    """deform_measured evaluates F and J a block at a time and keeps measure(J A), not J A:
+    the mesh, det J_F and cross_section's distortion are those of the whole-array pass (J A
+    over every vertex, then checks._distortion_numpy's figure) bit for bit, blocks of 97."""
+    import scenec.place.deform as deform_module
+    from scenec.camera import Camera
+    from scenec.geometry.shapes import SHAPES
+    from scenec.place.checks import _distortion_numpy, cross_section, section_distortion
+    from scenec.spline.trivariate import Trivariate
+
+    spec = SHAPES["snake"]
+    model = spec.build({**{k: p.default for k, p in spec.params.items()}, "rings": 40, "segments": 12})
+    base = Trivariate.identity((8, 4, 3), (3, 3, 2), box=[[0, 0, 0], [4, 1, 0.5]])
+    lattice = base.lattice.copy()
+    lattice[..., 1] += 0.3 * np.sin(1.7 * lattice[..., 0])
+    lattice[..., 2] += 0.2 * np.cos(2.3 * lattice[..., 1])
+    volume = Trivariate(lattice, base.knots, base.degrees)
+    uvw, A = deform_module.model_to_uvw(model, (0.05, 0.95), False)
+    want_mesh, total, want_det = deform_module.deform_with_jacobians(volume, model, uvw, A)
+    monkeypatch.setattr(deform_module, "_BLOCK", 97)
+    assert len(uvw) > 3 * 97
+    mesh, distortion, det_f = deform_module.deform_measured(
+        volume, model, uvw, A, lambda t: section_distortion(t, 0.3, 0.2))
+    for got, want in ((mesh.vertices, want_mesh.vertices), (mesh.normals, want_mesh.normals),
+                      (det_f, want_det), (distortion, _distortion_numpy(total, 0.3, 0.2))):
+        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    np.testing.assert_array_equal(mesh.faces, want_mesh.faces)
+    camera = Camera((-3.0, 4.0, -6.0), (2.0, 0.3, 0.0), 55.0, 320, 240)
+    given = cross_section(volume, uvw, A, 0.3, 0.2, camera, mesh.vertices, distortion=distortion)
+    assert given[0] == cross_section(volume, uvw, A, 0.3, 0.2, camera)[0]

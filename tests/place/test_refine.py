@@ -391,9 +391,11 @@ def test_compiled_edge_table_is_np_uniques(seed):
     faces = rng.integers(0, n, size=(4000, 3))
     faces[:600, 0] = 7  # a hub
     faces[600:700] = faces[700:800]
-    for ours, ref in zip(edge_table(faces, canon), _edge_table_numpy(faces, canon), strict=True):
-        np.testing.assert_array_equal(ours, ref)
-        assert ours.dtype == ref.dtype
+    ours = edge_table(faces, canon)
+    for got, ref in zip(ours, _edge_table_numpy(faces, canon), strict=True):
+        np.testing.assert_array_equal(got, ref)
+    # the faces' edge ids in int32 (half the bytes; E < 2**31), the edges' ends and keys int64
+    assert [a.dtype for a in ours] == [np.int32, np.int64, np.int64, np.int64]
 
 
 def test_compiled_longest_sides_are_numpys():

@@ -80,8 +80,9 @@ def edge_keys(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def edge_table(faces: np.ndarray, canon: np.ndarray, keys: bool = True):
-    """(face_edge (m, 3) into the unique canonical edges, lo (E,), hi (E,), key (E,) sorted);
-    keys False leaves the keys out (edge_keys makes them where a cache needs them).
+    """(face_edge (m, 3) int32 into the unique canonical edges, lo (E,), hi (E,), key (E,)
+    sorted, int64; keys False leaves the keys out (edge_keys makes them where a cache needs
+    them).
 
     np.unique of the keys lo * _KEY + hi with its inverse, by one compiled counting sort on
     lo and a short sort of each lo's few edges by hi (an argsort of 3m keys was a quarter of a
@@ -90,7 +91,7 @@ def edge_table(faces: np.ndarray, canon: np.ndarray, keys: bool = True):
     canon = np.ascontiguousarray(canon, dtype=np.int64)
     if not len(faces):
         empty = np.zeros(0, dtype=np.int64)
-        return (np.zeros((0, 3), dtype=np.int64), empty, empty) + ((empty,) if keys else ())
+        return (np.zeros((0, 3), dtype=np.int32), empty, empty) + ((empty,) if keys else ())
     inverse, lo, hi = _edge_table(faces, canon, int(canon.max()) + 1)
     return (inverse, lo, hi) + ((edge_keys(lo, hi),) if keys else ())
 
@@ -99,7 +100,9 @@ def edge_table(faces: np.ndarray, canon: np.ndarray, keys: bool = True):
 def _edge_table(faces, canon, n):
     """(inverse (m, 3), lo (E,), hi (E,)) of edge_table: directed edges 3f + k bucketed by
     their lower canonical end (in order), each bucket sorted by the higher end, runs of one
-    (lo, hi) numbered in that order, which is the keys' ascending order."""
+    (lo, hi) numbered in that order, which is the keys' ascending order. The runs are counted
+    first, so lo and hi are made once at E, not at 3m and copied (1M triangles: 24 MB less at
+    the refinement's peak)."""
     m = faces.shape[0]
     start = np.zeros(n + 1, np.int64)
     for f in range(m):
@@ -118,19 +121,24 @@ def _edge_table(faces, canon, n):
             edges[fill[v]] = 3 * f + k
             high[fill[v]] = max(a, b)
             fill[v] += 1
-    inverse = np.empty((m, 3), np.int64)
-    lo = np.empty(3 * m, np.int32)
-    hi = np.empty(3 * m, np.int32)
-    u = -1
+    count = 0  # the edges, counted on the sorted buckets: lo and hi are made at their size
     for v in range(n):
         s, e = start[v], start[v + 1]
         _sort_by_other(edges, high, s, e)  # stably, by the higher end
         for i in range(s, e):
             if i == s or high[i] != high[i - 1]:
+                count += 1
+    inverse = np.empty((m, 3), np.int32)  # E < 3 m < 2**31: half the bytes of int64
+    lo = np.empty(count, np.int64)
+    hi = np.empty(count, np.int64)
+    u = -1
+    for v in range(n):
+        for i in range(start[v], start[v + 1]):
+            if i == start[v] or high[i] != high[i - 1]:
                 u += 1
                 lo[u], hi[u] = v, high[i]
             inverse[edges[i] // 3, edges[i] % 3] = u
-    return inverse, lo[: u + 1].astype(np.int64), hi[: u + 1].astype(np.int64)
+    return inverse, lo, hi
 
 
 def _edge_table_numpy(faces: np.ndarray, canon: np.ndarray):
@@ -144,13 +152,13 @@ def _edge_table_numpy(faces: np.ndarray, canon: np.ndarray):
 
 def longest_sides(c_world: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                   face_edge: np.ndarray) -> np.ndarray:
-    """(m,) the side (0, 1, 2) of each face whose edge is longest in the world, the first of
+    """(m,) int8 the side (0, 1, 2) of each face whose edge is longest in the world, the first of
     equals: np.argmax(np.linalg.norm(c_world[hi] - c_world[lo], axis=1)[face_edge], axis=1),
     the same numbers, in one compiled pass without its (E, 3) temporaries (~430 MB at 4M)."""
     return _longest_sides(np.ascontiguousarray(c_world, dtype=np.float64),
                           np.ascontiguousarray(lo, dtype=np.int64),
                           np.ascontiguousarray(hi, dtype=np.int64),
-                          np.ascontiguousarray(face_edge, dtype=np.int64))
+                          np.ascontiguousarray(face_edge, dtype=np.int32))
 
 
 @njit(cache=True, inline="always")
@@ -165,7 +173,7 @@ def _edge_length(c_world, a, b):
 def _longest_sides(c_world, lo, hi, face_edge):
     """Each face's three edge lengths computed where they are compared (the same numbers as
     an (E,) table of them, without it: 48 MB at 4M triangles)."""
-    longest = np.empty(face_edge.shape[0], np.int64)
+    longest = np.empty(face_edge.shape[0], np.int8)  # 0, 1 or 2: an eighth of int64's bytes
     for f in range(face_edge.shape[0]):
         best = 0
         e = face_edge[f, 0]

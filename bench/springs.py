@@ -89,6 +89,8 @@ def _yardstick(nu: int, nv: int) -> float:
 def scale(tmp: Path) -> None:
     """The springs stage's seconds (report.json) on the gap at 35 degrees with 128 x 16 and
     512 x 64 lattices, against the yardstick, and per mass (the cost should grow linearly)."""
+    print("springs stage vs a same-run yardstick (one sparse LU of a Laplacian of the net's size); "
+          "goal (issue 11): 512 x 64 converged (failed: []) in <= 2 s")
     print(f"{'net':>8} {'masses':>6} {'seconds':>8} {'x yard':>7} {'us/mass':>8} {'iters':>6} {'failed'}")
     for nu, nv in ((128, 16), (512, 64)):
         keys = f"lattice {nu} {nv} 2 samples {2 * nu} {2 * nv} springs {{ stiffness 20 }}"

@@ -4,14 +4,19 @@ A stage's large temporaries are freed when it ends, but glibc keeps freed heap p
 thread's arena: Embree's probes run on a thread pool) for reuse, and the next stage's large
 arrays are fresh mmaps beside them, so the resident peak counted a stage's leftovers under the
 next one's work (1M triangles: 30-50 MB at the refinement, the skin check and the writer).
-`release_freed()` trims every arena (a few ms); elsewhere than glibc it does nothing.
+`release_freed()` trims every arena; elsewhere than glibc it does nothing. It costs 0.2-12 ms a
+call (it walks the free lists), so it runs only for models of LARGE_TRIANGLES or more, whose
+stages free tens of MB (`worth_releasing`): ant_row's 198 laps of small placements spent 95 ms
+in it, a 1M-triangle tube's 11 laps 18 ms.
 """
 
 from __future__ import annotations
 
 import ctypes
 
-__all__ = ["release_freed"]
+__all__ = ["LARGE_TRIANGLES", "release_freed", "worth_releasing"]
+
+LARGE_TRIANGLES = 1 << 17  # a model this large frees ~10 MB or more per array a stage drops
 
 _trim = None  # glibc's malloc_trim, once looked up; False where there is none
 
@@ -27,3 +32,8 @@ def release_freed() -> None:
             _trim = False
     if _trim:
         _trim(0)
+
+
+def worth_releasing(triangles: int) -> bool:
+    """Whether a stage over a model of `triangles` frees enough to trim after it."""
+    return triangles >= LARGE_TRIANGLES

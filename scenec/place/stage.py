@@ -17,7 +17,7 @@ from ..geometry.mesh import Mesh
 from ..geometry.ops import flat_mesh
 from ..lang import limits
 from ..lang.errors import Collector, Diagnostic, SceneError
-from ..memory import release_freed
+from ..memory import release_freed, worth_releasing
 from ..progress import NULL, Progress, as_progress
 from ..raycast import Raycaster
 from ..spline.trivariate import Trivariate
@@ -115,12 +115,14 @@ class _Run:
         self.timings: dict[str, float] = {}
         self.warnings: list[dict] = []
         self._stages = _stages(placement.settings)
+        self.large = worth_releasing(len(placement.model.mesh.faces))
         self.bar = progress.task(f"place {placement.name}", total=len(self._stages), unit="stage")
         self.bar.advance(0, stage=self._stages[0])
         self._clock = time.perf_counter()
 
     def lap(self, name: str) -> None:
-        release_freed()  # the stage's temporaries, before the next stage's (scenec/memory.py)
+        if self.large:  # the stage's temporaries, before the next stage's (scenec/memory.py)
+            release_freed()
         now = time.perf_counter()
         self.timings[name] = round(now - self._clock, 4)
         self._clock = now

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ...geometry.mesh import Mesh
-from ...memory import release_freed
+from ...memory import release_freed, worth_releasing
 from ...spline.trivariate import Trivariate
 from .bisect import (
     EdgeCache,
@@ -192,7 +192,8 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     clock = time.perf_counter()
     tol = options.tolerance
     state = start_state(volume, model, uvw, options.weld_tol)
-    release_freed()  # the weld's temporaries, under the edge table's (scenec/memory.py)
+    if worth_releasing(len(model.faces)):  # the weld's, under the edge table's (memory.py)
+        release_freed()
     cache = EdgeCache()
     curvature = second_derivative_bounds(volume) if options.method == "maxerror" else None
     rounds = edges_split = faces_split = by_closure = 0

@@ -350,10 +350,10 @@ def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray,
 
 
 #: Rows per piece of a Rows' text: what is formatted (and held) at a time while a file is
-#: written (~10 MB of text, ~45 MB with its layout buffer and digits; a few pieces per million
-#: triangles, each one parallel kernel call). 1 << 19 held ~70 MB, the writer's peak at 1M
-#: triangles; 1 << 17 cost 0.2 s more CPU per 1M-triangle .inc in kernel launches.
-PIECE_ROWS = 1 << 18
+#: written (~20 MB of text, ~70 MB with its layout buffer and digits; a few pieces per million
+#: triangles, each one parallel kernel call). 1 << 18 held ~46 MB for ~10% more of the writer's
+#: CPU (kernel launches), 1 << 17 ~22 MB for 60% more.
+PIECE_ROWS = 1 << 19
 
 
 class Rows:

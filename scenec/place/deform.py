@@ -16,6 +16,8 @@ from ..spline.trivariate import Trivariate, det3
 
 #: Vertices per block of deform_with_jacobians' products.
 _BLOCK = 1 << 16
+#: Vertices per block of deform_measured's evaluations (each a parallel kernel call: 9 MB of J).
+_EVAL_BLOCK = 1 << 17
 
 
 def model_to_uvw(mesh: Mesh, span: tuple[float, float], flip_v: bool,
@@ -88,15 +90,15 @@ def deform_with_jacobians(volume: Trivariate, mesh: Mesh, uvw: np.ndarray,
 def deform_measured(volume: Trivariate, mesh: Mesh, uvw: np.ndarray, A: np.ndarray,
                     measure) -> tuple[Mesh, np.ndarray, np.ndarray]:
     """deform_with_jacobians' mesh and det J_F (n,), and measure(J A) (n,) in place of J A:
-    F and J are evaluated _BLOCK vertices at a time, so J (n, 3, 3) is never whole (1M
+    F and J are evaluated _EVAL_BLOCK vertices at a time, so J (n, 3, 3) is never whole (1M
     vertices: 72 MB of J and J A less at the deformation's and the checks' peaks). Each
     point's F and J are its own whatever its block (the FFD kernel), so the numbers are
     deform_with_jacobians' bit for bit. measure: (k, 3, 3) -> (k,) float, per vertex."""
     n = len(uvw)
     points, normals = np.empty((n, 3)), np.empty((n, 3))
     det_f, det, measured = np.empty(n), np.empty(n), np.empty(n)
-    for start in range(0, n, _BLOCK):
-        block = slice(start, start + _BLOCK)
+    for start in range(0, n, _EVAL_BLOCK):
+        block = slice(start, start + _EVAL_BLOCK)
         points[block], jac = volume.evaluate_with_jacobian(uvw[block])
         det_f[block] = det3(jac)
         jac = jac @ A

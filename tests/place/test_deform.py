@@ -114,7 +114,7 @@ def test_deform_measured_is_deform_with_jacobians_and_the_section_figure(monkeyp
     volume = Trivariate(lattice, base.knots, base.degrees)
     uvw, A = deform_module.model_to_uvw(model, (0.05, 0.95), False)
     want_mesh, total, want_det = deform_module.deform_with_jacobians(volume, model, uvw, A)
-    monkeypatch.setattr(deform_module, "_BLOCK", 97)
+    monkeypatch.setattr(deform_module, "_EVAL_BLOCK", 97)
     assert len(uvw) > 3 * 97
     mesh, distortion, det_f = deform_module.deform_measured(
         volume, model, uvw, A, lambda t: section_distortion(t, 0.3, 0.2))

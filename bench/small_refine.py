@@ -17,21 +17,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+from refine import INPUTS  # bench/refine.py (bench/ is the script's folder on sys.path)
 
 from scenec.compile import compile_scene
 from scenec.lang.resolve import load_scene
 from scenec.spline.trivariate import Trivariate
 
-SCENE = """
-image  { width 160 height 120 }
-camera { location <-4, 5.5, -6>  look_at <0, 0.3, 0.5>  angle 50 }
-light  { location <-8, 12, -9> }
-solid floor { plane { size 60 } }
-solid bump { cylinder { base <-3, 0, 0>  cap <3, 0, 0>  radius 0.9  segments 96 } }
-model car { box { corner1 <0, 0, 0>  corner2 <2.6, 1.0, 1.2> } }
-path over { fractions <0.4, 0.85> <0.52, 0.25> }
-place car along over { span 0.25 0.75  refine { tolerance 0.005 } }
-"""
+# bench/refine.py's box over the bump, refined to issue 9's tolerance
+SCENE = INPUTS["box over bump"][0].replace("span 0.25 0.75 }", "span 0.25 0.75  refine { tolerance 0.005 } }")
+assert "refine {" in SCENE
 
 CALLS: list[tuple[str, Trivariate, np.ndarray, float]] = []  # (method, volume, uvw, seconds)
 

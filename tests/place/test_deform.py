@@ -67,13 +67,12 @@ def test_the_jacobian_deform_returns_is_the_maps_own_and_the_checks_reuse_it():
     assert (given[1] is None) == (fresh[1] is None)
 
 
-def test_deform_in_blocks_is_the_one_pass_formulation(monkeypatch):
-    """deform_with_jacobians makes J A and the normals a block at a time, over J in place:
-    the very numbers (bit for bit) of J @ A and normals_through over all vertices at once, for
-    blocks of 97 vertices (ragged last one)."""
-    import scenec.place.deform as deform_module
+def _snake_in_a_wavy_volume():
+    """(model, volume, uvw, A): the built-in snake (40 rings) in a cubic volume whose lattice is
+    waved along y and z, mapped over u 0.05 .. 0.95."""
     from scenec.geometry.shapes import SHAPES
-    from scenec.spline.trivariate import Trivariate, det3
+    from scenec.place.deform import model_to_uvw
+    from scenec.spline.trivariate import Trivariate
 
     spec = SHAPES["snake"]
     model = spec.build({**{k: p.default for k, p in spec.params.items()}, "rings": 40, "segments": 12})
@@ -82,7 +81,18 @@ def test_deform_in_blocks_is_the_one_pass_formulation(monkeypatch):
     lattice[..., 1] += 0.3 * np.sin(1.7 * lattice[..., 0])
     lattice[..., 2] += 0.2 * np.cos(2.3 * lattice[..., 1])
     volume = Trivariate(lattice, base.knots, base.degrees)
-    uvw, A = deform_module.model_to_uvw(model, (0.05, 0.95), False)
+    uvw, A = model_to_uvw(model, (0.05, 0.95), False)
+    return model, volume, uvw, A
+
+
+def test_deform_in_blocks_is_the_one_pass_formulation(monkeypatch):
+    """deform_with_jacobians makes J A and the normals a block at a time, over J in place:
+    the very numbers (bit for bit) of J @ A and normals_through over all vertices at once, for
+    blocks of 97 vertices (ragged last one)."""
+    import scenec.place.deform as deform_module
+    from scenec.spline.trivariate import det3
+
+    model, volume, uvw, A = _snake_in_a_wavy_volume()
     points, jac = volume.evaluate_with_jacobian(uvw)
     total = jac @ A
     normals, det = normals_through(total, model.normals)
@@ -101,18 +111,9 @@ def test_deform_measured_is_deform_with_jacobians_and_the_section_figure(monkeyp
     over every vertex, then checks._distortion_numpy's figure) bit for bit, blocks of 97."""
     import scenec.place.deform as deform_module
     from scenec.camera import Camera
-    from scenec.geometry.shapes import SHAPES
     from scenec.place.checks import _distortion_numpy, cross_section, section_distortion
-    from scenec.spline.trivariate import Trivariate
 
-    spec = SHAPES["snake"]
-    model = spec.build({**{k: p.default for k, p in spec.params.items()}, "rings": 40, "segments": 12})
-    base = Trivariate.identity((8, 4, 3), (3, 3, 2), box=[[0, 0, 0], [4, 1, 0.5]])
-    lattice = base.lattice.copy()
-    lattice[..., 1] += 0.3 * np.sin(1.7 * lattice[..., 0])
-    lattice[..., 2] += 0.2 * np.cos(2.3 * lattice[..., 1])
-    volume = Trivariate(lattice, base.knots, base.degrees)
-    uvw, A = deform_module.model_to_uvw(model, (0.05, 0.95), False)
+    model, volume, uvw, A = _snake_in_a_wavy_volume()
     want_mesh, total, want_det = deform_module.deform_with_jacobians(volume, model, uvw, A)
     monkeypatch.setattr(deform_module, "_EVAL_BLOCK", 97)
     assert len(uvw) > 3 * 97

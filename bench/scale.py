@@ -176,11 +176,8 @@ def load_rows(size: int = 1_000_000, repeats: int = 2) -> None:
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    base = None
-    if "--against" in args:
-        at = args.index("--against")
-        base = Path(args[at + 1]).resolve()
-        del args[at : at + 2]
+    from _against import split_against  # bench/_against.py (bench/ is the script's folder)
+
+    args, base = split_against(sys.argv[1:])
     main(*(int(x) for x in args[:1]), against=base)
     load_rows()

@@ -607,9 +607,13 @@ def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, 
                           tick=tick, warm=warm)
     shift = np.linalg.norm(moved[:, J // 2] - rows[:, J // 2], axis=1)
     # stiff across: an overhang of the strip's whole width droops by no more than h / 16 (a
-    # cantilever droops h (l / (k h))^4), so each row rests across as a plank
+    # cantilever droops h (l / (k h))^4), so each row rests across as a plank; and so does a
+    # model at least half as high as the strip is wide (a tube, a snake), whatever its stiffness
+    # along the strip: its own body holds its section, which bent round a ball across the strip
+    # (the terrain's row) sheared it by the angle the row turns, 11-16% on a ball or a bump
     width = float(np.median(np.linalg.norm(rows[:, -1] - rows[:, 0], axis=1)))
-    rigid = settings.stiffness * height >= width
+    springy = settings.stiffness > 0 or settings.bending > 0
+    rigid = settings.stiffness * height >= width or (springy and 2.0 * height >= width)
     if (not report["failed"] and report["resting_samples"] == report["masses"]
             and not (rigid and _bends_across(rows, camera, height))):
         # the strip still lies on the terrain everywhere (a soft one, or no candidates) and as

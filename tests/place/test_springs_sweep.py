@@ -57,3 +57,28 @@ def test_sweep_cell_meets_issue_10s_targets(tmp_path, terrain, elevation, stiffn
     assert abs(m["length"]) <= 5.0, m["length"]
     if terrain == "gap":  # stiff, it bridges at the blocks' height
         assert m["belly"] >= 0.95 * 1.5, m["belly"]
+
+
+ROUND = [("bump", 35, 0, 2), ("sphere", 35, 0, 2), ("sphere", 15, 0, 8)]
+
+
+@pytest.mark.parametrize("terrain, elevation, stiffness, bending", ROUND,
+                         ids=[f"{t}/e{e}/k{k}/b{b}" for t, e, k, b in ROUND])
+def test_a_tube_without_stiffness_stays_round_across_a_ball(tmp_path, terrain, elevation, stiffness,
+                                                            bending):
+    """Bending alone (stiffness 0) over a ball or a bump: the tube is as high as the strip is
+    wide, so its rows lie straight across (its body holds its section), not round the ball
+    across the strip, which sheared its rings by the angle the ball turns over the strip's width
+    (2.8-90% on these cells before, against the tube's radius)."""
+    text = bench._scene_text(terrain, elevation, f"springs {{ stiffness {stiffness} bending {bending} }}")
+    path = tmp_path / "s.place"
+    path.write_text(text)
+    scene = resolve(SceneFile(path, parse_text(text, str(path)), (path,)))
+    placed = compile_scene(scene, tmp_path / "out", "s.place").placed[0]
+    assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
+    rings = _ring_errors(placed, (-np.inf, np.inf))[1:-1]
+    assert rings.size > 20 and rings.max() <= 0.02, (rings.mean(), rings.max())
+    # and the skin still rests on the terrain where it touches (its lowest ring to 2% of h)
+    terrains = [measure.terrain(s.mesh.vertices, s.mesh.faces) for s in scene.solids]
+    gaps = measure._nearest(terrains, placed.mesh.vertices[placed.uvw[:, 2] < 1e-9])
+    assert gaps.min() <= 0.02 * placed.report["height"], gaps.min()

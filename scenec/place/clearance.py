@@ -190,7 +190,7 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
 
 def straight_rows(ctrl: np.ndarray, height: float) -> np.ndarray:
     """(nu,) bool: the rows across the net (nu, nv, 3) whose control points lie within 2% of h
-    of the line through the row's ends (springs._rest_across's measure of a straight row)."""
+    of the line through the row's ends (springs_rows.rest_across's measure of a straight row)."""
     ends = ctrl[:, -1] - ctrl[:, 0]
     chord = normalize(ends)
     offset = ctrl - ctrl[:, :1]

@@ -359,7 +359,7 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
     rounded = 0
     if s.volume == "offset":  # Eq. 6 folds where S bends concavely more tightly than h
         ctrl, rounded = round_concave(ctrl, outward, height)
-    # the springs laid straight rows across (springs._rest_across): they lift and tilt whole
+    # the springs laid straight rows across (springs_rows.rest_across): they lift and tilt whole
     straight = straight_rows(ctrl, height) if s.springs is not None else None
     with run.task("clearance", CLEARANCE_ROUNDS, "round") as task:
         ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward,

@@ -550,7 +550,7 @@ def _row(profile_a: np.ndarray, profile_n: np.ndarray) -> np.ndarray:
 
 
 def test_a_stiff_row_rests_across_as_a_straight_level_plank_of_its_own_width():
-    from scenec.place.springs import _rest_across
+    from scenec.place.springs_rows import rest_across as _rest_across
 
     # a row lying on a table top, its last third bent down over the front edge at 45 degrees
     a = np.array([-0.2, -0.1333, -0.0667, 0.0, 0.0667, 0.1, 0.1 + 0.0667 / np.sqrt(2)])
@@ -567,7 +567,7 @@ def test_a_stiff_row_rests_across_as_a_straight_level_plank_of_its_own_width():
 
 
 def test_a_stiff_row_over_a_ball_is_its_tangent_and_one_in_a_dip_keeps_its_shape():
-    from scenec.place.springs import _rest_across
+    from scenec.place.springs_rows import rest_across as _rest_across
 
     a = np.linspace(-0.2, 0.2, 7)
     args = (np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([[0, 0, 1.0]]), np.array([[0, 1.0, 0]]), 0.4)
@@ -585,7 +585,7 @@ def test_a_stiff_strip_does_not_twist_between_where_it_rests():
     rest are in the air, level. After it every row slopes 20 degrees, the edge row too (the
     median of the resting planks within the strip's width, carried on past the last), keeps its
     width and centre, and runs the way it did."""
-    from scenec.place.springs import _twist
+    from scenec.place.springs_rows import twist as _twist
 
     K, J = 40, 7
     x = np.linspace(0.0, 4.0, K)

@@ -1,4 +1,4 @@
-"""springs._sliding_max against scipy's maximum_filter1d (mode "nearest"): the same values."""
+"""springs_rows.sliding_max against scipy's maximum_filter1d (mode "nearest"): the same values."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import maximum_filter1d
 
-from scenec.place.springs import _sliding_max
+from scenec.place.springs_rows import sliding_max as _sliding_max
 
 
 @pytest.mark.parametrize("n", [1, 2, 7, 64, 301])

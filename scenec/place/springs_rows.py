@@ -62,6 +62,10 @@ def rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, acro
     # a rigid row may not cut into the row under it by more than 2% of h (the contact surface's
     # own ripples): its slope is held between the steepest chords from the centre to the row's
     # points on either side (none where the centre lies in a dip across, which the row keeps)
+    # (the row's points are met along the route, in the terrain's plane: a level row on the floor
+    # under a strip rising off it is not under a level plank there; met along the rising tangent
+    # it was, and held the plank to the tangent's tilt, into the floor at one edge)
+    a, n = _along_route(offset, tangent, route, B, N, a, n)
     ratio = (n - 0.02 * height) / np.where(np.abs(a) > 1e-12, a, np.inf)
     low = np.max(np.where(a > 1e-12, ratio, -np.inf), axis=1)
     high = np.min(np.where(a < -1e-12, ratio, np.inf), axis=1)
@@ -73,6 +77,22 @@ def rest_across(moved: np.ndarray, centre: np.ndarray, tangent: np.ndarray, acro
     along = (arc - arc[:, mid:mid + 1]) / np.sqrt(1.0 + m * m)[:, None]
     line = centre[:, None] + along[:, :, None] * (B + m[:, None] * N)[:, None]
     return np.where((straight | rigid)[:, None, None], line, moved)
+
+
+def _along_route(offset: np.ndarray, tangent: np.ndarray, route: np.ndarray | None, B: np.ndarray,
+                 N: np.ndarray, a: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a, n) (K, J): the row's points' offsets (K, J, 3) from its centre, moved along the route
+    (K, 3) to the plane square to the tangent (K, 3) through the centre, across (B) and up (N);
+    the given a, n (moved along the tangent) where there is no route or it is within 60 degrees
+    of square to the tangent."""
+    if route is None:
+        return a, n
+    cos = np.einsum("kd,kd->k", route, tangent)
+    ok = np.abs(cos) >= 0.5
+    t = -np.einsum("kjd,kd->kj", offset, tangent) / np.where(ok, cos, 1.0)[:, None]
+    moved = offset + t[:, :, None] * route[:, None]
+    return (np.where(ok[:, None], np.einsum("kjd,kd->kj", moved, B), a),
+            np.where(ok[:, None], np.einsum("kjd,kd->kj", moved, N), n))
 
 
 def frame(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -579,6 +579,26 @@ def test_a_stiff_row_over_a_ball_is_its_tangent_and_one_in_a_dip_keeps_its_shape
     np.testing.assert_array_equal(_rest_across(dip, *args, True), dip)
 
 
+def test_a_stiff_row_on_the_floor_under_a_strip_rising_off_it_stays_level():
+    """A tube's end on the floor, the strip rising from it at 17 degrees and turning toward the
+    camera: the row on the floor runs across the route (x), not square to the rising tangent,
+    and the plank square to the tangent in the floor's plane is level (y = 0). Met along the
+    tangent instead of the route, the floor row's points seemed to stand above a level plank,
+    which was tilted to the tangent's rise and cut the floor at one edge (a sheared end ring,
+    14.7% on the ball at 35 degrees with stiffness 5 and bending 2)."""
+    from scenec.place.springs_rows import rest_across
+
+    across = np.linspace(-0.2, 0.2, 7)
+    row = np.stack([np.zeros(7), np.zeros(7), across], axis=1)[None]  # on the floor, along z
+    tangent = np.array([[1.0, 0.3, 0.3]]) / np.linalg.norm([1.0, 0.3, 0.3])
+    route = np.array([[1.0, 0.0, 0.0]])
+    plank = rest_across(row, row[:, 3], tangent, np.array([[0, 0, 1.0]]), np.array([[0, 1.0, 0]]),
+                        0.4, True, route)[0]
+    np.testing.assert_allclose(plank[:, 1], 0.0, atol=1e-12)  # level: on the floor, not into it
+    np.testing.assert_allclose(plank @ tangent[0], 0.0, atol=1e-12)  # square to the tangent
+    assert np.linalg.norm(plank[-1] - plank[0]) == pytest.approx(0.4, rel=1e-9)  # its width
+
+
 def test_a_stiff_strip_does_not_twist_between_where_it_rests():
     """_twist on rows along x (width 0.4 across z): the first half rest as planks sloping 20
     degrees across (a ball's front slope), the last of them leaning 40 (a row at an edge); the

@@ -143,8 +143,12 @@ def _deepest_per_block(rows: np.ndarray, depth: np.ndarray, count_u: int, count_
 def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, outward: np.ndarray,
                         raycaster: Raycaster, tolerance: float, density: int = 4,
                         max_rounds: int = 30, tick: Callable[[int], None] | None = None,
-                        straight: np.ndarray | None = None) -> tuple[np.ndarray, int, float]:
-    """Raise control points along `outward` until S clears the terrain within `tolerance`.
+                        straight: np.ndarray | None = None,
+                        reach: float = np.inf) -> tuple[np.ndarray, int, float]:
+    """Raise control points along `outward` until S clears the terrain within `tolerance`,
+    by no more than `reach` a round (the stage's: the model's height plus the strip's width; a
+    probe along a line nearly in the terrain's plane reads a depth of metres for a point a hair
+    under a floor, and chasing it moved a strip 26 units).
 
     ctrl, outward: (nu, nv, 3), outward unit vectors out of the terrain at each control point.
     straight (nu,) bool: the rows across that lift and tilt as a whole (_row_lifts; none when
@@ -176,7 +180,7 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
             break
         rows = _deepest_per_block(np.flatnonzero(depth > 0.25 * tolerance), depth, count_u, count_v,
                                   2 * (nu - pu), 2 * (nv - pv))
-        cap = 2.0 * penetration
+        cap = min(2.0 * penetration, reach)
         room = np.where(depth < 0, -depth, 0.0)  # -inf below the reach: room enough
         lift = _lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, cap, tolerance, T, tilting, room)
         lift = np.clip(lift, np.where(tilting, -cap, 0.0), cap)

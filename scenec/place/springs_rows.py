@@ -196,7 +196,12 @@ def twist(laid: np.ndarray, planks: np.ndarray, straight: np.ndarray, centre: np
     offsets along itself, all running the way most of them ran. A stiff tube touching a ball's
     front slope turned 23 degrees across over half a metre, from level rows in the air to the
     slope where it touched, and the twist sheared its cross-section by 15%."""
-    anchor = planks & resting
+    # a plank rests on a support no steeper across than 45 degrees: on a log's flank, where a
+    # strip seen from the side ran along the log, the planks stood nearly on edge, and carried
+    # past them (a free end keeps the last support's slope) they stood the strip's start on its
+    # edge over the floor, and the clearance lifted it along its sideways normal by 26 units
+    flat = np.abs(normalize(laid[:, -1] - laid[:, 0])[:, 1]) <= np.sqrt(0.5)
+    anchor = planks & resting & flat
     if anchor.sum() < 3:  # a plank on a nose or a riser seen edge on: too few to set a slope
         return laid, straight
     D = normalize(laid[anchor, -1] - laid[anchor, 0])

@@ -365,7 +365,8 @@ def _contact_surface(run: _Run, camera: Camera, raycaster: Raycaster, sketch: Sk
         ctrl, lifted, penetration = lift_out_of_terrain(ctrl, knots_u, knots_v, pu, pv, outward,
                                                         raycaster, s.clearance * height,
                                                         max_rounds=CLEARANCE_ROUNDS, tick=task.advance,
-                                                        straight=straight)
+                                                        straight=straight,
+                                                        reach=height + 2.0 * grid.half_width)
     if springs_report is not None:
         springs_report.update(lifted=lifted, penetration=penetration)
     run.lap("clearance")

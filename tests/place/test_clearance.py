@@ -130,3 +130,23 @@ def test_a_straight_row_lifts_and_tilts_as_a_whole():
     on_block = (np.abs(points[:, 0] - 5.0) < 0.28) & (points[:, 2] > 1.62)
     assert points[on_block, 1].min() >= 0.05 - tolerance  # over the box
     assert points[:, 1].min() >= -tolerance  # nothing under the floor: the near edge stays on it
+
+
+def test_clearance_moves_no_control_point_farther_than_its_reach_a_round():
+    """A strip a hair (0.05) under the floor whose outward directions lie nearly in it (0.3
+    degrees up): the probes read it 9.5 units deep along them. Without a reach one round of the
+    clearance moves its control points 19 units sideways; with a reach of 0.5, no more than 0.5
+    (the stage's reach is the model's height plus the strip's width)."""
+    nu, nv = 8, 4
+    gx, gz = np.meshgrid(np.linspace(1, 3, nu), np.linspace(0.8, 1.2, nv), indexing="ij")
+    ctrl = np.stack([gx, np.full_like(gx, -0.05), gz], axis=2)
+    up = np.radians(0.3)
+    outward = np.broadcast_to([np.cos(up), np.sin(up), 0.0], ctrl.shape).copy()
+    knots = clamped_uniform_knots(nu, 3), clamped_uniform_knots(nv, 3)
+    moved = {}
+    for reach in (np.inf, 0.5):
+        lifted, _, _ = lift_out_of_terrain(ctrl, *knots, 3, 3, outward, Raycaster([_floor_mesh()]),
+                                           0.004, max_rounds=2, reach=reach)
+        moved[reach] = np.linalg.norm(lifted - ctrl, axis=2).max()
+    assert moved[np.inf] > 5.0
+    assert 0.0 < moved[0.5] <= 0.5 + 1e-9

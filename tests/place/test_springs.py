@@ -630,6 +630,51 @@ def test_a_stiff_strip_does_not_twist_between_where_it_rests():
         np.testing.assert_allclose(out[where, J // 2], centre[where], atol=1e-12)
 
 
+def test_a_strip_takes_no_slope_from_planks_standing_nearly_on_edge():
+    """_twist with planks resting on a steep flank (80 degrees across, a log's side seen along
+    it) in the middle, level ones at the far end, and the start in the air: the steep ones set
+    no slope (a plank does not rest across a 45-degree slope), so the free start is level. Taken
+    as supports, they stood the start on its edge, and the clearance lifted it sideways."""
+    from scenec.place.springs_rows import twist
+
+    K, J = 40, 7
+    x = np.linspace(0.0, 4.0, K)
+    centre = np.stack([x, np.zeros(K), np.zeros(K)], axis=1)
+    tangent = np.tile([1.0, 0.0, 0.0], (K, 1))
+    slope = np.where((np.arange(K) >= 15) & (np.arange(K) < 25), 80.0, 0.0)
+    s = np.linspace(-0.2, 0.2, J)
+    a = np.radians(slope)[:, None]
+    laid = np.stack([np.broadcast_to(x[:, None], (K, J)), s * np.sin(a), s * np.cos(a)], axis=2)
+    resting = np.arange(K) >= 15  # the flank and the level end rest; the start is in the air
+    new_laid, new_straight = twist(laid, np.ones(K, dtype=bool), laid, centre, tangent, x, resting)
+    across = new_straight[:15, -1] - new_straight[:15, 0]
+    np.testing.assert_allclose(across[:, 1], 0.0, atol=1e-12)  # level
+    np.testing.assert_allclose(np.linalg.norm(across, axis=1), 0.4, rtol=1e-9)
+
+
+def test_a_snake_sketched_along_a_logs_flank_stays_in_the_frame(tmp_path):
+    """A scene written from scratch: a log lying across the floor, the camera 40 degrees round to
+    the right, a soft snake sketched across the image. Seen from there the sketch runs along the
+    log's flank for a stretch, where planks stand nearly on edge; carried to the snake's free
+    start they stood it on its edge, the clearance lifted it 26 units sideways and the snake
+    left the frame folded (cross-section 2404%). It must lie in the image, unfolded, round."""
+    text = ("image { width 160 height 120 }\n"
+            "camera { location <4.0, 2.6, -4.8> look_at <0, 0.4, 0> angle 48 }\n"
+            "light { location <-6, 10, -8> }\nsolid floor { plane { size 40 } }\n"
+            "solid log { cylinder { base <0, 0.35, -1.2> cap <0, 0.35, 1.2> radius 0.35 } }\n"
+            "model m { snake { length 3.4 radius 0.12 } }\n"
+            "path p { fractions <0.15, 0.55> <0.5, 0.5> <0.85, 0.47> }\n"
+            "place m along p { springs { stiffness 2 bending 1 } }\n")
+    placed = _compile(text, tmp_path).placed[0]
+    assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
+    camera = load_scene(tmp_path / "t.place").camera
+    pixels, _ = camera.project(placed.mesh.vertices)
+    assert (pixels >= -1).all() and (pixels[:, 0] <= 161).all() and (pixels[:, 1] <= 121).all()
+    assert placed.report["folds"]["vertices_folded"] == 0
+    assert placed.report["cross_section"]["max"] <= 0.15
+    assert not placed.report["warnings"], placed.report["warnings"]
+
+
 def test_a_soft_snake_up_the_stairs_keeps_its_rows_one_way(tmp_path):
     """neighborhoods.place's middle snake (stiffness 5, neighbourhood 1): where it lifted off a
     riser, its level rows ran the other way from the resting rows they were blended with (their

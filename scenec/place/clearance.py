@@ -146,9 +146,10 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
                         straight: np.ndarray | None = None,
                         reach: float = np.inf) -> tuple[np.ndarray, int, float]:
     """Raise control points along `outward` until S clears the terrain within `tolerance`,
-    by no more than `reach` a round (the stage's: the model's height plus the strip's width; a
-    probe along a line nearly in the terrain's plane reads a depth of metres for a point a hair
-    under a floor, and chasing it moved a strip 26 units).
+    each by no more than `reach` in all (the stage's: the model's height plus the strip's
+    width), and chasing no sample deeper than that: a probe along a line nearly in the terrain's
+    plane reads a depth of metres for a point a hair under a floor, and chasing it moved a
+    strip 26 units, or a rug 18 units over 28 rounds.
 
     ctrl, outward: (nu, nv, 3), outward unit vectors out of the terrain at each control point.
     straight (nu,) bool: the rows across that lift and tilt as a whole (_row_lifts; none when
@@ -164,12 +165,17 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     directions = normalize(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
     flat_out = outward.reshape(-1, 3)
     raised = np.zeros(nu * nv, dtype=bool)
+    total = np.zeros(nu * nv)  # each control point's move so far
     best = (np.inf, ctrl, raised)
     stalled = 0
     for _ in range(max_rounds):  # rounds of lifting, not a loop over points
         points = B @ ctrl.reshape(-1, 3)
         # > 0: inside; down to -tolerance, the room below (a tilting row's low edge may use it)
         depth = raycaster.offset_bounds(points, directions, tolerance if tilting.any() else 0.0)
+        # deeper than the reach is no dip to chase: a probe along a line nearly in the terrain's
+        # plane reads a point a hair under a floor metres deep (the emitted skin's own checks
+        # still measure what cuts into the terrain)
+        depth = np.where(depth > reach, 0.0, depth)
         penetration = float(max(0.0, np.nanmax(np.where(np.isfinite(depth), depth, 0.0))))
         if penetration < best[0]:
             best = (penetration, ctrl, raised.copy())
@@ -180,10 +186,12 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
             break
         rows = _deepest_per_block(np.flatnonzero(depth > 0.25 * tolerance), depth, count_u, count_v,
                                   2 * (nu - pu), 2 * (nv - pv))
-        cap = min(2.0 * penetration, reach)
+        cap = 2.0 * penetration
         room = np.where(depth < 0, -depth, 0.0)  # -inf below the reach: room enough
         lift = _lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, cap, tolerance, T, tilting, room)
         lift = np.clip(lift, np.where(tilting, -cap, 0.0), cap)
+        lift = np.clip(total + lift, -reach, reach) - total  # no farther than the reach in all
+        total += lift
         raised |= np.abs(lift) > 1e-12
         ctrl = ctrl + (lift[:, None] * flat_out).reshape(nu, nv, 3)
         if tick:

@@ -132,11 +132,11 @@ def test_a_straight_row_lifts_and_tilts_as_a_whole():
     assert points[:, 1].min() >= -tolerance  # nothing under the floor: the near edge stays on it
 
 
-def test_clearance_moves_no_control_point_farther_than_its_reach_a_round():
+def test_clearance_chases_no_sample_deeper_than_its_reach():
     """A strip a hair (0.05) under the floor whose outward directions lie nearly in it (0.3
-    degrees up): the probes read it 9.5 units deep along them. Without a reach one round of the
-    clearance moves its control points 19 units sideways; with a reach of 0.5, no more than 0.5
-    (the stage's reach is the model's height plus the strip's width)."""
+    degrees up): the probes read it 9.5 units deep along them. Without a reach two rounds of the
+    clearance move its control points 19 units sideways; with a reach of 0.5 (the stage's is the
+    model's height plus the strip's width) no sample is that deep, and nothing moves."""
     nu, nv = 8, 4
     gx, gz = np.meshgrid(np.linspace(1, 3, nu), np.linspace(0.8, 1.2, nv), indexing="ij")
     ctrl = np.stack([gx, np.full_like(gx, -0.05), gz], axis=2)
@@ -148,5 +148,24 @@ def test_clearance_moves_no_control_point_farther_than_its_reach_a_round():
         lifted, _, _ = lift_out_of_terrain(ctrl, *knots, 3, 3, outward, Raycaster([_floor_mesh()]),
                                            0.004, max_rounds=2, reach=reach)
         moved[reach] = np.linalg.norm(lifted - ctrl, axis=2).max()
-    assert moved[np.inf] > 5.0
-    assert 0.0 < moved[0.5] <= 0.5 + 1e-9
+    assert moved[np.inf] > 5.0 and moved[0.5] == 0.0
+
+
+def test_clearance_lifts_a_dip_within_its_reach_and_leaves_a_deeper_one():
+    """A strip 0.3 inside a box under its top, outward straight up: with a reach of 0.35 it is
+    lifted clear, moving no control point farther than the reach; with 0.25 the dip is deeper
+    than any the clearance chases, and nothing moves (the emitted skin's checks report it)."""
+    import trimesh
+
+    block = trimesh.creation.box(extents=[2.0, 0.5, 2.0])
+    block.apply_translation([2.0, 0.25, 1.0])
+    box = Raycaster([Mesh(block.vertices, block.faces, block.vertex_normals)])
+    nu, nv = 8, 4
+    gx, gz = np.meshgrid(np.linspace(1.4, 2.6, nu), np.linspace(0.8, 1.2, nv), indexing="ij")
+    ctrl = np.stack([gx, np.full_like(gx, 0.2), gz], axis=2)
+    outward = np.broadcast_to([0.0, 1.0, 0.0], ctrl.shape).copy()
+    knots = clamped_uniform_knots(nu, 3), clamped_uniform_knots(nv, 3)
+    lifted, _, penetration = lift_out_of_terrain(ctrl, *knots, 3, 3, outward, box, 0.004, reach=0.35)
+    assert penetration <= 0.004 and np.linalg.norm(lifted - ctrl, axis=2).max() <= 0.35 + 1e-9
+    lifted, _, _ = lift_out_of_terrain(ctrl, *knots, 3, 3, outward, box, 0.004, reach=0.25)
+    np.testing.assert_array_equal(lifted, ctrl)

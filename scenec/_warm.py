@@ -39,21 +39,25 @@ f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\
 
 def _warm_writer(scene) -> None:
     """The writer's kernels: the warm-up scene's meshes are small, and small meshes are written
-    by Python's `%` (emit._text.SMALL), so compile the kernels here on a textured mesh."""
+    by Python's `%` (emit._text.SMALL), so compile the kernels here on a textured mesh and on a
+    plain one (its face rows are another kernel, _int_rows: without it a large untextured
+    model's faces started numba's JIT in the writer, ~100 MB and ~0.5 s at 1M triangles)."""
     import numpy as np
 
     from .emit import _text, pov
     from .geometry.mesh import Material
 
     solid = scene.solids[0]
-    mesh = solid.mesh
-    parts = np.arange(len(mesh.faces)) % 2 - 1
-    mesh = type(mesh)(mesh.vertices, mesh.faces, mesh.normals, parts=parts,
-                      materials=(Material("warm", (1.0, 0.5, 0.25)),))
+    plain = solid.mesh
+    parts = np.arange(len(plain.faces)) % 2 - 1
+    textured = type(plain)(plain.vertices, plain.faces, plain.normals, parts=parts,
+                           materials=(Material("warm", (1.0, 0.5, 0.25)),))
     saved = _text.SMALL, pov.SMALL
     _text.SMALL = pov.SMALL = -1
     try:
-        pov.mesh2_include_bytes(pov.EmitObject("warm", mesh, solid.appearance, "warm-up"), "warm")
+        for mesh in (textured, plain):
+            pov.mesh2_include_bytes(pov.EmitObject("warm", mesh, solid.appearance, "warm-up"),
+                                    "warm")
     finally:
         _text.SMALL, pov.SMALL = saved
 

@@ -6,7 +6,8 @@ work itself is 0.2-0.4 s. `./run setup` therefore also builds `scenec/_aot_kerne
 -m scenec._warm` calls `build`): numba's pycc compiles every kernel the warm-up called, for the
 argument types it was called with, into a C extension that needs numpy only. A kernel called
 with those types runs the extension's code; any other call, and a parallel kernel on a large
-input (PARALLEL_MIN: its threads pay for numba's start there), runs numba's JIT as before.
+input in a process that has numba already (PARALLEL_MIN), or on a huge one (PARALLEL_START),
+runs numba's JIT as before (see `Variants.pick`).
 
 The bits are numba's: the same numba and LLVM compile the same Python without fast-math, for
 this machine's CPU (`target_cpu = "host"`, as numba's JIT); tests/test_aot.py and every example
@@ -35,8 +36,17 @@ INDEX = PACKAGE / f"{NAME}.idx"
 #: Modules whose kernels are not scenec.jit's (numba dispatchers at module level).
 MODULES = ("scenec.spline._kernels",)
 #: A parallel kernel whose largest array argument has this many elements runs numba's JIT on
-#: the machine's threads: below it one thread finishes in far less than numba's ~0.9 s start.
+#: the machine's threads where numba is imported already (a bench, a test, a kernel that ran on
+#: the JIT): below it one thread finishes in far less than the threads save.
 PARALLEL_MIN = 1 << 20
+#: ... and at this many even where numba is not imported yet. Starting numba's JIT costs ~0.9 s
+#: of CPU, ~0.5 s of wall and ~100 MB resident (llvmlite, numba's objects, the kernels loaded
+#: from its cache): a tube of 1M triangles (calls of 1.5-3M elements) compiled in 2.6-3.0 s,
+#: 2.9-3.3 CPU s, 261-267 MB on one thread against 3.0-4.2 s, 3.7-4.1 CPU s, 371 MB with numba's
+#: threads; at 4M (6-12M elements) 9.8-10.3 s against 9.2-11.1 s, 9.6-9.9 CPU s against
+#: 10.5-11.0, 765 against 871 MB (the same minutes, 2 cores, load 1.4-2.2). Past this size one
+#: call alone is seconds of work, which two threads halve.
+PARALLEL_START = 1 << 25
 
 _state: dict = {}
 
@@ -299,10 +309,14 @@ class Variants:
         self.jit = jit
 
     def pick(self, args):
-        """The compiled function for these arguments, or None (numba's JIT runs them)."""
+        """The compiled function for these arguments, or None (numba's JIT runs them): a
+        parallel kernel's large call runs on numba's threads where numba's start is paid
+        already or is small against the call (PARALLEL_MIN, PARALLEL_START)."""
         function = self.by_key.get(call_key(args))
-        if function is not None and self.parallel and largest(args) >= PARALLEL_MIN:
-            return None
+        if function is not None and self.parallel:
+            size = largest(args)
+            if size >= PARALLEL_START or (size >= PARALLEL_MIN and "numba" in sys.modules):
+                return None
         return function
 
 

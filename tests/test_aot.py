@@ -82,9 +82,15 @@ def test_the_ffd_kernel_built_ahead_gives_the_jits_bits(degrees, monkeypatch):
     assert [a.tobytes() for a in built] == [a.tobytes() for a in jit]
 
 
-def test_a_large_call_of_a_parallel_kernel_runs_numbas_threads():
+def test_a_large_call_of_a_parallel_kernel_runs_numbas_threads_where_numba_is_started(monkeypatch):
+    """PARALLEL_MIN elements go to numba's threads in a process that has numba (this one: the
+    test imports it), not in one that has not (its start would cost more than the threads
+    save); PARALLEL_START elements go to them either way."""
+    import sys
+
     _loaded()
     small, big = np.zeros(10), np.zeros(aot.PARALLEL_MIN)
+    huge = np.zeros(aot.PARALLEL_START)  # untouched pages: not resident
     def function(x):
         return x
 
@@ -93,7 +99,34 @@ def test_a_large_call_of_a_parallel_kernel_runs_numbas_threads():
         found = aot.Variants(module, parallel, [(aot.call_key((small,)), "k")], None)
         assert found.pick((small,)) is function
         assert found.pick((big,)) is expected
+        assert found.pick((huge,)) is expected
+        with monkeypatch.context() as patch:
+            patch.delitem(sys.modules, "numba")
+            assert found.pick((big,)) is function
+            assert found.pick((huge,)) is expected
     assert aot.variants("scenec.spline._kernels:evaluate", None).parallel
+
+
+def test_large_rows_are_written_without_numba_as_pythons_percent_writes_them():
+    """A plain (untextured) mesh's face rows and a piece of float rows past PARALLEL_MIN run
+    the build's kernels in a process without numba (the warm-up built _int_rows; a large call
+    no longer starts numba's JIT), with the bytes of Python's `%d` / `%.9g`."""
+    _loaded()
+    code = (
+        "import sys\nimport numpy as np\nfrom scenec import aot\nfrom scenec.emit import _text\n"
+        "rng = np.random.default_rng(3)\n"
+        "n = aot.PARALLEL_MIN // 3 + 1\n"
+        "x = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-6, 9, size=(n, 3))\n"
+        "f = rng.integers(0, 2**31, size=(n, 3))\n"
+        "floats, ints = bytes(_text.float_rows_bytes(x)), bytes(_text.int_rows_bytes(f))\n"
+        "assert 'numba' not in sys.modules\n"
+        "rows = lambda a, fmt: ',\\n'.join(['  <' + ','.join([fmt] * 3) + '>'] * len(a)) % tuple(a.ravel().tolist())\n"
+        "assert floats == rows(x, '%.9g').encode()\n"
+        "assert ints == rows(f, '%d').encode()\n"
+        "print('ok')\n")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "ok"
 
 
 def test_an_edited_kernel_source_turns_the_build_off(tmp_path, monkeypatch):

@@ -8,6 +8,7 @@ import marshal
 import os
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numba
@@ -112,18 +113,25 @@ def test_large_rows_are_written_without_numba_as_pythons_percent_writes_them():
     the build's kernels in a process without numba (the warm-up built _int_rows; a large call
     no longer starts numba's JIT), with the bytes of Python's `%d` / `%.9g`."""
     _loaded()
-    code = (
-        "import sys\nimport numpy as np\nfrom scenec import aot\nfrom scenec.emit import _text\n"
-        "rng = np.random.default_rng(3)\n"
-        "n = aot.PARALLEL_MIN // 3 + 1\n"
-        "x = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-6, 9, size=(n, 3))\n"
-        "f = rng.integers(0, 2**31, size=(n, 3))\n"
-        "floats, ints = bytes(_text.float_rows_bytes(x)), bytes(_text.int_rows_bytes(f))\n"
-        "assert 'numba' not in sys.modules\n"
-        "rows = lambda a, fmt: ',\\n'.join(['  <' + ','.join([fmt] * 3) + '>'] * len(a)) % tuple(a.ravel().tolist())\n"
-        "assert floats == rows(x, '%.9g').encode()\n"
-        "assert ints == rows(f, '%d').encode()\n"
-        "print('ok')\n")
+    code = textwrap.dedent("""\
+        import sys
+        import numpy as np
+        from scenec import aot
+        from scenec.emit import _text
+
+        def rows(a, fmt):
+            row = "  <" + ",".join([fmt] * 3) + ">"
+            return (",\\n".join([row] * len(a)) % tuple(a.ravel().tolist())).encode()
+
+        rng = np.random.default_rng(3)
+        n = aot.PARALLEL_MIN // 3 + 1
+        x = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-6, 9, size=(n, 3))
+        f = rng.integers(0, 2**31, size=(n, 3))
+        floats, ints = bytes(_text.float_rows_bytes(x)), bytes(_text.int_rows_bytes(f))
+        assert "numba" not in sys.modules
+        assert floats == rows(x, "%.9g") and ints == rows(f, "%d")
+        print("ok")
+    """)
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "ok"

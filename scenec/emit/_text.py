@@ -350,10 +350,11 @@ def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray,
 
 
 #: Rows per piece of a Rows' text: what is formatted (and held) at a time while a file is
-#: written (~20 MB of text, ~70 MB with its layout buffer and digits; a few pieces per million
-#: triangles, each one parallel kernel call). 1 << 18 held ~46 MB for ~10% more of the writer's
-#: CPU (kernel launches), 1 << 17 ~22 MB for 60% more.
-PIECE_ROWS = 1 << 19
+#: written (~5 MB of text, ~20 MB with its layout buffer and digits). The pieces are the
+#: build's serial kernels (aot.PARALLEL_START), whose calls cost nothing to start: 1M
+#: triangles' rows in 0.27 s CPU against 0.29 in pieces of 1 << 18 and 0.32 in pieces of
+#: 1 << 19 (the same process, interleaved), which held ~70 MB at a compile's peak.
+PIECE_ROWS = 1 << 17
 
 
 class Rows:

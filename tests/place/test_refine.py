@@ -394,8 +394,8 @@ def test_compiled_edge_table_is_np_uniques(seed):
     ours = edge_table(faces, canon)
     for got, ref in zip(ours, _edge_table_numpy(faces, canon), strict=True):
         np.testing.assert_array_equal(got, ref)
-    # the faces' edge ids in int32 (half the bytes; E < 2**31), the edges' ends and keys int64
-    assert [a.dtype for a in ours] == [np.int32, np.int64, np.int64, np.int64]
+    # the faces' edge ids and the edges' ends in int32 (half the bytes; ids < 2**31), the keys int64
+    assert [a.dtype for a in ours] == [np.int32, np.int32, np.int32, np.int64]
 
 
 def test_compiled_longest_sides_are_numpys():

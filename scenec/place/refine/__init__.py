@@ -111,15 +111,18 @@ _EDGE_BLOCK = 1 << 18
 
 def _bound_edges(volume: Trivariate, state: MeshState, lo: np.ndarray, hi: np.ndarray,
                  cache: EdgeCache, options: RefineOptions, curvature: np.ndarray):
-    """(value (E,), t (E,), exact (E,) bool, todo): bound (or Eq. 2 sample) and split parameter
-    of each edge (cached ones keep their value; t 1/2 where not split), and the indices of the
-    edges bounded here, not cached (None: all of them).
+    """(value (E,), split, exact (E,) bool, todo): bound (or Eq. 2 sample) of each edge (cached
+    ones keep their value), the split parameters, and the indices of the edges bounded here,
+    not cached (None: all of them). split: (indices, t) lists of the edges given an exact bound
+    and their split parameters (_split_parameters makes the (E,) array, t 1/2 elsewhere): a
+    round that splits nothing needs no (E,) array of them (1M triangles: 12 MB less at the
+    refinement's peak).
 
     maxerror screens first (bounds.edge_screen): an edge whose cheap upper bound is within the
     tolerance is accepted as the exact bound would accept it, with that upper bound as its
     value (exact False); only the rest get the exact Bezier bound and its split parameter."""
     found = cache.lookup(edge_keys(lo, hi)) if cache.key.size else None
-    t = np.full(lo.size, 0.5)
+    split: tuple[list, list] = ([], [])
     if found is None:  # nothing cached: every edge, without (E,) keys or an index array
         todo, count = None, lo.size
         value, exact = np.zeros(lo.size), np.ones(lo.size, bool)
@@ -138,16 +141,28 @@ def _bound_edges(volume: Trivariate, state: MeshState, lo: np.ndarray, hi: np.nd
             value[block[screened]] = upper[screened]
             exact[block[screened]] = False
             rest = block[~screened]  # those crossing a knot, mostly: ~2.5% of a fine mesh's
-            value[rest], t[rest] = edge_bounds(volume, state.c_uvw[lo[rest]], state.c_uvw[hi[rest]],
-                                               state.c_world[lo[rest]], state.c_world[hi[rest]],
-                                               options.merge_tol)
-        np.clip(t, options.split_margin, 1.0 - options.split_margin, out=t)
+            value[rest], at = edge_bounds(volume, state.c_uvw[lo[rest]], state.c_uvw[hi[rest]],
+                                          state.c_world[lo[rest]], state.c_world[hi[rest]],
+                                          options.merge_tol)
+            split[0].append(rest)
+            split[1].append(at)
     else:
         every = np.arange(lo.size) if todo is None else todo
         a, b = state.c_uvw[lo[every]], state.c_uvw[hi[every]]
         p1, p2 = state.c_world[lo[every]], state.c_world[hi[every]]
         value[every] = midpoint_estimates(volume, a, b, p1, p2)
-    return value, t, exact, todo
+    return value, split, exact, todo
+
+
+def _split_parameters(size: int, split: tuple[list, list], options: RefineOptions) -> np.ndarray:
+    """(E,) the split parameter of every edge: maxerror's (_bound_edges' split) kept in
+    [margin, 1 - margin], 1/2 elsewhere."""
+    t = np.full(size, 0.5)
+    for edges, at in zip(*split, strict=True):
+        t[edges] = at
+    if options.method == "maxerror":
+        np.clip(t, options.split_margin, 1.0 - options.split_margin, out=t)
+    return t
 
 
 def _cache_accepted(cache: EdgeCache, lo: np.ndarray, hi: np.ndarray, value: np.ndarray,
@@ -161,8 +176,8 @@ def _cache_accepted(cache: EdgeCache, lo: np.ndarray, hi: np.ndarray, value: np.
 def _exact_top(volume: Trivariate, state: MeshState, lo: np.ndarray, hi: np.ndarray,
                value: np.ndarray, exact: np.ndarray, options: RefineOptions):
     """value with the exact bound wherever an upper bound (exact False) could exceed the
-    largest exact one: its max and count over the tolerance are then those of a full pass."""
-    value, exact = value.copy(), exact.copy()
+    largest exact one: its max and count over the tolerance are then those of a full pass.
+    value and exact are updated in place (the report's own: no copies of them)."""
     while True:
         top = value[exact].max() if exact.any() else -np.inf
         need = np.flatnonzero(~exact & (value > top))
@@ -200,7 +215,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     converged, stopped = True, None
     while True:
         face_edge, lo, hi = edge_table(state.faces, state.canon, keys=False)
-        value, t, exact, todo = _bound_edges(volume, state, lo, hi, cache, options, curvature)
+        value, split, exact, todo = _bound_edges(volume, state, lo, hi, cache, options, curvature)
         mark = value > tol
         longest = longest_sides(state.c_world, lo, hi, face_edge)
         if options.faces:
@@ -225,9 +240,12 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
         _cache_accepted(cache, lo, hi, value, exact, todo, tol)
         del todo
         by_closure += int(mark.sum()) - marked
+        t = _split_parameters(lo.size, split, options)
+        del split
         t = np.where(value > tol, t, 0.5)  # closure and face marks bisect
         t = guard_splits(state, face_edge, lo, hi, longest, mark, t, value > tol)
         state = split_marked(state, volume, face_edge, lo, hi, longest, mark, t)
+        del t
         rounds += 1
         edges_split += int(mark.sum())
         if tick:
@@ -235,7 +253,7 @@ def refine_mesh(volume: Trivariate, model: Mesh, uvw: np.ndarray, options: Refin
     known = None
     if options.method == "maxerror":  # the last round bounded every edge of the result
         known = (lo, hi, value, exact)
-    del face_edge, t, mark, cache, todo  # the report and the mesh do not need them
+    del face_edge, split, mark, cache, todo  # the report and the mesh do not need them
     report = _report(volume, state, options, model, rounds, edges_split, faces_split, converged,
                      known)
     report["stopped_by"] = stopped  # None, "rounds" or "triangles" (max_triangles)

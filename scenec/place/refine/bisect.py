@@ -60,13 +60,14 @@ class MeshState:
     c_uvw: np.ndarray  # (k, 3)
     c_xyz: np.ndarray  # (k, 3) model frame
     c_world: np.ndarray  # (k, 3) F(c_uvw)
-    root: np.ndarray  # (m,) the input face each face descends from (its material, the guard)
+    root: np.ndarray | None  # (m,) the input face each face descends from (its material, the
+    # guard); None before the first split: face i is input face i (1M triangles: 8 MB less)
     model: Mesh  # the input mesh (its materials)
 
     def root_quality(self, faces: np.ndarray) -> np.ndarray:
         """quality of the input ancestors of `faces` (indices), flat through F: the input's
         vertices keep their ids and positions, so it is computed only where the guard asks."""
-        ancestors = self.model.faces[self.root[faces]]
+        ancestors = self.model.faces[faces if self.root is None else self.root[faces]]
         return quality(self.c_world[self.canon[ancestors]])
 
     def mesh(self) -> tuple[Mesh, np.ndarray]:
@@ -76,13 +77,14 @@ class MeshState:
 
 def edge_keys(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """The edges' int64 keys lo * _KEY + hi (ascending in edge_table's order)."""
-    return lo * _KEY + hi
+    return lo.astype(np.int64) * _KEY + hi
 
 
 def edge_table(faces: np.ndarray, canon: np.ndarray, keys: bool = True):
-    """(face_edge (m, 3) int32 into the unique canonical edges, lo (E,), hi (E,), key (E,)
-    sorted, int64; keys False leaves the keys out (edge_keys makes them where a cache needs
-    them).
+    """(face_edge (m, 3) int32 into the unique canonical edges, lo (E,) int32, hi (E,) int32,
+    key (E,) int64, sorted; keys False leaves the keys out (edge_keys makes them where a cache
+    needs them). The ids are below 2**31 (_KEY), so int32 holds them: 1M triangles' 1.5M edges
+    in 12 MB less at the refinement's peak.
 
     np.unique of the keys lo * _KEY + hi with its inverse, by one compiled counting sort on
     lo and a short sort of each lo's few edges by hi (an argsort of 3m keys was a quarter of a
@@ -90,8 +92,9 @@ def edge_table(faces: np.ndarray, canon: np.ndarray, keys: bool = True):
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     canon = np.ascontiguousarray(canon, dtype=np.int64)
     if not len(faces):
-        empty = np.zeros(0, dtype=np.int64)
-        return (np.zeros((0, 3), dtype=np.int32), empty, empty) + ((empty,) if keys else ())
+        empty = np.zeros(0, dtype=np.int32)
+        return ((np.zeros((0, 3), dtype=np.int32), empty, empty)
+                + ((np.zeros(0, dtype=np.int64),) if keys else ()))
     inverse, lo, hi = _edge_table(faces, canon, int(canon.max()) + 1)
     return (inverse, lo, hi) + ((edge_keys(lo, hi),) if keys else ())
 
@@ -129,8 +132,8 @@ def _edge_table(faces, canon, n):
             if i == s or high[i] != high[i - 1]:
                 count += 1
     inverse = np.empty((m, 3), np.int32)  # E < 3 m < 2**31: half the bytes of int64
-    lo = np.empty(count, np.int64)
-    hi = np.empty(count, np.int64)
+    lo = np.empty(count, np.int32)  # ids < 2**31 (_KEY)
+    hi = np.empty(count, np.int32)
     u = -1
     for v in range(n):
         for i in range(start[v], start[v + 1]):
@@ -147,7 +150,8 @@ def _edge_table_numpy(faces: np.ndarray, canon: np.ndarray):
     nxt = ends[:, _NEXT]
     key = (np.minimum(ends, nxt) * _KEY + np.maximum(ends, nxt)).ravel()
     ukey, inverse = np.unique(key, return_inverse=True)
-    return inverse.reshape(faces.shape), ukey // _KEY, ukey % _KEY, ukey
+    return (inverse.reshape(faces.shape), (ukey // _KEY).astype(np.int32),
+            (ukey % _KEY).astype(np.int32), ukey)
 
 
 def longest_sides(c_world: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -156,8 +160,8 @@ def longest_sides(c_world: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     equals: np.argmax(np.linalg.norm(c_world[hi] - c_world[lo], axis=1)[face_edge], axis=1),
     the same numbers, in one compiled pass without its (E, 3) temporaries (~430 MB at 4M)."""
     return _longest_sides(np.ascontiguousarray(c_world, dtype=np.float64),
-                          np.ascontiguousarray(lo, dtype=np.int64),
-                          np.ascontiguousarray(hi, dtype=np.int64),
+                          np.ascontiguousarray(lo, dtype=np.int32),
+                          np.ascontiguousarray(hi, dtype=np.int32),
                           np.ascontiguousarray(face_edge, dtype=np.int32))
 
 
@@ -295,7 +299,7 @@ def split_marked(state: MeshState, volume: Trivariate, face_edge: np.ndarray, lo
     new_faces, parent = cut_faces(faces, longest, mid)
     return MeshState(new_faces, np.concatenate([canon, new_c[r_edge[r_split]]]),
                      np.concatenate([state.normals, normals]), c_uvw, c_xyz, c_world,
-                     state.root[parent], state.model)
+                     parent if state.root is None else state.root[parent], state.model)
 
 
 def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: float) -> MeshState:
@@ -308,7 +312,7 @@ def start_state(volume: Trivariate, model: Mesh, uvw: np.ndarray, weld_tol: floa
     c_world = volume.evaluate(c_uvw)
     # the model's faces and normals themselves: no round changes a state's arrays in place
     return MeshState(model.faces, canon, model.normals, c_uvw, model.vertices[rep], c_world,
-                     np.arange(len(model.faces), dtype=np.int64), model)
+                     None, model)
 
 
 class EdgeCache:

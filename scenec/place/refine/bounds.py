@@ -469,8 +469,8 @@ def edge_screen_at(volume: Trivariate, c_uvw: np.ndarray, lo: np.ndarray, hi: np
     upper = np.empty(edges.shape[0])
     if edges.shape[0]:
         _screen_at_kernel(bp, nbp, np.ascontiguousarray(curv), c_uvw,
-                          np.ascontiguousarray(lo, dtype=np.int64),
-                          np.ascontiguousarray(hi, dtype=np.int64), edges, D / (8.0 * (D - 1)),
+                          np.ascontiguousarray(lo, dtype=np.int32),
+                          np.ascontiguousarray(hi, dtype=np.int32), edges, D / (8.0 * (D - 1)),
                           pad, upper)
     return upper
 

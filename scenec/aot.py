@@ -43,9 +43,10 @@ PARALLEL_MIN = 1 << 20
 #: of CPU, ~0.5 s of wall and ~100 MB resident (llvmlite, numba's objects, the kernels loaded
 #: from its cache): a tube of 1M triangles (calls of 1.5-3M elements) compiled in 2.6-3.0 s,
 #: 2.9-3.3 CPU s, 261-267 MB on one thread against 3.0-4.2 s, 3.7-4.1 CPU s, 371 MB with numba's
-#: threads; at 4M (6-12M elements) 9.8-10.3 s against 9.2-11.1 s, 9.6-9.9 CPU s against
-#: 10.5-11.0, 765 against 871 MB (the same minutes, 2 cores, load 1.4-2.2). Past this size one
-#: call alone is seconds of work, which two threads halve.
+#: threads (the same minutes, 2 cores, load 1.4-2.2); at 4M (6-12M elements) 9.8-10.7 s, 9.2-10.4
+#: CPU s, 670-690 MB against 8.7-16.1 s, 10.5-12.4 CPU s, 850-870 MB (loads 1.4-2.9: the
+#: threads win only where the second core is free). Past this size one call alone is seconds
+#: of work, which two threads halve.
 PARALLEL_START = 1 << 25
 
 _state: dict = {}

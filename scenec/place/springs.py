@@ -377,15 +377,24 @@ def _lines(rows: np.ndarray, sketch_u: np.ndarray, sketch, camera: Camera, rayca
 
 
 def _off_sketch(rows: np.ndarray, camera: Camera, sketch, image_u: np.ndarray) -> float:
-    """How many pixels the rows' (K, J, 3) centres project farther from the sketch at image_u
-    (K,) than a pixel plus the strip's half width there (0: all within)."""
+    """How many pixels the rows' (K, J, 3) centres project farther from the sketched curve than
+    a pixel plus the strip's half width there (0: all within): the distance to the curve's
+    nearest point (a polyline of 1024 points over it), not to its point at the row's image_u (K,)
+    (the rows laid out again by arc length slide along the sketch, which leaves them in the
+    strip: a stiff rug over a ring, seen at a slant, failed by 0.3 pixel that way and fell back
+    to a crumpled unrelaxed surface)."""
     J = rows.shape[1]
     centre, _ = camera.project(rows[:, J // 2])
     left, _ = camera.project(rows[:, 0])
     right, _ = camera.project(rows[:, -1])
-    sketched, _, _ = sketch.evaluate(image_u)
+    curve, _, _ = sketch.evaluate(np.linspace(0.0, 1.0, 1024))
+    a, d = curve[:-1], np.diff(curve, axis=0)  # the polyline's segments a + t d, 0 <= t <= 1
+    length2 = np.maximum(np.einsum("sc,sc->s", d, d), 1e-300)
+    t = np.einsum("ksc,sc->ks", centre[:, None] - a[None], d) / length2
+    nearest = a[None] + np.clip(t, 0.0, 1.0)[:, :, None] * d[None]
+    distance = np.linalg.norm(centre[:, None] - nearest, axis=2).min(axis=1)
     allowed = 1.0 + 0.5 * np.linalg.norm(right - left, axis=1)
-    return float(np.max(np.linalg.norm(centre - sketched, axis=1) - allowed, initial=0.0))
+    return float(np.max(distance - allowed, initial=0.0))
 
 
 def relax_placement(ctrl: np.ndarray, knots_u: np.ndarray, knots_v: np.ndarray, pu: int, pv: int,

@@ -675,6 +675,54 @@ def test_a_snake_sketched_along_a_logs_flank_stays_in_the_frame(tmp_path):
     assert not placed.report["warnings"], placed.report["warnings"]
 
 
+def test_off_sketch_is_the_distance_across_the_sketch_not_along_it():
+    """_off_sketch on a straight sketch along x (pixels = world x, y): rows 20 pixels wide whose
+    centres lie on the sketch but 30 pixels on from their own parameter's point (laid out again by
+    arc length) are in the strip; centres 14 pixels off it are 3 beyond a pixel plus the half
+    width."""
+    from scenec.place.springs import _off_sketch
+
+    class Flat:  # a camera whose image is the world's x, y
+        @staticmethod
+        def project(points):
+            return points[:, :2].copy(), points[:, 2].copy()
+
+    class Line:  # the sketch from (0, 50) to (100, 50)
+        @staticmethod
+        def evaluate(u):
+            u = np.asarray(u, dtype=float)
+            return (np.stack([100.0 * u, np.full_like(u, 50.0)], axis=1),
+                    np.tile([0.0, 1.0], (len(u), 1)), np.zeros(len(u)))
+
+    image_u = np.linspace(0.1, 0.6, 11)
+    x = 100.0 * image_u + 30.0
+    def rows(y):
+        return np.stack([np.stack([x, np.full_like(x, y + d), np.zeros_like(x)], axis=1)
+                         for d in (-10.0, 0.0, 10.0)], axis=1)
+    assert _off_sketch(rows(50.0), Flat, Line, image_u) == 0.0
+    assert _off_sketch(rows(64.0), Flat, Line, image_u) == pytest.approx(3.0)
+
+
+def test_a_stiff_rug_over_a_log_seen_at_a_slant_relaxes(tmp_path):
+    """A scene written from scratch: a stiff rug sketched across a log lying on the floor, the
+    camera 30 degrees round. The relaxed rug lies over the log as a sheet; read against the
+    sketch's point at each row's own parameter (the rows slide along the sketch when laid out
+    again by arc length), it seemed 2.9 pixels off the strip, and the stage fell back to the
+    unrelaxed surface, crumpled over the log (cross-section 286%, folds)."""
+    text = ("image { width 160 height 120 }\n"
+            "camera { location <-3.2, 3.8, -5.6> look_at <0, 0.4, 0> angle 48 }\n"
+            "light { location <-6, 10, -8> }\nsolid floor { plane { size 40 } }\n"
+            "solid log { cylinder { base <0, 0.35, -1.2> cap <0, 0.35, 1.2> radius 0.35 } }\n"
+            "model m { box { corner1 <-1.7, 0, -0.35> corner2 <1.7, 0.05, 0.35> } }\n"
+            "path p { fractions <0.15, 0.55> <0.5, 0.5> <0.85, 0.47> }\n"
+            "place m along p { springs { stiffness 30 } }\n")
+    placed = _compile(text, tmp_path).placed[0]
+    assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
+    assert placed.report["folds"]["vertices_folded"] == 0
+    assert placed.report["cross_section"]["max"] <= 0.15
+    assert not placed.report["warnings"], placed.report["warnings"]
+
+
 def test_a_soft_snake_up_the_stairs_keeps_its_rows_one_way(tmp_path):
     """neighborhoods.place's middle snake (stiffness 5, neighbourhood 1): where it lifted off a
     riser, its level rows ran the other way from the resting rows they were blended with (their

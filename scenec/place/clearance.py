@@ -54,14 +54,16 @@ def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[in
 
 @lru_cache(maxsize=8)
 def _sampling(knots_u: bytes, knots_v: bytes, pu: int, pv: int, count_u: int, count_v: int):
-    """(B, B^T B), CSR: S's samples on the count_u x count_v grid from its net, row
+    """(B, B^T B, B as CSC): S's samples on the count_u x count_v grid from its net, row
     a * count_v + b, column i * nv + j. Cached by value: an animation's frames and copies place
     on the same knots (ant_row: the gram product was a third of the clearance stage). kron's
-    CSR has sorted indices, so no later use rewrites the shared matrices in place."""
+    CSR has sorted indices, so no later use rewrites the shared matrices in place. The CSC
+    copy finds the samples a set of control points acts on (_lifts) without slicing B's
+    columns, which walks all of B."""
     Bu = basis_matrix(np.frombuffer(knots_u), pu, np.linspace(0.0, 1.0, count_u))
     Bv = basis_matrix(np.frombuffer(knots_v), pv, np.linspace(0.0, 1.0, count_v))
     B = kron(csr_matrix(Bu), csr_matrix(Bv), format="csr")
-    return B, (B.T @ B).tocsr()
+    return B, (B.T @ B).tocsr(), B.tocsc()
 
 
 def _row_lifts(nu: int, nv: int, straight: np.ndarray) -> csr_matrix:
@@ -88,7 +90,7 @@ def _row_lifts(nu: int, nv: int, straight: np.ndarray) -> csr_matrix:
                       shape=(nu * nv, n))
 
 
-def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float,
+def _lifts(B: csr_matrix, gram, by_column, rows: np.ndarray, target: np.ndarray, cap: float,
            tolerance: float, T: csr_matrix, tilting: np.ndarray, room: np.ndarray) -> np.ndarray:
     """(n,) lifts of the control points: the smallest move of S (|B x|^2 over all its samples)
     that raises the dipping samples `rows` by at least `target` (m,), with x = T y
@@ -99,7 +101,8 @@ def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float
     a row touching with one edge tilts about its axis rather than from its other edge (which
     lifted a stiff tube's straight belly line over a stair nose by 2.2% of h).
 
-    gram: B^T B (CSR), computed once; only the unknowns the dipping samples touch move."""
+    gram: B^T B (CSR), computed once, and by_column: B as CSC; only the unknowns the dipping
+    samples touch move."""
     # scipy's products leave a row's indices unsorted, and the solver's sums would then run in
     # another order than over B's own rows: sorted, a net with no straight rows gets the bits
     # it got from the control points alone
@@ -116,7 +119,7 @@ def _lifts(B: csr_matrix, gram, rows: np.ndarray, target: np.ndarray, cap: float
     H = (H + _DAMPING * float(H.diagonal().max()) * identity(n, format="csr")).tocsr()
     kept = ~tilting[points]
     # the samples a tilting control point acts on, besides the dipping ones
-    near = np.setdiff1d(np.unique(B[:, points[~kept]].tocoo().row), rows)
+    near = np.setdiff1d(np.unique(by_column[:, points[~kept]].indices), rows)
     constraints = vstack([Br[:, cols], (B[near] @ T)[:, cols], Tc[np.flatnonzero(kept)]], format="csr")
     bound = np.concatenate([target, -np.minimum(tolerance, 0.5 * room[near]), np.zeros(int(kept.sum()))])
     # the solver's unit of force: a typical control point's stiffness times the largest lift
@@ -160,8 +163,9 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     T = _row_lifts(nu, nv, straight)
     tilting = np.repeat(straight, nv)
     count_u, count_v = _sample_counts(ctrl, tolerance, density)
-    B, gram = _sampling(np.asarray(knots_u, dtype=np.float64).tobytes(),
-                        np.asarray(knots_v, dtype=np.float64).tobytes(), pu, pv, count_u, count_v)
+    B, gram, by_column = _sampling(np.asarray(knots_u, dtype=np.float64).tobytes(),
+                                   np.asarray(knots_v, dtype=np.float64).tobytes(), pu, pv,
+                                   count_u, count_v)
     directions = normalize(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
     flat_out = outward.reshape(-1, 3)
     raised = np.zeros(nu * nv, dtype=bool)
@@ -188,7 +192,8 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
                                   2 * (nu - pu), 2 * (nv - pv))
         cap = 2.0 * penetration
         room = np.where(depth < 0, -depth, 0.0)  # -inf below the reach: room enough
-        lift = _lifts(B, gram, rows, depth[rows] + 0.5 * tolerance, cap, tolerance, T, tilting, room)
+        lift = _lifts(B, gram, by_column, rows, depth[rows] + 0.5 * tolerance, cap, tolerance, T,
+                      tilting, room)
         lift = np.clip(lift, np.where(tilting, -cap, 0.0), cap)
         lift = np.clip(total + lift, -reach, reach) - total  # no farther than the reach in all
         total += lift

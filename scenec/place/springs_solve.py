@@ -27,6 +27,8 @@ import scipy.sparse as sp
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 from scipy.sparse.linalg import splu
 
+from ..jit import njit
+
 # past this bandwidth a sparse LU with a fill-reducing order (SuperLU) beats the banded factor:
 # the energy's stencils reach past masses crowded on one line of sight, and a 128 x 16 net's band
 # grew to 194 (0.29 s per factor against a few ms)
@@ -54,10 +56,83 @@ def _banded_solver(M: sp.spmatrix):
     return lambda rhs: cho_solve_banded((factor, True), rhs, check_finite=False)
 
 
+# unknowns up to which interior_minimum forms its system dense (_weighted_gram): its (n, n)
+# array is then smaller than the work scipy's two sparse products spent on each iteration
+_DENSE = 512
+
+
+@njit(cache=True)
+def _weighted_gram(indptr, indices, data, weight, n):
+    """(n, n) float: C^T diag(weight) C for C (m, n) CSR (indptr, indices, data), weight (m,).
+
+    The bits of scipy's `C.T.tocsr() @ sp.diags(weight) @ C`: scipy forms (C_ka w_k) per row a
+    first, listing each row's columns k last first (its products build a row as a linked list
+    from the end), then adds (C_ka w_k) C_kb over that list. So each entry is summed here from
+    the last row k to the first, the same products in the same order, and a row whose C_ka w_k
+    is 0 adds nothing to row a (scipy drops that entry). Its cost is the sum over rows of their
+    entries squared, without scipy's two passes per product and its index arrays."""
+    out = np.zeros((n, n))
+    for k in range(len(indptr) - 2, -1, -1):
+        for p in range(indptr[k], indptr[k + 1]):
+            scaled = data[p] * weight[k]
+            if scaled == 0.0:
+                continue
+            a = indices[p]
+            for q in range(indptr[k], indptr[k + 1]):
+                out[a, indices[q]] += scaled * data[q]
+    return out
+
+
+@njit(cache=True)
+def _lower_band(M):
+    """The largest i - j over the nonzero entries M[i, j], i >= j, of M (n, n); 0 when none."""
+    band = 0
+    for i in range(M.shape[0]):
+        for j in range(i - band):  # only columns that would widen the band
+            if M[i, j] != 0.0:
+                band = i - j
+                break
+    return band
+
+
+@njit(cache=True)
+def _min_step(v, dv):
+    """min(1, min over dv < 0 of -v / dv), as _to_boundary's numpy formula gives it (1 where a
+    quotient is NaN: numpy's min is then NaN, and Python's min(1.0, NaN) is 1.0)."""
+    step = 1.0
+    found = False
+    smallest = 0.0
+    for i in range(len(v)):
+        if dv[i] < 0:
+            t = -v[i] / dv[i]
+            if t != t:
+                return 1.0
+            if not found or t < smallest:
+                smallest = t
+                found = True
+    if found and smallest < step:
+        return smallest
+    return step
+
+
+def _dense_solver(M: np.ndarray):
+    """_banded_solver of the dense symmetric positive definite M (n, n), the same factor: its
+    band from M's nonzero entries, as scipy's sparse sum keeps only those."""
+    band = _lower_band(M)
+    if band > _BAND:
+        return _banded_solver(sp.csc_matrix(M))
+    n = M.shape[0]
+    ab = np.zeros((band + 1, n))
+    index = np.arange(n)
+    for d in range(band + 1):  # the band's diagonals, a few dozen
+        ab[d, :n - d] = M[index[d:], index[:n - d]]
+    factor = cholesky_banded(ab, lower=True, check_finite=False)
+    return lambda rhs: cho_solve_banded((factor, True), rhs, check_finite=False)
+
+
 def _to_boundary(v: np.ndarray, dv: np.ndarray) -> float:
     """The largest step in [0, 1] that keeps v + step dv >= 0 (v > 0)."""
-    falling = dv < 0
-    return float(min(1.0, (-v[falling] / dv[falling]).min())) if falling.any() else 1.0
+    return float(_min_step(v, dv))
 
 
 def interior_minimum(H: sp.csr_matrix, g: np.ndarray, C: sp.csr_matrix, lo: np.ndarray,
@@ -91,6 +166,7 @@ def interior_minimum(H: sp.csr_matrix, g: np.ndarray, C: sp.csr_matrix, lo: np.n
     # the caps |s| <= cap as two more rows each: s >= -cap and -s >= -cap
     CF = sp.vstack([CF[rows], eye, -eye], format="csr")
     CT = CF.T.tocsr()
+    dense = A.toarray() if F.size <= _DENSE else None
     bound = lo[rows] - C[rows][:, B] @ s[B]
     # a sample whose patch is partly held (outside the free set) may be held inside the terrain
     # by the unrelaxed masses there, out of the free ones' reach: it may not sink deeper than it
@@ -113,7 +189,10 @@ def interior_minimum(H: sp.csr_matrix, g: np.ndarray, C: sp.csr_matrix, lo: np.n
             return x_into(s, F, x), iteration, True
         D = np.minimum(z / w, 1e12 * stiff_or_one)  # a pressed sample's stiffness, capped for rounding
         try:
-            solve = _banded_solver(A + CT @ sp.diags(D) @ CF)
+            if dense is None:
+                solve = _banded_solver(A + CT @ sp.diags(D) @ CF)
+            else:  # the same sum, formed dense (_weighted_gram)
+                solve = _dense_solver(dense + _weighted_gram(CF.indptr, CF.indices, CF.data, D, F.size))
         except (LinAlgError, ValueError):
             # rounding near the end: good enough when the sheet is on, not in, the terrain
             close = np.abs(r_p).max() <= tol_p and mu * d.size <= 1e-2 * height * weight

@@ -74,16 +74,18 @@ def test_lifting_over_a_ridge_stays_local():
 
 def test_sampling_matrix_is_the_surface_and_shared_by_knot_values():
     """clearance._sampling: B @ net is S on the sample grid (scipy's NdBSpline), the gram is
-    B^T B, and equal knots (copies) get the same cached matrices."""
+    B^T B, its CSC copy holds B's entries, and equal knots (copies) get the same cached
+    matrices."""
     from scenec.place import clearance
 
     ku, kv = clamped_uniform_knots(9, 3), clamped_uniform_knots(4, 2)
     net = np.random.default_rng(8).normal(size=(9, 4, 3))
-    B, gram = clearance._sampling(ku.tobytes(), kv.tobytes(), 3, 2, 30, 11)
+    B, gram, by_column = clearance._sampling(ku.tobytes(), kv.tobytes(), 3, 2, 30, 11)
     u, v = np.meshgrid(np.linspace(0, 1, 30), np.linspace(0, 1, 11), indexing="ij")
     expected = NdBSpline((ku, kv), net, (3, 2))(np.stack([u.ravel(), v.ravel()], axis=1))
     np.testing.assert_allclose(B @ net.reshape(-1, 3), expected, atol=1e-12)
     np.testing.assert_allclose(gram.toarray(), (B.T @ B).toarray(), rtol=0, atol=0)
+    assert np.array_equal(by_column.toarray(), B.toarray()) and by_column.nnz == B.nnz
     again = clearance._sampling(ku.copy().tobytes(), kv.copy().tobytes(), 3, 2, 30, 11)
     assert again[0] is B and again[1] is gram
 

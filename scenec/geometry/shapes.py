@@ -503,33 +503,49 @@ def ant_reach(p: dict) -> tuple[np.ndarray, np.ndarray]:
     return hips, np.linalg.norm(knees - hips, axis=1) + np.linalg.norm(feet - knees, axis=1)
 
 
-def ant_mesh(p: dict, feet: np.ndarray | None = None) -> Mesh:
-    """The ant in the builder's frame, its feet at `feet` (6, 3) (None: the rest pose); the
-    knees follow by `knees_for`, the body and antennae stay."""
-    _positive(p, "length")
-    s = p["length"]
+@lru_cache(maxsize=16)
+def _ant_fixed(s: float) -> tuple[tuple[Mesh, ...], tuple[Mesh, ...]]:
+    """The parts of an ant of length `s` that no pose moves: its three body ellipsoids and its
+    two antennae (in the legs' material), built once per length (ant_row poses 69 ants; these
+    were two thirds of each pose's parts). Their arrays are read-only: every pose shares them."""
     y = 0.2 * s  # body axis height
-    parts = [
+    body = (
         _ellipsoid((0.21 * s, y + 0.01 * s, 0.0), (0.21 * s, 0.13 * s, 0.13 * s), 24, 16),
         _ellipsoid((0.55 * s, y, 0.0), (0.15 * s, 0.07 * s, 0.07 * s), 16, 12),
         _ellipsoid((0.79 * s, y + 0.02 * s, 0.0), (0.11 * s, 0.09 * s, 0.09 * s), 16, 12),
-    ]
+    )
+    leg = 0.012 * s
+    antennae = tuple(ops.with_material(_cylinder((0.86 * s, y + 0.07 * s, side * 0.03 * s),
+                                                 (s, y + 0.2 * s, side * 0.14 * s), 0.6 * leg, 6),
+                                       ANT_LEGS_MATERIAL) for side in (-1.0, 1.0))
+    for part in body + antennae:
+        for array in (part.vertices, part.faces, part.normals, part.parts):
+            if array is not None:
+                array.flags.writeable = False
+    return body, antennae
+
+
+def ant_mesh(p: dict, feet: np.ndarray | None = None) -> Mesh:
+    """The ant in the builder's frame, its feet at `feet` (6, 3) (None: the rest pose); the
+    knees follow by `knees_for`, the body and antennae stay (_ant_fixed)."""
+    _positive(p, "length")
+    s = p["length"]
+    body, antennae = _ant_fixed(s)
+    parts = list(body)
     leg = 0.012 * s
     hips, knees, rest_feet = ant_legs(p)
     if feet is None:
         feet = rest_feet
     else:
         knees = knees_for(hips, knees, rest_feet, feet)
-    for k, side in enumerate((-1.0, 1.0)):
+    for k in range(2):  # the two sides
         for i in range(3 * k, 3 * k + 3):
             # The thigh runs one radius past the knee: the joint closes, and no two parts'
             # vertices coincide (a shared cap centre would make the union non-manifold).
             thigh_end = knees[i] + leg * ops.normalize(knees[i] - hips[i])
-            parts += [_cylinder(hips[i], thigh_end, leg, 8), _cylinder(knees[i], feet[i], leg, 8)]
-        root = (0.86 * s, y + 0.07 * s, side * 0.03 * s)
-        tip = (s, y + 0.2 * s, side * 0.14 * s)
-        parts.append(_cylinder(root, tip, 0.6 * leg, 6))
-    parts[3:] = [ops.with_material(part, ANT_LEGS_MATERIAL) for part in parts[3:]]
+            parts += [ops.with_material(_cylinder(hips[i], thigh_end, leg, 8), ANT_LEGS_MATERIAL),
+                      ops.with_material(_cylinder(knees[i], feet[i], leg, 8), ANT_LEGS_MATERIAL)]
+        parts.append(antennae[k])
     return ops.drop_degenerate(ops.concat(parts))
 
 

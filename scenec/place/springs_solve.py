@@ -84,15 +84,24 @@ def _weighted_gram(indptr, indices, data, weight, n):
 
 
 @njit(cache=True)
-def _lower_band(M):
-    """The largest i - j over the nonzero entries M[i, j], i >= j, of M (n, n); 0 when none."""
+def _lower_bands(M, widest):
+    """(band + 1, n) the lower band of M (n, n) in LAPACK's lower banded storage, ab[d, j] =
+    M[j + d, j], band the largest i - j over M's nonzero entries at or below the diagonal (0
+    when none); an empty (0, n) array when that band is over `widest`."""
+    n = M.shape[0]
     band = 0
-    for i in range(M.shape[0]):
+    for i in range(n):
         for j in range(i - band):  # only columns that would widen the band
             if M[i, j] != 0.0:
                 band = i - j
                 break
-    return band
+    if band > widest:
+        return np.zeros((0, n))
+    ab = np.zeros((band + 1, n))
+    for d in range(band + 1):
+        for j in range(n - d):
+            ab[d, j] = M[j + d, j]
+    return ab
 
 
 @njit(cache=True)
@@ -118,14 +127,9 @@ def _min_step(v, dv):
 def _dense_solver(M: np.ndarray):
     """_banded_solver of the dense symmetric positive definite M (n, n), the same factor: its
     band from M's nonzero entries, as scipy's sparse sum keeps only those."""
-    band = _lower_band(M)
-    if band > _BAND:
+    ab = _lower_bands(M, _BAND)
+    if not len(ab):  # wider than _BAND: SuperLU, on the CSC matrix scipy's sum would give
         return _banded_solver(sp.csc_matrix(M))
-    n = M.shape[0]
-    ab = np.zeros((band + 1, n))
-    index = np.arange(n)
-    for d in range(band + 1):  # the band's diagonals, a few dozen
-        ab[d, :n - d] = M[index[d:], index[:n - d]]
     factor = cholesky_banded(ab, lower=True, check_finite=False)
     return lambda rhs: cho_solve_banded((factor, True), rhs, check_finite=False)
 

@@ -73,6 +73,9 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
     # each changing placement's springs start from the previous frame's rest state (warm start:
     # a frame follows from the one before, and settles in fewer passes)
     warm: list[dict] = [{} for _ in scene.placements]
+    # contact surfaces and volumes that frames and copies share (stage._surface_key: a keyed
+    # span moves the model through one volume; springs' warm starts make each frame its own)
+    surfaces: dict = {}
     start = time.perf_counter()
     for k in range(n):
         raycaster = base
@@ -93,7 +96,8 @@ def place_frames(scene: Scene, progress: Progress | None = None, warm_start: boo
                     here = Collector()
                     done[key] = place_one(scene.sketch_camera(placement.path), raycaster,
                                          at_frame(placement, k), here,
-                                         warm=warm[i] if warm_start else None, route_raycaster=route)
+                                         warm=warm[i] if warm_start else None, route_raycaster=route,
+                                         shared=surfaces)
                     framed += [(k, w) for w in here.warnings]
                 placed = done[key]
                 frames[i].append(placed)

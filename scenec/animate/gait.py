@@ -99,7 +99,7 @@ class Gait:
             mesh = shapes.ant_mesh(self.params, feet)
             mesh = mesh.with_geometry(mesh.vertices + self.ground, mesh.faces, mesh.normals)
         else:
-            mesh = gaits.undulate(shapes.SHAPES["snake"].make(self.params), distance,
+            mesh = gaits.undulate(rest_snake(self.params), distance,
                                   self.params["length"], v["wavelength"], v["amplitude"], v["phase"])
         return flat_mesh(mesh) if smooth <= 0 else mesh
 
@@ -115,6 +115,23 @@ class Gait:
         with np.errstate(all="ignore"):
             return transform_mesh(self.builder_mesh(distance / self.matrix[0, 0], smooth),
                                   self.matrix)
+
+
+def rest_snake(params: dict) -> Mesh:
+    """The built-in snake of `params` at rest, built once per parameters: the envelope's 48
+    poses, every frame's pose and the bend check all start from it (2.5 ms a build). Each call
+    gets its own writable copies (the faces pass through to the placement's kernels, whose
+    ahead-of-time variants take writable arrays)."""
+    rest = _rest_snake(tuple(sorted(params.items())))
+    return rest.with_geometry(rest.vertices.copy(), rest.faces.copy(), rest.normals.copy())
+
+
+@lru_cache(maxsize=16)
+def _rest_snake(params: tuple) -> Mesh:
+    mesh = shapes.SHAPES["snake"].make(dict(params))
+    for array in (mesh.vertices, mesh.faces, mesh.normals):  # shared: nobody may change it
+        array.flags.writeable = False
+    return mesh
 
 
 @lru_cache(maxsize=256)
@@ -199,8 +216,7 @@ def read_gait(item: Item, kind: str, params: dict | None, matrix: np.ndarray,
         values["wavelength"] = values["wavelength"] or 0.5 * params["length"]
         if values["amplitude"] is None:
             values["amplitude"] = values["wavelength"] / 12.0
-        rest = shapes.SHAPES["snake"].make(params)
-        bend = gaits.largest_bend(rest, values["wavelength"], values["amplitude"])
+        bend = gaits.largest_bend(rest_snake(params), values["wavelength"], values["amplitude"])
         if bend > 0.5:
             most = 0.5 / bend * values["amplitude"]
             out.error(at.get("amplitude", at.get("wavelength", item.loc)),
@@ -263,7 +279,7 @@ def _envelope(gait: Gait, smooth: float):
     hi = np.max([m.bounds[1] for m in meshes], axis=0)
     if gait.kind == "snake":  # the exact sideways bound: |z| <= amplitude + the body's half-width
         a = gait.values["amplitude"] * abs(gait.matrix[2, 2])
-        rest_lo, rest_hi = transform_mesh(shapes.SHAPES["snake"].make(gait.params), gait.matrix).bounds
+        rest_lo, rest_hi = transform_mesh(rest_snake(gait.params), gait.matrix).bounds
         lo[2], hi[2] = min(lo[2], rest_lo[2] - a), max(hi[2], rest_hi[2] + a)
     return tuple(float(c) for c in lo), tuple(float(c) for c in hi)
 

@@ -390,14 +390,20 @@ class _Deformed:
     det_f: np.ndarray  # (n,) det J_F at the emitted vertices (the fold check's count)
 
 
-def _deform_model(run: _Run, camera: Camera, surface: _Surface, height: float,
-                  length: float) -> _Deformed:
-    """F1 or F2 over S (volume.py), the model's span along u, refinement, deformation."""
+def _volume(run: _Run, camera: Camera, surface: _Surface, height: float) -> tuple[Trivariate, dict]:
+    """F1 or F2 over S (volume.py) and its record (report.json's volume_limits)."""
     s = run.placement.settings
-    model = run.placement.model.mesh
     record: dict = {}
     volume = build_volume(surface.ctrl, surface.knots_u, surface.knots_v, s.degree, camera, height,
                           s.volume, _lattice_shape(s)[2], record=record, outward=surface.outward)
+    return volume, record
+
+
+def _deform_model(run: _Run, camera: Camera, surface: _Surface, volume: Trivariate, record: dict,
+                  height: float, length: float) -> _Deformed:
+    """The model over the volume: its span along u, refinement, deformation."""
+    s = run.placement.settings
+    model = run.placement.model.mesh
     _volume_warnings(run, record)
     run.lap("volume")
     # x -> u, z -> v, y -> w keeps the model unmirrored when (F_u x F_v) . F_w < 0
@@ -462,14 +468,27 @@ def _check_result(run: _Run, camera: Camera, raycaster: Raycaster, surface: _Sur
     return {"contact": contact, "cross_section": section, "folds": folds.as_dict()}
 
 
+def _surface_key(camera: Camera, raycaster: Raycaster, route_raycaster: Raycaster | None,
+                 placement: ir.Placement, half_width: tuple[str, float], height: float) -> tuple:
+    """All that a placement's contact surface and volume depend on when it has no springs (whose
+    warm start carries each frame's rest state into the next): the camera, the terrain, the
+    path, the settings but the span (which places the model in the volume, later), and the
+    model only through the strip's half-width and the height. A keyed span or a row of copies
+    changes nothing here, so their frames and copies share one surface and volume, the same
+    arrays the stages would make again (ant_row: 18 placements, one surface)."""
+    return (id(camera), id(raycaster), id(route_raycaster), id(placement.path),
+            repr(replace(placement.settings, span=None)), half_width, height)
+
+
 @one_blas_thread()
 def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
               out: Collector, progress: Progress = NULL, warm: dict | None = None,
-              route_raycaster: Raycaster | None = None) -> Placed:
+              route_raycaster: Raycaster | None = None, shared: dict | None = None) -> Placed:
     """One `place` block, stage by stage (DESIGN.md's pipeline; the paper's §3.1, §3.2, §4.2).
     warm: state carried from one frame of an animation to the next (the springs' rest state);
     route_raycaster: the terrain the path's route is found on when it is not `raycaster` (a
-    copy of a row: row_terrain).
+    copy of a row: row_terrain); shared: contact surfaces and volumes already made, by
+    _surface_key, for an animation's frames and copies to reuse (None: make them).
     BLAS runs on one thread throughout: a placement's products are small or skinny (the det J
     certificate's tensordots, (n, 3) by 3 x 3), and OpenBLAS waking a second thread for each
     cost more than it saved (snake_stairs: the volume and folds stages 0.31 -> 0.17 s)."""
@@ -482,9 +501,20 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     height = s.height or float(max(extent[1], 1e-6))
     sketch = Sketch.through(placement.path.pixels)
     run.lap("sketch")
-    surface = _contact_surface(run, camera, raycaster, sketch, half_width, height, warm,
-                               route_raycaster)
-    result = _deform_model(run, camera, surface, height, float(extent[0]))
+    key = None if shared is None or s.springs is not None else _surface_key(
+        camera, raycaster, route_raycaster, placement, half_width, height)
+    if key in (shared or {}):
+        surface, volume, record = shared[key][1:]
+        for stage in ("contact", "surface", "clearance"):  # done: the bar counts them
+            run.lap(stage)
+    else:
+        surface = _contact_surface(run, camera, raycaster, sketch, half_width, height, warm,
+                                   route_raycaster)
+        volume, record = _volume(run, camera, surface, height)
+        if key is not None:  # the objects the key names by id stay alive with it
+            shared[key] = ((camera, raycaster, route_raycaster, placement.path), surface, volume,
+                           record)
+    result = _deform_model(run, camera, surface, volume, dict(record), height, float(extent[0]))
     checked = _check_result(run, camera, raycaster, surface, result, height, extent)
     grid, volume, span = surface.grid, result.volume, result.span
     report = {

@@ -28,12 +28,13 @@ keeping the best net if a round makes things worse.
 from __future__ import annotations
 
 from collections.abc import Callable
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
-from scipy.sparse import csr_matrix, identity, kron, vstack
+from scipy.sparse import csr_matrix, identity, vstack
 
 from ..geometry.ops import normalize
+from ..jit import njit
 from ..raycast import Raycaster
 from ..spline.basis import basis_matrix
 from .springs_solve import interior_minimum
@@ -52,18 +53,70 @@ def _sample_counts(ctrl: np.ndarray, tolerance: float, density: int) -> tuple[in
     return count_u, count_v
 
 
+@njit(cache=True)
+def _kron_rows(a_ptr, a_idx, a_val, b_ptr, b_idx, b_val, b_cols):
+    """(indptr, indices, data) of kron(A, B) for A (m, n) and B (p, b_cols) CSR with sorted
+    rows: row i * p + k holds A[i, j] * B[k, l] at column j * b_cols + l, by j then l, as
+    scipy's `kron(A, B, format="csr")` lays it out (a product that is 0 kept, as it keeps it),
+    in one pass instead of scipy's COO triples and their sort (18 ms for a 37k-sample grid)."""
+    m, p = len(a_ptr) - 1, len(b_ptr) - 1
+    indptr = np.zeros(m * p + 1, dtype=np.int64)
+    for i in range(m):
+        for k in range(p):
+            r = i * p + k
+            indptr[r + 1] = indptr[r] + (a_ptr[i + 1] - a_ptr[i]) * (b_ptr[k + 1] - b_ptr[k])
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    data = np.empty(indptr[-1])
+    for i in range(m):
+        for k in range(p):
+            at = indptr[i * p + k]
+            for ja in range(a_ptr[i], a_ptr[i + 1]):
+                for lb in range(b_ptr[k], b_ptr[k + 1]):
+                    indices[at] = a_idx[ja] * b_cols + b_idx[lb]
+                    data[at] = a_val[ja] * b_val[lb]
+                    at += 1
+    return indptr, indices, data
+
+
+def kron_csr(A: csr_matrix, B: csr_matrix) -> csr_matrix:
+    """scipy's `kron(A, B, format="csr")` for A, B CSR with sorted indices: the same arrays
+    (canonical: sorted, no duplicates), from _kron_rows."""
+    indptr, indices, data = _kron_rows(A.indptr, A.indices, A.data, B.indptr, B.indices, B.data,
+                                       B.shape[1])
+    out = csr_matrix((data, indices, indptr), shape=(A.shape[0] * B.shape[0], A.shape[1] * B.shape[1]))
+    out.has_canonical_format = True  # sorted rows times sorted rows, by column
+    return out
+
+
+class _Samples:
+    """S's sample matrix B (CSR, row a * count_v + b, column i * nv + j) and what the lifts
+    read of it, each made on first use and kept: B^T B and B as CSC (a placement whose surface
+    clears the terrain in the first round needs neither: teapot_snake's three, 60 ms)."""
+
+    def __init__(self, B: csr_matrix):
+        self.B = B
+
+    @cached_property
+    def gram(self) -> csr_matrix:
+        return (self.B.T @ self.B).tocsr()
+
+    @cached_property
+    def by_column(self):
+        """B as CSC: the samples a set of control points acts on, without slicing B's columns
+        (which walks all of B)."""
+        return self.B.tocsc()
+
+
 @lru_cache(maxsize=8)
-def _sampling(knots_u: bytes, knots_v: bytes, pu: int, pv: int, count_u: int, count_v: int):
-    """(B, B^T B, B as CSC): S's samples on the count_u x count_v grid from its net, row
-    a * count_v + b, column i * nv + j. Cached by value: an animation's frames and copies place
-    on the same knots (ant_row: the gram product was a third of the clearance stage). kron's
-    CSR has sorted indices, so no later use rewrites the shared matrices in place. The CSC
-    copy finds the samples a set of control points acts on (_lifts) without slicing B's
-    columns, which walks all of B."""
+def _sampling(knots_u: bytes, knots_v: bytes, pu: int, pv: int, count_u: int,
+              count_v: int) -> _Samples:
+    """S's samples on the count_u x count_v grid from its net (_Samples). Cached by value: an
+    animation's frames and copies place on the same knots (ant_row: the gram product was a
+    third of the clearance stage). B's CSR has sorted indices, so no later use rewrites the
+    shared matrices in place."""
     Bu = basis_matrix(np.frombuffer(knots_u), pu, np.linspace(0.0, 1.0, count_u))
     Bv = basis_matrix(np.frombuffer(knots_v), pv, np.linspace(0.0, 1.0, count_v))
-    B = kron(csr_matrix(Bu), csr_matrix(Bv), format="csr")
-    return B, (B.T @ B).tocsr(), B.tocsc()
+    return _Samples(kron_csr(csr_matrix(Bu), csr_matrix(Bv)))
 
 
 def _row_lifts(nu: int, nv: int, straight: np.ndarray) -> csr_matrix:
@@ -90,7 +143,7 @@ def _row_lifts(nu: int, nv: int, straight: np.ndarray) -> csr_matrix:
                       shape=(nu * nv, n))
 
 
-def _lifts(B: csr_matrix, gram, by_column, rows: np.ndarray, target: np.ndarray, cap: float,
+def _lifts(samples: _Samples, rows: np.ndarray, target: np.ndarray, cap: float,
            tolerance: float, T: csr_matrix, tilting: np.ndarray, room: np.ndarray) -> np.ndarray:
     """(n,) lifts of the control points: the smallest move of S (|B x|^2 over all its samples)
     that raises the dipping samples `rows` by at least `target` (m,), with x = T y
@@ -101,8 +154,9 @@ def _lifts(B: csr_matrix, gram, by_column, rows: np.ndarray, target: np.ndarray,
     a row touching with one edge tilts about its axis rather than from its other edge (which
     lifted a stiff tube's straight belly line over a stair nose by 2.2% of h).
 
-    gram: B^T B (CSR), computed once, and by_column: B as CSC; only the unknowns the dipping
-    samples touch move."""
+    samples: B, B^T B and B as CSC (_Samples); only the unknowns the dipping samples touch
+    move."""
+    B, gram = samples.B, samples.gram
     # scipy's products leave a row's indices unsorted, and the solver's sums would then run in
     # another order than over B's own rows: sorted, a net with no straight rows gets the bits
     # it got from the control points alone
@@ -119,7 +173,7 @@ def _lifts(B: csr_matrix, gram, by_column, rows: np.ndarray, target: np.ndarray,
     H = (H + _DAMPING * float(H.diagonal().max()) * identity(n, format="csr")).tocsr()
     kept = ~tilting[points]
     # the samples a tilting control point acts on, besides the dipping ones
-    near = np.setdiff1d(np.unique(by_column[:, points[~kept]].indices), rows)
+    near = np.setdiff1d(np.unique(samples.by_column[:, points[~kept]].indices), rows)
     constraints = vstack([Br[:, cols], (B[near] @ T)[:, cols], Tc[np.flatnonzero(kept)]], format="csr")
     bound = np.concatenate([target, -np.minimum(tolerance, 0.5 * room[near]), np.zeros(int(kept.sum()))])
     # the solver's unit of force: a typical control point's stiffness times the largest lift
@@ -163,9 +217,9 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     T = _row_lifts(nu, nv, straight)
     tilting = np.repeat(straight, nv)
     count_u, count_v = _sample_counts(ctrl, tolerance, density)
-    B, gram, by_column = _sampling(np.asarray(knots_u, dtype=np.float64).tobytes(),
-                                   np.asarray(knots_v, dtype=np.float64).tobytes(), pu, pv,
-                                   count_u, count_v)
+    samples = _sampling(np.asarray(knots_u, dtype=np.float64).tobytes(),
+                        np.asarray(knots_v, dtype=np.float64).tobytes(), pu, pv, count_u, count_v)
+    B = samples.B
     directions = normalize(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
     flat_out = outward.reshape(-1, 3)
     raised = np.zeros(nu * nv, dtype=bool)
@@ -192,8 +246,8 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
                                   2 * (nu - pu), 2 * (nv - pv))
         cap = 2.0 * penetration
         room = np.where(depth < 0, -depth, 0.0)  # -inf below the reach: room enough
-        lift = _lifts(B, gram, by_column, rows, depth[rows] + 0.5 * tolerance, cap, tolerance, T,
-                      tilting, room)
+        lift = _lifts(samples, rows, depth[rows] + 0.5 * tolerance, cap, tolerance, T, tilting,
+                      room)
         lift = np.clip(lift, np.where(tilting, -cap, 0.0), cap)
         lift = np.clip(total + lift, -reach, reach) - total  # no farther than the reach in all
         total += lift

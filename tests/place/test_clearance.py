@@ -4,6 +4,7 @@ is cleared where it is and the surface elsewhere stays where the contact fit put
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.interpolate import NdBSpline
 
 from scenec.geometry.mesh import Mesh
@@ -80,14 +81,38 @@ def test_sampling_matrix_is_the_surface_and_shared_by_knot_values():
 
     ku, kv = clamped_uniform_knots(9, 3), clamped_uniform_knots(4, 2)
     net = np.random.default_rng(8).normal(size=(9, 4, 3))
-    B, gram, by_column = clearance._sampling(ku.tobytes(), kv.tobytes(), 3, 2, 30, 11)
+    samples = clearance._sampling(ku.tobytes(), kv.tobytes(), 3, 2, 30, 11)
+    B = samples.B
     u, v = np.meshgrid(np.linspace(0, 1, 30), np.linspace(0, 1, 11), indexing="ij")
     expected = NdBSpline((ku, kv), net, (3, 2))(np.stack([u.ravel(), v.ravel()], axis=1))
     np.testing.assert_allclose(B @ net.reshape(-1, 3), expected, atol=1e-12)
-    np.testing.assert_allclose(gram.toarray(), (B.T @ B).toarray(), rtol=0, atol=0)
-    assert np.array_equal(by_column.toarray(), B.toarray()) and by_column.nnz == B.nnz
+    np.testing.assert_allclose(samples.gram.toarray(), (B.T @ B).toarray(), rtol=0, atol=0)
+    assert np.array_equal(samples.by_column.toarray(), B.toarray())
+    assert samples.by_column.nnz == B.nnz
     again = clearance._sampling(ku.copy().tobytes(), kv.copy().tobytes(), 3, 2, 30, 11)
-    assert again[0] is B and again[1] is gram
+    assert again is samples and again.gram is samples.gram
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_kron_csr_is_scipys_kron(seed):
+    """clearance.kron_csr against scipy's kron(format="csr"): the same index and data arrays
+    (dtypes too) and canonical format, with empty rows and a zero product kept as scipy keeps
+    it (1e-200 squared underflows)."""
+    from scipy.sparse import csr_matrix, kron
+
+    from scenec.place.clearance import kron_csr
+
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(13, 7)) * (rng.uniform(size=(13, 7)) < 0.4)
+    Bd = rng.normal(size=(5, 9)) * (rng.uniform(size=(5, 9)) < 0.5)
+    A[2, 3], Bd[1, 4] = 1e-200, 1e-200
+    A, Bd = csr_matrix(A), csr_matrix(Bd)
+    ours, theirs = kron_csr(A, Bd), kron(A, Bd, format="csr")
+    assert ours.shape == theirs.shape and ours.has_canonical_format and theirs.has_canonical_format
+    for name in ("indptr", "indices", "data"):
+        a, b = getattr(ours, name), getattr(theirs, name)
+        assert a.dtype == b.dtype and np.array_equal(a, b), name
+    assert 0.0 in theirs.data  # the underflowed product is there in both
 
 
 def _block_under_one_edge(height: float = 0.05) -> Raycaster:

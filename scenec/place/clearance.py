@@ -88,6 +88,21 @@ def kron_csr(A: csr_matrix, B: csr_matrix) -> csr_matrix:
     return out
 
 
+@njit(cache=True)
+def _rows_times(indptr, indices, data, X):
+    """(m, k) C @ X for C (m, n) CSR and X (n, k): each row's entries in their stored order
+    from 0, the sums of scipy's csr_matvecs (so the same bits), without its (m, k) zeros and
+    Python call."""
+    m, k = len(indptr) - 1, X.shape[1]
+    out = np.zeros((m, k))
+    for i in range(m):
+        for jj in range(indptr[i], indptr[i + 1]):
+            a, j = data[jj], indices[jj]
+            for c in range(k):
+                out[i, c] += a * X[j, c]
+    return out
+
+
 class _Samples:
     """S's sample matrix B (CSR, row a * count_v + b, column i * nv + j) and what the lifts
     read of it, each made on first use and kept: B^T B and B as CSC (a placement whose surface
@@ -95,6 +110,13 @@ class _Samples:
 
     def __init__(self, B: csr_matrix):
         self.B = B
+
+    def at(self, net: np.ndarray) -> np.ndarray:
+        """(count_u * count_v, 3) B @ net for net (nu, nv, 3): S's samples (or any field on the
+        net at them), scipy's floats."""
+        B = self.B
+        return _rows_times(B.indptr, B.indices, B.data,
+                           np.ascontiguousarray(net, dtype=np.float64).reshape(-1, 3))
 
     @cached_property
     def gram(self) -> csr_matrix:
@@ -219,15 +241,14 @@ def lift_out_of_terrain(ctrl: np.ndarray, knots_u, knots_v, pu: int, pv: int, ou
     count_u, count_v = _sample_counts(ctrl, tolerance, density)
     samples = _sampling(np.asarray(knots_u, dtype=np.float64).tobytes(),
                         np.asarray(knots_v, dtype=np.float64).tobytes(), pu, pv, count_u, count_v)
-    B = samples.B
-    directions = normalize(B @ outward.reshape(-1, 3))  # S's samples are B @ the net, exactly
+    directions = normalize(samples.at(outward))  # S's samples are B @ the net, exactly
     flat_out = outward.reshape(-1, 3)
     raised = np.zeros(nu * nv, dtype=bool)
     total = np.zeros(nu * nv)  # each control point's move so far
     best = (np.inf, ctrl, raised)
     stalled = 0
     for _ in range(max_rounds):  # rounds of lifting, not a loop over points
-        points = B @ ctrl.reshape(-1, 3)
+        points = samples.at(ctrl)
         # > 0: inside; down to -tolerance, the room below (a tilting row's low edge may use it)
         depth = raycaster.offset_bounds(points, directions, tolerance if tilting.any() else 0.0)
         # deeper than the reach is no dip to chase: a probe along a line nearly in the terrain's

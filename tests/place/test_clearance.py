@@ -86,6 +86,8 @@ def test_sampling_matrix_is_the_surface_and_shared_by_knot_values():
     u, v = np.meshgrid(np.linspace(0, 1, 30), np.linspace(0, 1, 11), indexing="ij")
     expected = NdBSpline((ku, kv), net, (3, 2))(np.stack([u.ravel(), v.ravel()], axis=1))
     np.testing.assert_allclose(B @ net.reshape(-1, 3), expected, atol=1e-12)
+    assert np.array_equal(samples.at(net), B @ net.reshape(-1, 3))  # scipy's sums, bit for bit
+    assert np.array_equal(samples.at(net[:, ::-1]), B @ net[:, ::-1].reshape(-1, 3))  # a view
     np.testing.assert_allclose(samples.gram.toarray(), (B.T @ B).toarray(), rtol=0, atol=0)
     assert np.array_equal(samples.by_column.toarray(), B.toarray())
     assert samples.by_column.nnz == B.nnz

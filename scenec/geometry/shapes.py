@@ -56,6 +56,14 @@ def _positive(params: dict, *names: str) -> None:
             raise ValueError(f"`{name}` must be positive, got {params[name]:g}")
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3,) a x b of two (3,) vectors: np.cross's products and differences in its order (so
+    its bits), without its ~60 us of axis handling (an ant's pose makes 24 of these)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _world_from_axis(axis: np.ndarray) -> np.ndarray:
     """(3, 3) proper rotation taking local +y to the unit vector along (3,) `axis`.
 
@@ -63,9 +71,9 @@ def _world_from_axis(axis: np.ndarray) -> np.ndarray:
     """
     w = axis / np.linalg.norm(axis)
     helper = np.array([1.0, 0.0, 0.0]) if abs(w[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
-    e1 = np.cross(helper, w)
+    e1 = _cross(helper, w)
     e1 /= np.linalg.norm(e1)
-    return np.stack([e1, w, np.cross(e1, w)], axis=1)
+    return np.stack([e1, w, _cross(e1, w)], axis=1)
 
 
 def _transform(mesh: Mesh, rotation=None, offset=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0)) -> Mesh:

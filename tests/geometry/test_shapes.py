@@ -296,3 +296,25 @@ def test_cached_cylinder_is_the_frustum_bit_for_bit():
             np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="same point"):
         shapes._cylinder((1.0, 2.0, 3.0), (1.0, 2.0, 3.0), 0.1, 8)
+
+
+def test_cross_of_two_vectors_is_numpys_bit_for_bit():
+    """shapes._cross (every leg's frame) against np.cross on vectors of mixed scales and signs."""
+    rng = np.random.default_rng(5)
+    for _ in range(500):  # random pairs, a small loop
+        a, b = rng.normal(size=(2, 3)) * 10.0 ** rng.integers(-8, 8, size=(2, 3))
+        assert np.array_equal(shapes._cross(a, b), np.cross(a, b))
+
+
+def test_posed_ants_share_their_body_and_antennae_unchanged():
+    """ant_mesh's cached body and antennae (_ant_fixed): a pose after other poses is the pose
+    built first in a fresh cache, array for array, and the shared parts are read-only."""
+    p = {"length": 1.2}
+    feet = shapes.ant_legs(p)[2] + np.array([0.05, 0.02, 0.0])
+    later = [shapes.ant_mesh(p, feet + 0.01 * k) for k in range(3)][0]
+    shapes._ant_fixed.cache_clear()
+    first = shapes.ant_mesh(p, feet)
+    for name in ("vertices", "faces", "normals", "parts"):
+        assert np.array_equal(getattr(later, name), getattr(first, name))
+    body, antennae = shapes._ant_fixed(1.2)
+    assert not any(part.vertices.flags.writeable for part in body + antennae)

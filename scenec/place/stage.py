@@ -499,7 +499,10 @@ def place_one(camera: Camera, raycaster: Raycaster, placement: ir.Placement,
     extent = high - low
     half_width = s.width or ("world", float(max(extent[2], 1e-6)) / 2.0)
     height = s.height or float(max(extent[1], 1e-6))
-    sketch = Sketch.through(placement.path.pixels)
+    made = (shared or {}).get(("sketch", id(placement.path)))
+    sketch = made[1] if made else Sketch.through(placement.path.pixels)
+    if shared is not None and not made:  # frozen, from the path alone: its frames share it
+        shared[("sketch", id(placement.path))] = (placement.path, sketch)
     run.lap("sketch")
     key = None if shared is None or s.springs is not None else _surface_key(
         camera, raycaster, route_raycaster, placement, half_width, height)

@@ -240,6 +240,7 @@ def box_minimum(A: sp.csr_matrix, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     Hessian spans ten orders of magnitude). Done when a step moves no offset by more than tol."""
     x = np.clip(x.astype(np.float64), lo, hi)
     diag = np.maximum(A.diagonal(), 1e-300)
+    dense = A.toarray() if A.shape[0] <= _DENSE else None  # the free block's factor from it
 
     def energy(y):
         return 0.5 * float(y @ (A @ y)) + float(b @ y)
@@ -253,7 +254,9 @@ def box_minimum(A: sp.csr_matrix, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
         d = np.where(held, -grad / diag, 0.0)
         if F.size:
             try:
-                d[F] = -_banded_solver(A[F][:, F])(grad[F])
+                solver = (_banded_solver(A[F][:, F]) if dense is None
+                          else _dense_solver(dense[np.ix_(F, F)]))
+                d[F] = -solver(grad[F])
             except (LinAlgError, ValueError):
                 return x, iteration, False
         alpha = 1.0

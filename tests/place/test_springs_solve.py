@@ -95,3 +95,23 @@ def test_interior_minimum_dense_and_sparse_systems_agree(monkeypatch):
     sparse = interior_minimum(*args)
     assert dense[1:] == sparse[1:] and dense[2]
     assert np.array_equal(dense[0], sparse[0])
+
+
+def test_box_minimum_dense_and_sparse_free_blocks_agree(monkeypatch):
+    """The projected Newton solve (the springs' beam) with each free block's factor from the
+    dense matrix and from scipy's sliced CSR (_DENSE 0): the same bits, with bounds held."""
+    from scenec.place.springs_solve import box_minimum
+
+    rng = np.random.default_rng(3)
+    n = 80
+    D2 = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n)).tocsr()
+    A = (40 * D2.T @ D2 + sp.identity(n)).tocsr()
+    b = rng.normal(size=n) * 5
+    lo, hi = np.full(n, -0.5), np.full(n, 0.5)
+    lo[::7] = -np.inf
+    dense = box_minimum(A, b, lo, hi, np.zeros(n), 200, 1e-10)
+    monkeypatch.setattr(springs_solve, "_DENSE", 0)
+    sparse = box_minimum(A, b, lo, hi, np.zeros(n), 200, 1e-10)
+    assert dense[2] and dense[1:] == sparse[1:] and dense[1] > 1
+    assert np.array_equal(dense[0], sparse[0])
+    assert ((dense[0] <= lo + 1e-12) | (dense[0] >= hi - 1e-12)).any()  # some bounds held

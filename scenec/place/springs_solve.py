@@ -71,16 +71,17 @@ def _weighted_gram(indptr, indices, data, weight, n):
     the last row k to the first, the same products in the same order, and a row whose C_ka w_k
     is 0 adds nothing to row a (scipy drops that entry). Its cost is the sum over rows of their
     entries squared, without scipy's two passes per product and its index arrays."""
-    out = np.zeros((n, n))
+    out = np.zeros(n * n)
     for k in range(len(indptr) - 2, -1, -1):
-        for p in range(indptr[k], indptr[k + 1]):
-            scaled = data[p] * weight[k]
+        start, stop, w = indptr[k], indptr[k + 1], weight[k]
+        for p in range(start, stop):
+            scaled = data[p] * w
             if scaled == 0.0:
                 continue
-            a = indices[p]
-            for q in range(indptr[k], indptr[k + 1]):
-                out[a, indices[q]] += scaled * data[q]
-    return out
+            row = indices[p] * n
+            for q in range(start, stop):
+                out[row + indices[q]] += scaled * data[q]
+    return out.reshape(n, n)
 
 
 @njit(cache=True)

@@ -52,14 +52,14 @@ def _warm_writer(scene) -> None:
     parts = np.arange(len(plain.faces)) % 2 - 1
     textured = type(plain)(plain.vertices, plain.faces, plain.normals, parts=parts,
                            materials=(Material("warm", (1.0, 0.5, 0.25)),))
-    saved = _text.SMALL, pov.SMALL
-    _text.SMALL = pov.SMALL = -1
+    saved = _text.SMALL, pov.SMALL, _text.SERVED_SMALL, pov.SERVED_SMALL
+    _text.SMALL = pov.SMALL = _text.SERVED_SMALL = pov.SERVED_SMALL = -1
     try:
         for mesh in (textured, plain):
             pov.mesh2_include_bytes(pov.EmitObject("warm", mesh, solid.appearance, "warm-up"),
                                     "warm")
     finally:
-        _text.SMALL, pov.SMALL = saved
+        _text.SMALL, pov.SMALL, _text.SERVED_SMALL, pov.SERVED_SMALL = saved
 
 
 def main() -> None:

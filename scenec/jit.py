@@ -62,14 +62,25 @@ class LazyKernel:
             self._dispatcher = numba.njit(**self._options)(self.py_func)
         return self._dispatcher
 
-    def __call__(self, *args):
-        self.called = True
+    def _lookup(self):
+        """scenec.aot's variants of this kernel (None without a build), looked up once."""
         if self._variants is _UNSET:
             from . import aot
 
             self._variants = aot.variants(kernel_id(self.py_func), self.dispatcher)
-        if self._variants is not None:
-            function = self._variants.pick(args)
+        return self._variants
+
+    def serves(self, *args) -> bool:
+        """Whether the ahead-of-time build runs a call with arguments of these types: then the
+        call starts no numba (a caller may prefer numpy or Python for a small input otherwise)."""
+        variants = self._lookup()
+        return variants is not None and variants.pick(args) is not None
+
+    def __call__(self, *args):
+        self.called = True
+        variants = self._lookup()
+        if variants is not None:
+            function = variants.pick(args)
             if function is not None:
                 return function(*args)
         return self.dispatcher()(*args)

@@ -31,6 +31,9 @@ _CHUNK_ROWS = 8192
 #: bytes, ~0.5 M numbers/s, so 64k numbers take ~0.1 s, less than starting numba's CPU target in
 #: a process that has run no kernel yet (~0.5 s; a rigid scene's compile needs no other kernel).
 SMALL = 1 << 16
+#: ... unless scenec.aot's build lays them out (no numba to start): then only arrays of at most
+#: this many numbers, for which the kernels' set-up costs more than Python's `%`.
+SERVED_SMALL = 256
 
 
 #: Exact powers of ten (10^0 .. 10^22 are exactly representable in float64).
@@ -258,7 +261,8 @@ def float_rows_bytes(array: np.ndarray, small: int | None = None) -> memoryview:
     flat = np.ascontiguousarray(array).ravel()
     if not np.isfinite(flat).all():
         raise ValueError("float_rows needs finite values")
-    if flat.size <= (SMALL if small is None else small):
+    if flat.size <= _small(small, _digits_kernel.serves(flat, _P10, _D_TYPE, _X_TYPE)
+                           and _float_rows.serves(_SIGN_TYPE, _D_TYPE, _X_TYPE, 1)):
         return memoryview(_python_rows(flat, array.shape[1], "%.9g"))
     D, X = _digits(flat)
     return memoryview(_float_rows(np.signbit(flat), D, X, array.shape[1]))
@@ -271,9 +275,22 @@ def int_rows_bytes(array: np.ndarray, small: int | None = None) -> memoryview:
     if array.size == 0:
         return memoryview(b"")
     flat = np.ascontiguousarray(array, dtype=np.int64).ravel()
-    if flat.size <= (SMALL if small is None else small):
+    if flat.size <= _small(small, _int_rows.serves(flat, 1)):
         return memoryview(_python_rows(flat, array.shape[1], "%d"))
     return memoryview(_int_rows(flat, array.shape[1]))
+
+
+# argument types of the arrays the layout allocates (what scenec.aot's variants are keyed by)
+_D_TYPE, _X_TYPE = np.empty(0, np.int32), np.empty(0, np.int16)
+_SIGN_TYPE = np.empty(0, bool)
+
+
+def _small(small: int | None, served: bool) -> int:
+    """The most numbers laid out by Python's `%`: `small` when given, else SMALL, or
+    SERVED_SMALL where the ahead-of-time build serves the kernels (the same bytes either way)."""
+    if small is not None:
+        return small
+    return SERVED_SMALL if served else SMALL
 
 
 def _python_rows(flat: np.ndarray, n_cols: int, fmt: str, tags: np.ndarray | None = None) -> bytes:
@@ -344,7 +361,7 @@ def int_rows_tagged_bytes(array: np.ndarray, tags: np.ndarray,
     tags = np.ascontiguousarray(tags, dtype=np.int64).ravel()
     if tags.shape != (len(array),):
         raise ValueError(f"tags {tags.shape} must be one per row ({len(array)},)")
-    if flat.size <= (SMALL if small is None else small):
+    if flat.size <= _small(small, _int_rows_tagged.serves(flat, 1, tags)):
         return memoryview(_python_rows(flat, array.shape[1], "%d", tags))
     return memoryview(_int_rows_tagged(flat, array.shape[1], tags))
 
@@ -371,7 +388,7 @@ class Rows:
 
     def __iter__(self):
         array, n = self.array, len(self.array)
-        small = SMALL if array.size <= SMALL else -1  # a large array's last piece compiled too
+        small = None if array.size <= SMALL else -1  # a large array's last piece compiled too
         for start in range(0, n, PIECE_ROWS):
             if start:
                 yield b",\n"

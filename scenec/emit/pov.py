@@ -17,7 +17,7 @@ from .. import __version__
 from ..geometry.mesh import Material, Mesh
 from ..ir import Appearance, Light, Scene
 from ..jit import njit, prange
-from ._text import SMALL, Rows, float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
+from ._text import SERVED_SMALL, SMALL, Rows, float_rows_bytes, int_rows_bytes, int_rows_tagged_bytes
 from .pov_scene import scene_pov_text
 
 
@@ -69,8 +69,9 @@ def drawable_faces(mesh: Mesh) -> np.ndarray:
     order), without its (m, 3) temporaries or a rounded copy of the vertices."""
     f = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
-    if f.size <= SMALL:  # as the writer's rows: numpy for a small mesh, not a first kernel call
-        return _keep_mask_numpy(v, f)
+    served = _rounded_extent.serves(v) and _keep_mask.serves(v, f, 0.0)
+    if f.size <= (SERVED_SMALL if served else SMALL):  # as the writer's rows: numpy for a small
+        return _keep_mask_numpy(v, f)  # mesh, not a first kernel call (which starts numba)
     extent = _rounded_extent(v) if len(v) else 0.0
     return _keep_mask(v, f, 1e-12 * extent * extent)
 

@@ -37,6 +37,7 @@ def _defaults(name: str, **params) -> dict:
 @pytest.mark.parametrize("small", [0, 1 << 62])  # compiled layout / Python's `%`
 def test_tagged_rows_match_python_formatting(monkeypatch, small):
     monkeypatch.setattr(_text, "SMALL", small)
+    monkeypatch.setattr(_text, "SERVED_SMALL", small)
     faces = np.array([[0, 1, 2], [3, 40, 5], [60, 7, 8]])
     tags = np.array([-1, 0, 12])
     text = bytes(int_rows_tagged_bytes(faces, tags)).decode()

@@ -46,6 +46,7 @@ def test_degenerate_mask_matches_the_numpy_expression(monkeypatch, small):
     expression keeps (np.cross and np.linalg.norm on float32-rounded positions), near the
     threshold included."""
     monkeypatch.setattr(pov, "SMALL", small)
+    monkeypatch.setattr(pov, "SERVED_SMALL", small)
     rng = np.random.default_rng(5)
     v = rng.normal(size=(2000, 3)) * 10.0 ** rng.integers(-3, 4, size=(2000, 1))
     f = rng.integers(0, 2000, size=(20000, 3))
@@ -95,6 +96,7 @@ def test_include_bytes_match_python_formatting(piece_rows, monkeypatch, tmp_path
     monkeypatch.setattr(_text, "PIECE_ROWS", piece_rows)
     if piece_rows == 64:
         monkeypatch.setattr(_text, "SMALL", 0)
+        monkeypatch.setattr(_text, "SERVED_SMALL", 0)
     rng = np.random.default_rng(11)
     v = rng.normal(size=(300, 3)) * 10.0 ** rng.integers(-6, 7, size=(300, 1))
     mesh = Mesh(v, rng.integers(0, 300, size=(500, 3)), rng.normal(size=(300, 3)))

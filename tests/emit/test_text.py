@@ -12,8 +12,10 @@ from scenec.emit._text import float_rows, int_rows
 
 @pytest.fixture(autouse=True, params=["compiled", "small"])
 def path(request, monkeypatch):
-    """SMALL 0: every array goes to the compiled layout; huge: every array to Python's `%`."""
-    monkeypatch.setattr(_text, "SMALL", 0 if request.param == "compiled" else 1 << 62)
+    """SMALL 0: every array goes to the compiled layout; huge: every array to Python's `%`
+    (SERVED_SMALL too: the ahead-of-time build's threshold)."""
+    for name in ("SMALL", "SERVED_SMALL"):
+        monkeypatch.setattr(_text, name, 0 if request.param == "compiled" else 1 << 62)
     return request.param
 
 

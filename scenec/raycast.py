@@ -278,14 +278,17 @@ class Raycaster:
         if not len(self._corner) or n == 0:
             return self._misses(n)
         t_min = np.ascontiguousarray(np.broadcast_to(np.asarray(t_min, dtype=np.float64), (n,)))
-        # numpy's twins (the same arithmetic) where no kernel has started numba yet: a rigid
-        # scene's preview then never pays numba's ~0.8 s start for two one-pass loops
-        compiled = "numba" in sys.modules
-        prepare, finish = (_prepare, _finish) if compiled else (_prepare_numpy, _finish_numpy)
+        # numpy's twins (the same arithmetic) where no kernel has started numba yet and the
+        # ahead-of-time build does not serve the call: a rigid scene's preview then never pays
+        # numba's ~0.8 s start for two one-pass loops
+        started = "numba" in sys.modules
+        prepare = (_prepare if started or _prepare.serves(origins, directions, t_min, self.centre)
+                   else _prepare_numpy)
         start32, dir32, unit = prepare(origins, directions, t_min, self.centre)
         face_id = self._scene.run(start32, dir32)
-        t, points, normals, front, mesh, face = finish(origins, unit, face_id, self._corner,
-                                                       self._normal, self._owner, self._face_start)
+        args = (origins, unit, face_id, self._corner, self._normal, self._owner, self._face_start)
+        finish = _finish if started or _finish.serves(*args) else _finish_numpy
+        t, points, normals, front, mesh, face = finish(*args)
         return Hits(t, points, normals, mesh, face, front)
 
     def _misses(self, n: int) -> Hits:

@@ -658,21 +658,30 @@ def test_a_snake_sketched_along_a_logs_flank_stays_in_the_frame(tmp_path):
     log's flank for a stretch, where planks stand nearly on edge; carried to the snake's free
     start they stood it on its edge, the clearance lifted it 26 units sideways and the snake
     left the frame folded (cross-section 2404%). It must lie in the image, unfolded, round."""
-    text = ("image { width 160 height 120 }\n"
-            "camera { location <4.0, 2.6, -4.8> look_at <0, 0.4, 0> angle 48 }\n"
-            "light { location <-6, 10, -8> }\nsolid floor { plane { size 40 } }\n"
-            "solid log { cylinder { base <0, 0.35, -1.2> cap <0, 0.35, 1.2> radius 0.35 } }\n"
-            "model m { snake { length 3.4 radius 0.12 } }\n"
-            "path p { fractions <0.15, 0.55> <0.5, 0.5> <0.85, 0.47> }\n"
-            "place m along p { springs { stiffness 2 bending 1 } }\n")
-    placed = _compile(text, tmp_path).placed[0]
-    assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
+    placed = _over_a_log(tmp_path, "<4.0, 2.6, -4.8>", "snake { length 3.4 radius 0.12 }",
+                         "stiffness 2 bending 1")
     camera = load_scene(tmp_path / "t.place").camera
     pixels, _ = camera.project(placed.mesh.vertices)
     assert (pixels >= -1).all() and (pixels[:, 0] <= 161).all() and (pixels[:, 1] <= 121).all()
+
+
+def _over_a_log(tmp_path, eye: str, model: str, springs: str):
+    """A log (radius 0.35) lying across the floor along z, the model sketched across the image
+    seen from eye; the placement, checked to have relaxed with no fold, its cross-section under
+    the 15% warning, and no warning at all."""
+    text = ("image { width 160 height 120 }\n"
+            f"camera {{ location {eye} look_at <0, 0.4, 0> angle 48 }}\n"
+            "light { location <-6, 10, -8> }\nsolid floor { plane { size 40 } }\n"
+            "solid log { cylinder { base <0, 0.35, -1.2> cap <0, 0.35, 1.2> radius 0.35 } }\n"
+            f"model m {{ {model} }}\n"
+            "path p { fractions <0.15, 0.55> <0.5, 0.5> <0.85, 0.47> }\n"
+            f"place m along p {{ springs {{ {springs} }} }}\n")
+    placed = _compile(text, tmp_path).placed[0]
+    assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
     assert placed.report["folds"]["vertices_folded"] == 0
     assert placed.report["cross_section"]["max"] <= 0.15
     assert not placed.report["warnings"], placed.report["warnings"]
+    return placed
 
 
 def test_off_sketch_is_the_distance_across_the_sketch_not_along_it():
@@ -709,18 +718,8 @@ def test_a_stiff_rug_over_a_log_seen_at_a_slant_relaxes(tmp_path):
     sketch's point at each row's own parameter (the rows slide along the sketch when laid out
     again by arc length), it seemed 2.9 pixels off the strip, and the stage fell back to the
     unrelaxed surface, crumpled over the log (cross-section 286%, folds)."""
-    text = ("image { width 160 height 120 }\n"
-            "camera { location <-3.2, 3.8, -5.6> look_at <0, 0.4, 0> angle 48 }\n"
-            "light { location <-6, 10, -8> }\nsolid floor { plane { size 40 } }\n"
-            "solid log { cylinder { base <0, 0.35, -1.2> cap <0, 0.35, 1.2> radius 0.35 } }\n"
-            "model m { box { corner1 <-1.7, 0, -0.35> corner2 <1.7, 0.05, 0.35> } }\n"
-            "path p { fractions <0.15, 0.55> <0.5, 0.5> <0.85, 0.47> }\n"
-            "place m along p { springs { stiffness 30 } }\n")
-    placed = _compile(text, tmp_path).placed[0]
-    assert placed.report["springs"]["converged"], placed.report["springs"]["failed"]
-    assert placed.report["folds"]["vertices_folded"] == 0
-    assert placed.report["cross_section"]["max"] <= 0.15
-    assert not placed.report["warnings"], placed.report["warnings"]
+    _over_a_log(tmp_path, "<-3.2, 3.8, -5.6>", "box { corner1 <-1.7, 0, -0.35> corner2 <1.7, 0.05, 0.35> }",
+                "stiffness 30")
 
 
 def test_a_soft_snake_up_the_stairs_keeps_its_rows_one_way(tmp_path):

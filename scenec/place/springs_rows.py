@@ -200,25 +200,25 @@ def twist(laid: np.ndarray, planks: np.ndarray, straight: np.ndarray, centre: np
     # strip seen from the side ran along the log, the planks stood nearly on edge, and carried
     # past them (a free end keeps the last support's slope) they stood the strip's start on its
     # edge over the floor, and the clearance lifted it along its sideways normal by 26 units
-    flat = np.abs(normalize(laid[:, -1] - laid[:, 0])[:, 1]) <= np.sqrt(0.5)
-    anchor = planks & resting & flat
+    own = laid[:, -1] - laid[:, 0]  # each row's way, first point to last
+    across = normalize(own)
+    anchor = planks & resting & (np.abs(across[:, 1]) <= np.sqrt(0.5))
     if anchor.sum() < 3:  # a plank on a nose or a riser seen edge on: too few to set a slope
         return laid, straight
-    D = normalize(laid[anchor, -1] - laid[anchor, 0])
+    D = across[anchor]
     D *= np.where(D @ D[0] < 0, -1.0, 1.0)[:, None]  # one way (a row seen edge on may run back)
     # each resting plank's slope is the median of those within the strip's width of it along the
     # strip: the last rows resting at a table's edge lean over it, and the overhang took their lean
-    width = float(np.median(np.linalg.norm(laid[:, -1] - laid[:, 0], axis=1)))
+    width = float(np.median(np.linalg.norm(own, axis=1)))
     a = arc[anchor]
     near = np.abs(a[:, None] - a[None, :]) <= width
     D = np.nanmedian(np.where(near[:, :, None], D[None, :, :], np.nan), axis=1)
     D = np.stack([np.interp(arc, a, D[:, c]) for c in range(3)], axis=1)
     D -= np.einsum("ij,ij->i", tangent, D)[:, None] * tangent
     D /= np.maximum(np.linalg.norm(D, axis=1, keepdims=True), 1e-300)
-    own = laid[:, -1] - laid[:, 0]
     # the way most rows run (the contact stage's left to right of the sketch), every row alike
     along = D * (-1.0 if np.sign(np.einsum("ij,ij->i", D, own)).sum() < 0 else 1.0)
-    offset = np.einsum("kjd,kd->kj", laid - centre[:, None], normalize(own))
+    offset = np.einsum("kjd,kd->kj", laid - centre[:, None], across)
     laid = np.where(planks[:, None, None], centre[:, None] + offset[:, :, None] * along[:, None], laid)
     half = 0.5 * np.linalg.norm(straight[:, -1] - straight[:, 0], axis=1)
     J = straight.shape[1]
